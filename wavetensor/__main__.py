@@ -1,0 +1,3 @@
+from wavetensor._cli import main
+
+raise SystemExit(main())

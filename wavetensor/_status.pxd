@@ -1,0 +1,1 @@
+cdef int check_status(int status, str context) except -1

@@ -1,0 +1,57 @@
+"""Cython bindings of the periodized DWT kernels (csrc/wt_dwt_template.h).
+
+Python callers (wavetensor._transforms) have already validated sizes, levels
+and dtypes and made the arrays C-contiguous; these functions only dispatch on
+the dtype and release the GIL around the C call.
+"""
+cimport cython
+from wavetensor cimport _ckernels as ck
+from wavetensor._status cimport check_status
+
+ctypedef fused real:
+    float
+    double
+
+
+@cython.boundscheck(False)
+def dwt1(const real[:, ::1] x, real[:, ::1] out, const double[::1] lo, const double[::1] hi,
+         int levels, bint inverse):
+    """Batched 1-D periodized (inverse) DWT of the rows of ``x`` into ``out``."""
+    cdef size_t batch = x.shape[0], n = x.shape[1], flen = lo.shape[0]
+    cdef int st
+    if batch == 0:
+        return
+    with nogil:
+        if real is double:
+            if inverse:
+                st = ck.wt_idwt1_d(&x[0, 0], &out[0, 0], batch, n, &lo[0], &hi[0], flen, levels)
+            else:
+                st = ck.wt_dwt1_d(&x[0, 0], &out[0, 0], batch, n, &lo[0], &hi[0], flen, levels)
+        else:
+            if inverse:
+                st = ck.wt_idwt1_f(&x[0, 0], &out[0, 0], batch, n, &lo[0], &hi[0], flen, levels)
+            else:
+                st = ck.wt_dwt1_f(&x[0, 0], &out[0, 0], batch, n, &lo[0], &hi[0], flen, levels)
+    check_status(st, "1-D transform")
+
+
+@cython.boundscheck(False)
+def dwt2(const real[:, :, ::1] x, real[:, ::1] out, const double[::1] lo, const double[::1] hi,
+         int levels, int layout, bint inverse):
+    """Batched 2-D periodized (inverse) DWT of ``x`` (batch, n, n) into ``out`` (batch, n*n)."""
+    cdef size_t batch = x.shape[0], n = x.shape[1], flen = lo.shape[0]
+    cdef int st
+    if batch == 0:
+        return
+    with nogil:
+        if real is double:
+            if inverse:
+                st = ck.wt_idwt2_d(&x[0, 0, 0], &out[0, 0], batch, n, &lo[0], &hi[0], flen, levels, layout)
+            else:
+                st = ck.wt_dwt2_d(&x[0, 0, 0], &out[0, 0], batch, n, &lo[0], &hi[0], flen, levels, layout)
+        else:
+            if inverse:
+                st = ck.wt_idwt2_f(&x[0, 0, 0], &out[0, 0], batch, n, &lo[0], &hi[0], flen, levels, layout)
+            else:
+                st = ck.wt_dwt2_f(&x[0, 0, 0], &out[0, 0], batch, n, &lo[0], &hi[0], flen, levels, layout)
+    check_status(st, "2-D transform")

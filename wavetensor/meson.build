@@ -1,0 +1,18 @@
+inc = include_directories('../csrc')
+cython_args = ['-X', 'language_level=3', '-X', 'boundscheck=False', '-X', 'wraparound=False']
+
+foreach ext : ['_status', '_transform_ext', '_binding_ext']
+  py.extension_module(ext, ext + '.pyx',
+    include_directories: inc,
+    link_with: wtcore,
+    dependencies: [m_dep],
+    cython_args: cython_args,
+    install: true,
+    subdir: 'wavetensor')
+endforeach
+
+py.install_sources(
+  ['__init__.py', '__main__.py', '_version.py', '_families.py', '_filter_data.py',
+   '_validation.py', '_transforms.py', '_cli.py',
+   '_ckernels.pxd', '_status.pxd'],
+  subdir: 'wavetensor')
