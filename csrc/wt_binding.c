@@ -1,0 +1,292 @@
+/* Branch computation (hierarchy + sliding + stencil) and tensor emission. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include "wt_binding.h"
+#include "wt_status.h"
+
+static long floordiv(long a, long b) { long q = a / b; return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q; }
+static long posmod(long a, long m) { long r = a % m; return r < 0 ? r + m : r; }
+
+/* Arc [start, start + len) on the circle of n points (len <= n). */
+typedef struct { long start, len; } arc;
+
+static int arcs_meet(arc a, arc b, long n)
+{
+    if (a.len + b.len > n) return 1;
+    long d = posmod(b.start - a.start, n);
+    return d < a.len || d > n - b.len;
+}
+
+typedef struct {
+    size_t count, cap;
+    int32_t *trans;
+    double *vals;
+    int d;
+} growbuf;
+
+static int grow_push(growbuf *g, const long *t, double v)
+{
+    if (g->count == g->cap) {
+        size_t cap = g->cap ? 2 * g->cap : 256;
+        int32_t *nt = realloc(g->trans, cap * (size_t)g->d * sizeof(int32_t));
+        if (!nt) return WT_ERR_NOMEM;
+        g->trans = nt;
+        double *nv = realloc(g->vals, cap * sizeof(double));
+        if (!nv) return WT_ERR_NOMEM;
+        g->vals = nv;
+        g->cap = cap;
+    }
+    for (int q = 0; q < g->d; ++q) g->trans[g->count * (size_t)g->d + q] = (int32_t)t[q];
+    g->vals[g->count++] = v;
+    return WT_OK;
+}
+
+/* The integral for one configuration of translations t[]. */
+static double branch_value(const wt_branch_spec *s, const long *t, uint64_t *ops)
+{
+    const int d = s->d;
+    const long n = (long)s->n, mask = n - 1;
+    int nar = 0;
+    for (int q = 1; q < d; ++q)
+        if (s->sup_len[q] < s->sup_len[nar]) nar = q;
+    const long y0 = s->sup_lo[nar] + (t[nar] << s->scale[nar]);
+    const long ylen = s->sup_len[nar];
+    const double *g[WT_MAX_ORDER];
+    long base[WT_MAX_ORDER];
+    double total = 0.0;
+    for (int q = 0; q < d; ++q) g[q] = s->protos + (size_t)q * s->n;
+    for (size_t k = 0; k < s->nstencil; ++k) {
+        const long *off = s->st_off + k * (size_t)(d - 1);
+        const long lnar = nar == 0 ? 0 : off[nar - 1];
+        for (int q = 0; q < d; ++q) {
+            const long lq = q == 0 ? 0 : off[q - 1];
+            /* g_q evaluated at p + l_q with p = y - l_nar:  proto_q[y + l_q - l_nar - t_q step_q] */
+            base[q] = lq - lnar - (t[q] << s->scale[q]);
+        }
+        double acc = 0.0;
+        switch (d) {
+        case 2:
+            for (long y = y0; y < y0 + ylen; ++y)
+                acc += g[0][(y + base[0]) & mask] * g[1][(y + base[1]) & mask];
+            break;
+        case 3:
+            for (long y = y0; y < y0 + ylen; ++y)
+                acc += g[0][(y + base[0]) & mask] * g[1][(y + base[1]) & mask]
+                     * g[2][(y + base[2]) & mask];
+            break;
+        default:
+            for (long y = y0; y < y0 + ylen; ++y)
+                acc += g[0][(y + base[0]) & mask] * g[1][(y + base[1]) & mask]
+                     * g[2][(y + base[2]) & mask] * g[3][(y + base[3]) & mask];
+            break;
+        }
+        total += s->st_w[k] * acc;
+    }
+    *ops += (uint64_t)s->nstencil * (uint64_t)ylen * (uint64_t)(d - 1);
+    return s->factor * total;
+}
+
+static arc placed_arc(const wt_branch_spec *s, int q, long t, long n)
+{
+    arc a;
+    a.len = s->sup_len[q] + 2 * s->st_radius;
+    if (a.len > n) a.len = n;
+    a.start = posmod(s->sup_lo[q] + (t << s->scale[q]) - s->st_radius, n);
+    return a;
+}
+
+typedef struct {
+    const wt_branch_spec *s;
+    growbuf *out;
+    wt_branch_result *res;
+    int order[WT_MAX_ORDER];   /* functions in placement order; order[0] = anchor */
+    long t[WT_MAX_ORDER];
+    arc arcs[WT_MAX_ORDER];
+} walker;
+
+static int walk(walker *w, int depth)
+{
+    const wt_branch_spec *s = w->s;
+    const long n = (long)s->n;
+    if (depth == s->d) {
+        double v = branch_value(s, w->t, &w->res->ops);
+        w->res->computed++;
+        double a = fabs(v);
+        if (a > s->drop) return grow_push(w->out, w->t, v);
+        if (a > w->res->max_dropped) w->res->max_dropped = a;
+        w->res->sumsq_dropped += v * v;
+        return WT_OK;
+    }
+    const int q = w->order[depth];
+    const long step = 1L << s->scale[q], nq = n >> s->scale[q];
+    /* Enumerate translations of q whose arc meets the narrowest placed arc. */
+    int ref = w->order[0];
+    for (int k = 1; k < depth; ++k)
+        if (w->arcs[w->order[k]].len < w->arcs[ref].len) ref = w->order[k];
+    arc P = w->arcs[ref];
+    long qlen = s->sup_len[q] + 2 * s->st_radius;
+    if (qlen > n) qlen = n;
+    const long qoff = s->sup_lo[q] - s->st_radius;
+    long tmin = floordiv(P.start - qlen - qoff, step) + 1;
+    long tmax = -floordiv(-(P.start + P.len - qoff), step) - 1;  /* ceil(...) - 1 */
+    if (tmax - tmin + 1 >= nq) { tmin = 0; tmax = nq - 1; }
+    for (long tt = tmin; tt <= tmax; ++tt) {
+        const long tq = posmod(tt, nq);
+        arc A = placed_arc(s, q, tq, n);
+        int ok = 1;
+        for (int k = 0; k < depth && ok; ++k)
+            ok = arcs_meet(A, w->arcs[w->order[k]], n);
+        if (!ok) continue;
+        w->t[q] = tq;
+        w->arcs[q] = A;
+        int st = walk(w, depth + 1);
+        if (st != WT_OK) return st;
+    }
+    return WT_OK;
+}
+
+int wt_branch_compute(const wt_branch_spec *s, wt_branch_result *res)
+{
+    memset(res, 0, sizeof(*res));
+    if (s->d < 2 || s->d > WT_MAX_ORDER) return WT_ERR_ORDER;
+    if (s->n < 2 || (s->n & (s->n - 1))) return WT_ERR_SIZE;
+    if (s->anchor < 0 || s->anchor >= s->d) return WT_ERR_BLOCK;
+    for (int q = 0; q < s->d; ++q) {
+        if (s->scale[q] < 0 || ((size_t)1 << s->scale[q]) > s->n) return WT_ERR_BLOCK;
+        if (s->sup_len[q] < 1 || s->sup_len[q] > (long)s->n) return WT_ERR_BLOCK;
+        if (s->scale[q] > s->scale[s->anchor]) return WT_ERR_BLOCK;
+    }
+    if (s->nstencil < 1 || s->st_radius < 0) return WT_ERR_STENCIL;
+    growbuf out = {0, 0, NULL, NULL, s->d};
+    walker w;
+    memset(&w, 0, sizeof(w));
+    w.s = s;
+    w.out = &out;
+    w.res = res;
+    w.order[0] = s->anchor;
+    for (int q = 0, k = 1; q < s->d; ++q)
+        if (q != s->anchor) w.order[k++] = q;
+    w.t[s->anchor] = 0;
+    w.arcs[s->anchor] = placed_arc(s, s->anchor, 0, (long)s->n);
+    int st = walk(&w, 1);
+    if (st != WT_OK) {
+        free(out.trans);
+        free(out.vals);
+        return st;
+    }
+    res->count = out.count;
+    res->trans = out.trans;
+    res->vals = out.vals;
+    return WT_OK;
+}
+
+void wt_branch_free(wt_branch_result *res)
+{
+    free(res->trans);
+    free(res->vals);
+    res->trans = NULL;
+    res->vals = NULL;
+}
+
+/* ------------------------------------------------------------------ emission */
+
+static uint64_t branch_size(const wt_branch_store *st, int64_t b)
+{
+    const int sA = st->bscale[b * st->d + st->banchor[b]];
+    return (uint64_t)st->bcount[b] << (st->log2n - sA);
+}
+
+int wt_emit_count(const wt_branch_store *st, const wt_combos *cb, uint64_t *total)
+{
+    uint64_t sum = 0;
+    for (size_t c = 0; c < cb->ncombo; ++c) {
+        uint64_t r = branch_size(st, cb->rbranch[c]);
+        uint64_t k = cb->cbranch[c] >= 0 ? branch_size(st, cb->cbranch[c]) : 1;
+        if (r && k > UINT64_MAX / r) return WT_ERR_OVERFLOW;
+        if (sum > UINT64_MAX - r * k) return WT_ERR_OVERFLOW;
+        sum += r * k;
+    }
+    *total = sum;
+    return WT_OK;
+}
+
+/* Expand branch b under permutation perm into partial keys and values:
+ * pkey = sum_f ((start_f + t_f) * mult_f) << shift_f. */
+static size_t expand(const wt_branch_store *st, int64_t b, const int32_t *perm,
+                     const int64_t *start, const int64_t *mult, int logN,
+                     uint64_t *pkey, double *pval)
+{
+    const int d = st->d;
+    const int32_t *sc = st->bscale + b * d;
+    const int sA = sc[st->banchor[b]];
+    const long nA = 1L << (st->log2n - sA);
+    const int32_t *tr = st->trans + st->bstart[b] * d;
+    const double *v = st->vals + st->bstart[b];
+    const int64_t cnt = st->bcount[b];
+    int shift[WT_MAX_ORDER], cpos[WT_MAX_ORDER];
+    long lift[WT_MAX_ORDER], mask[WT_MAX_ORDER];
+    for (int f = 0; f < d; ++f) {
+        cpos[f] = perm[f];
+        shift[f] = logN * (d - 1 - f);
+        lift[f] = 1L << (sA - sc[cpos[f]]);
+        mask[f] = (1L << (st->log2n - sc[cpos[f]])) - 1;
+    }
+    size_t o = 0;
+    for (long u = 0; u < nA; ++u)
+        for (int64_t e = 0; e < cnt; ++e) {
+            uint64_t key = 0;
+            for (int f = 0; f < d; ++f) {
+                const long t = (tr[e * d + cpos[f]] + u * lift[f]) & mask[f];
+                key += (uint64_t)((start[f] + t) * mult[f]) << shift[f];
+            }
+            pkey[o] = key;
+            pval[o++] = v[e];
+        }
+    return o;
+}
+
+int wt_emit(const wt_branch_store *st, const wt_combos *cb, int logN, uint64_t *keys, double *vals)
+{
+    const int d = st->d;
+    static const int64_t ones[WT_MAX_ORDER] = {1, 1, 1, 1};
+    size_t pos = 0, colcap = 0;
+    uint64_t *ck = NULL;
+    double *cv = NULL;
+    for (size_t c = 0; c < cb->ncombo; ++c) {
+        /* A combination whose column branch is empty contributes nothing (and
+         * has no room reserved for its row part). */
+        if (cb->cbranch[c] >= 0 && branch_size(st, cb->cbranch[c]) == 0) continue;
+        const size_t r0 = pos;
+        pos += expand(st, cb->rbranch[c], cb->rperm + c * d, cb->rstart + c * d,
+                      cb->mult + c * d, logN, keys + pos, vals + pos);
+        if (cb->cbranch[c] < 0) continue;
+        /* Column part: expand once, then take the outer sum of keys and the
+         * outer product of values (separability). */
+        const size_t nc = branch_size(st, cb->cbranch[c]);
+        if (nc > colcap) {
+            free(ck); free(cv);
+            ck = malloc(nc * sizeof(uint64_t));
+            cv = malloc(nc * sizeof(double));
+            if (!ck || !cv) { free(ck); free(cv); return WT_ERR_NOMEM; }
+            colcap = nc;
+        }
+        expand(st, cb->cbranch[c], cb->cperm + c * d, cb->cstart + c * d, ones, logN, ck, cv);
+        const size_t nr = pos - r0;
+        /* Write back to front so the row entries are read before being overwritten. */
+        for (size_t r = nr; r-- > 0;) {
+            const uint64_t rk = keys[r0 + r];
+            const double rv = vals[r0 + r];
+            uint64_t *kd = keys + r0 + r * nc;
+            double *vd = vals + r0 + r * nc;
+            for (size_t k = 0; k < nc; ++k) {
+                kd[k] = rk + ck[k];
+                vd[k] = rv * cv[k];
+            }
+        }
+        pos = r0 + nr * nc;
+    }
+    free(ck);
+    free(cv);
+    return WT_OK;
+}

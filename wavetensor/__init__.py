@@ -5,14 +5,22 @@ See ``SPEC.md`` (section 3) for the public API contract.
 from wavetensor._version import __version__
 from wavetensor._families import Family, canonical, families, get_family
 from wavetensor._transforms import basis_matrix, forward, inverse
+from wavetensor._config import MemoryBudgetError, get_memory_budget, set_memory_budget
+from wavetensor._tensor import BindingTensor, binding_tensor, product_integral
 
 __all__ = [
     "__version__",
+    "BindingTensor",
     "Family",
+    "MemoryBudgetError",
     "basis_matrix",
+    "binding_tensor",
     "canonical",
     "families",
     "forward",
     "get_family",
+    "get_memory_budget",
     "inverse",
+    "product_integral",
+    "set_memory_budget",
 ]

@@ -1,1 +1,119 @@
-def placeholder(): pass
+"""Cython bindings of the binding-coefficient kernels (csrc/wt_binding.c, wt_sort.c).
+
+wavetensor._engine prepares every array (types, contiguity, shapes) before
+calling; these functions release the GIL around the C work.
+"""
+cimport cython
+import numpy as np
+from libc.stdint cimport int32_t, int64_t, uint64_t
+from libc.string cimport memcpy
+from wavetensor cimport _ckernels as ck
+from wavetensor._status cimport check_status
+
+
+@cython.boundscheck(False)
+def compute_branch(const double[:, ::1] protos, const int[::1] scale, const int64_t[::1] sup_lo,
+                   const int64_t[::1] sup_len, int anchor, const int64_t[:, ::1] st_off,
+                   const double[::1] st_w, long st_radius, double factor, double drop):
+    """One branch: returns (trans (count, d) int32, vals, computed, max_dropped, sumsq_dropped, ops)."""
+    cdef ck.wt_branch_spec spec
+    cdef ck.wt_branch_result res
+    cdef int st
+    cdef long dummy_off = 0
+    spec.d = protos.shape[0]
+    spec.n = protos.shape[1]
+    spec.protos = &protos[0, 0]
+    spec.scale = &scale[0]
+    spec.sup_lo = <const long *> &sup_lo[0]
+    spec.sup_len = <const long *> &sup_len[0]
+    spec.anchor = anchor
+    spec.nstencil = st_w.shape[0]
+    spec.st_off = <const long *> &st_off[0, 0] if st_off.shape[1] > 0 else &dummy_off
+    spec.st_w = &st_w[0]
+    spec.st_radius = st_radius
+    spec.factor = factor
+    spec.drop = drop
+    with nogil:
+        st = ck.wt_branch_compute(&spec, &res)
+    check_status(st, "branch computation")
+    trans = np.empty((res.count, spec.d), dtype=np.int32)
+    vals = np.empty(res.count, dtype=np.float64)
+    cdef int32_t[:, ::1] tv = trans
+    cdef double[::1] vv = vals
+    if res.count:
+        memcpy(&tv[0, 0], res.trans, res.count * spec.d * sizeof(int32_t))
+        memcpy(&vv[0], res.vals, res.count * sizeof(double))
+    ck.wt_branch_free(&res)
+    return trans, vals, res.computed, res.max_dropped, res.sumsq_dropped, res.ops
+
+
+cdef void _fill(ck.wt_branch_store *store, ck.wt_combos *cb, int d, int log2n,
+                const int64_t[::1] bstart, const int64_t[::1] bcount, const int32_t[:, ::1] bscale,
+                const int32_t[::1] banchor, const int32_t[:, ::1] trans, const double[::1] vals,
+                const int64_t[::1] rbranch, const int32_t[:, ::1] rperm,
+                const int64_t[::1] cbranch, const int32_t[:, ::1] cperm,
+                const int64_t[:, ::1] rstart, const int64_t[:, ::1] mult,
+                const int64_t[:, ::1] cstart) noexcept:
+    store.d = d
+    store.log2n = log2n
+    store.bstart = &bstart[0]
+    store.bcount = &bcount[0]
+    store.bscale = &bscale[0, 0]
+    store.banchor = &banchor[0]
+    store.trans = &trans[0, 0] if trans.shape[0] else NULL
+    store.vals = &vals[0] if vals.shape[0] else NULL
+    cb.ncombo = rbranch.shape[0]
+    cb.rbranch = &rbranch[0]
+    cb.rperm = &rperm[0, 0]
+    cb.cbranch = &cbranch[0]
+    cb.cperm = &cperm[0, 0]
+    cb.rstart = &rstart[0, 0]
+    cb.mult = &mult[0, 0]
+    cb.cstart = &cstart[0, 0]
+
+
+def emit(int d, int log2n, int logN, bint sort, bstart, bcount, bscale, banchor, trans, vals,
+         rbranch, rperm, cbranch, cperm, rstart, mult, cstart, uint64_t limit):
+    """Expand combinations into a sorted COO tensor; returns (coords (d, nnz) int64, data)."""
+    cdef ck.wt_branch_store store
+    cdef ck.wt_combos cb
+    cdef uint64_t total = 0
+    cdef int st
+    if len(rbranch) == 0:
+        return np.empty((d, 0), dtype=np.int64), np.empty(0, dtype=np.float64)
+    _fill(&store, &cb, d, log2n, bstart, bcount, bscale, banchor, trans, vals,
+          rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
+    st = ck.wt_emit_count(&store, &cb, &total)
+    check_status(st, "tensor emission")
+    if total > limit:
+        raise MemoryError(f"{total} entries exceed the limit {limit}")
+    keys = np.empty(total, dtype=np.uint64)
+    data = np.empty(total, dtype=np.float64)
+    coords = np.empty((d, total), dtype=np.int64)
+    cdef uint64_t[::1] kv = keys
+    cdef double[::1] dv = data
+    cdef int64_t[:, ::1] cv = coords
+    if total == 0:
+        return coords, data
+    with nogil:
+        st = ck.wt_emit(&store, &cb, logN, &kv[0], &dv[0])
+        if st == 0 and sort:
+            st = ck.wt_sort_pairs(&kv[0], &dv[0], total, logN * d)
+        if st == 0:
+            ck.wt_decode_keys(&kv[0], total, d, logN, &cv[0, 0])
+    check_status(st, "tensor emission")
+    return coords, data
+
+
+def count_entries(int d, int log2n, bstart, bcount, bscale, banchor, trans, vals,
+                  rbranch, rperm, cbranch, cperm, rstart, mult, cstart):
+    """Number of tensor entries the combinations expand to."""
+    cdef ck.wt_branch_store store
+    cdef ck.wt_combos cb
+    cdef uint64_t total = 0
+    if len(rbranch) == 0:
+        return 0
+    _fill(&store, &cb, d, log2n, bstart, bcount, bscale, banchor, trans, vals,
+          rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
+    check_status(ck.wt_emit_count(&store, &cb, &total), "tensor emission")
+    return int(total)

@@ -27,3 +27,54 @@ cdef extern from "wt_dwt.h" nogil:
     int wt_idwt1_f(const float *inp, float *out, size_t batch, size_t n, const double *lo, const double *hi, size_t flen, int levels) noexcept
     int wt_dwt2_f(const float *inp, float *out, size_t batch, size_t n, const double *lo, const double *hi, size_t flen, int levels, int layout) noexcept
     int wt_idwt2_f(const float *inp, float *out, size_t batch, size_t n, const double *lo, const double *hi, size_t flen, int levels, int layout) noexcept
+
+from libc.stdint cimport int32_t, int64_t, uint64_t
+
+cdef extern from "wt_binding.h" nogil:
+    int WT_MAX_ORDER
+    ctypedef struct wt_branch_spec:
+        int d
+        size_t n
+        const double *protos
+        const int *scale
+        const long *sup_lo
+        const long *sup_len
+        int anchor
+        size_t nstencil
+        const long *st_off
+        const double *st_w
+        long st_radius
+        double factor
+        double drop
+    ctypedef struct wt_branch_result:
+        size_t count
+        int32_t *trans
+        double *vals
+        size_t computed
+        double max_dropped
+        double sumsq_dropped
+        uint64_t ops
+    ctypedef struct wt_branch_store:
+        int d
+        int log2n
+        const int64_t *bstart
+        const int64_t *bcount
+        const int32_t *bscale
+        const int32_t *banchor
+        const int32_t *trans
+        const double *vals
+    ctypedef struct wt_combos:
+        size_t ncombo
+        const int64_t *rbranch
+        const int32_t *rperm
+        const int64_t *cbranch
+        const int32_t *cperm
+        const int64_t *rstart
+        const int64_t *mult
+        const int64_t *cstart
+    int wt_branch_compute(const wt_branch_spec *spec, wt_branch_result *res) noexcept
+    void wt_branch_free(wt_branch_result *res) noexcept
+    int wt_emit_count(const wt_branch_store *store, const wt_combos *combos, uint64_t *total) noexcept
+    int wt_emit(const wt_branch_store *store, const wt_combos *combos, int logN, uint64_t *keys, double *vals) noexcept
+    int wt_sort_pairs(uint64_t *keys, double *vals, size_t count, int bits) noexcept
+    void wt_decode_keys(const uint64_t *keys, size_t count, int d, int logN, int64_t *coords) noexcept

@@ -13,6 +13,8 @@ endforeach
 
 py.install_sources(
   ['__init__.py', '__main__.py', '_version.py', '_families.py', '_filter_data.py',
-   '_validation.py', '_transforms.py', '_cli.py',
+   '_validation.py', '_transforms.py', '_cli.py', '_cmd_families.py',
+   '_connection.py', '_blocks.py', '_engine.py', '_tensor.py', '_quadrature.py', '_config.py',
+   '_envmap.py',
    '_ckernels.pxd', '_status.pxd'],
   subdir: 'wavetensor')

@@ -1,0 +1,92 @@
+/* Branch computation and tensor emission for n-product binding coefficients.
+ *
+ * A *branch* is the set of nonzero products  sum_x prod_q g_q[x - t_q 2^{s_q}]
+ * (or, in continuous mode, the same sum weighted by a connection-coefficient
+ * stencil) of d 1-D prototype functions, with the coarsest one (the anchor)
+ * held at translation 0.  Every other entry of the tensor is a periodic shift
+ * of a branch entry by a multiple of the anchor's step (wavelet sliding).
+ *
+ * An *emission* expands branches into tensor entries for a list of block
+ * combinations.  Each factor's global index is
+ *     index_f = (rstart_f + t_row) * mult_f + cstart_f + t_col
+ * which covers 1-D (no column part), 2-D nonstandard and 2-D standard layouts.
+ * Keys are  sum_f index_f << (logN * (d-1-f)), so sorting keys sorts the
+ * entries lexicographically.
+ */
+#ifndef WT_BINDING_H
+#define WT_BINDING_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define WT_MAX_ORDER 4
+
+typedef struct {
+    int d;                     /* number of functions, 2..WT_MAX_ORDER */
+    size_t n;                  /* grid size, a power of two */
+    const double *protos;      /* d x n prototype rows (translation 0) */
+    const int *scale;          /* translation step of function q is 2^scale[q] */
+    const long *sup_lo;        /* support of prototype q: [sup_lo, sup_lo + sup_len) mod n */
+    const long *sup_len;
+    int anchor;                /* the coarsest function, held at translation 0 */
+    size_t nstencil;           /* number of stencil terms (1 in discrete mode) */
+    const long *st_off;        /* nstencil x (d-1) offsets of functions 1..d-1 w.r.t. 0 */
+    const double *st_w;        /* nstencil weights */
+    long st_radius;            /* max |offset| in the stencil */
+    double factor;             /* overall factor applied to every entry */
+    double drop;               /* entries with |value| <= drop are not kept */
+} wt_branch_spec;
+
+typedef struct {
+    size_t count;              /* entries kept */
+    int32_t *trans;            /* count x d translations (anchor's is 0) */
+    double *vals;              /* count values */
+    size_t computed;           /* candidate entries evaluated */
+    double max_dropped;        /* largest |value| not kept */
+    double sumsq_dropped;      /* sum of squares of values not kept */
+    uint64_t ops;              /* multiply-adds performed */
+} wt_branch_result;
+
+int wt_branch_compute(const wt_branch_spec *spec, wt_branch_result *res);
+void wt_branch_free(wt_branch_result *res);
+
+/* Branch store: branch b has entries [bstart[b], bstart[b] + bcount[b]) in
+ * trans (entries x d) and vals; bscale[b*d + c] is the scale of canonical
+ * function c and banchor[b] its anchor. */
+typedef struct {
+    int d;
+    int log2n;                 /* grid size n = 2^log2n (1-D) */
+    const int64_t *bstart;
+    const int64_t *bcount;
+    const int32_t *bscale;
+    const int32_t *banchor;
+    const int32_t *trans;
+    const double *vals;
+} wt_branch_store;
+
+/* Combination c: row branch rbranch[c] with factor->canonical map rperm[c*d+f];
+ * column branch cbranch[c] (-1: none) with cperm; per factor rstart, mult,
+ * cstart (c*d + f). */
+typedef struct {
+    size_t ncombo;
+    const int64_t *rbranch;
+    const int32_t *rperm;
+    const int64_t *cbranch;
+    const int32_t *cperm;
+    const int64_t *rstart;
+    const int64_t *mult;
+    const int64_t *cstart;
+} wt_combos;
+
+/* Number of tensor entries the combinations expand to. */
+int wt_emit_count(const wt_branch_store *store, const wt_combos *combos, uint64_t *total);
+/* Expand into keys/vals (room for the count above); logN = log2 of the axis size. */
+int wt_emit(const wt_branch_store *store, const wt_combos *combos, int logN,
+            uint64_t *keys, double *vals);
+
+/* Sort (keys, vals) by key (LSD radix over the low `bits` bits), then
+ * decode keys into coords (d x count, int64). */
+int wt_sort_pairs(uint64_t *keys, double *vals, size_t count, int bits);
+void wt_decode_keys(const uint64_t *keys, size_t count, int d, int logN, int64_t *coords);
+
+#endif

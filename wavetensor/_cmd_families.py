@@ -1,0 +1,89 @@
+"""``wavetensor families``: the supported wavelet families and how orthonormal they are."""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from wavetensor._cli import CommandError, add_json_flag, print_json
+from wavetensor._families import canonical, families, get_family
+from wavetensor._transforms import basis_matrix
+
+NAME = "families"
+DEFAULT_N = 64
+MAX_N = 2048
+
+
+def _grid_size(text):
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if n < 2 or n & (n - 1) or n > MAX_N:
+        raise argparse.ArgumentTypeError(f"{n} is not a power of two between 2 and {MAX_N}")
+    return n
+
+
+def register(subparsers):
+    parser = subparsers.add_parser(
+        NAME, help="list the supported wavelet families",
+        description="List the supported orthogonal wavelet families with their aliases, filter "
+                    "length, vanishing moments and orthonormality defect max|W W^T - I| of "
+                    "the periodized DWT matrix: measured now on the shipped (repaired) filters, "
+                    "and as recorded for PyWavelets' published filter table (n = 64).")
+    parser.add_argument("names", nargs="*", metavar="FAMILY",
+                        help="families or aliases to show (default: all)")
+    parser.add_argument("--n", type=_grid_size, default=DEFAULT_N, metavar="N",
+                        help=f"grid size of the measured defect (power of two, default "
+                             f"{DEFAULT_N})")
+    add_json_flag(parser)
+    parser.set_defaults(func=run)
+    return parser
+
+
+def measured_defect(name, n=DEFAULT_N):
+    """max|W Wᵀ − I| of the n × n full-depth basis matrix, measured now."""
+    W = basis_matrix(name, n)
+    return float(np.abs(W @ W.T - np.eye(n)).max())
+
+
+def rows(names=(), n=DEFAULT_N):
+    """One dict per family: the data that ``wavetensor families`` prints."""
+    if names:
+        try:
+            selected = list(dict.fromkeys(canonical(name) for name in names))
+        except (ValueError, TypeError) as exc:
+            raise CommandError(str(exc)) from None
+    else:
+        selected = families()
+    out = []
+    for name in selected:
+        fam = get_family(name)
+        out.append({
+            "name": fam.name,
+            "aliases": list(fam.aliases),
+            "filter_length": fam.filter_length,
+            "vanishing_moments": fam.vanishing_moments,
+            "defect": measured_defect(fam.name, n),
+            "published_defect": fam.published_defect,
+        })
+    return out
+
+
+def run(args):
+    table = rows(args.names, args.n)
+    if args.json:
+        print_json({"n": args.n, "published_n": DEFAULT_N, "families": table})
+        return 0
+    header = ("family", "aliases", "length", "vanishing", f"defect (n={args.n})",
+              f"published (n={DEFAULT_N})")
+    body = [(r["name"], ",".join(r["aliases"]) or "-", str(r["filter_length"]),
+             str(r["vanishing_moments"]), f"{r['defect']:.1e}", f"{r['published_defect']:.1e}")
+            for r in table]
+    widths = [max(len(row[i]) for row in [header, *body]) for i in range(len(header))]
+    for k, row in enumerate([header, *body]):
+        print("  ".join(cell.ljust(w) if i < 2 else cell.rjust(w)
+                        for i, (cell, w) in enumerate(zip(row, widths))).rstrip())
+        if k == 0:
+            print("  ".join("-" * w for w in widths))
+    return 0

@@ -1,0 +1,629 @@
+"""Environment maps: cube-map convention, solid angles, image I/O and procedural built-ins.
+
+Cube-map convention (used by every relighting module)
+-----------------------------------------------------
+World space is right-handed with **+Y up**.  A cube map is an array of shape
+``(6, n, n)`` (or ``(6, n, n, C)`` for C colour channels) indexed ``[f, r, c]``:
+
+* ``f`` is the face, in the order ``+X, -X, +Y, -Y, +Z, -Z`` (:data:`FACE_NAMES`);
+* ``r`` is the row (top to bottom) and ``c`` the column (left to right) of the face image
+  as seen **from the centre of the cube** looking along the face axis, not mirrored.
+
+Pixel centres sit at the face coordinates
+
+    u = 2 (c + 0.5) / n - 1,     v = 2 (r + 0.5) / n - 1       (both in (-1, 1))
+
+and the (unnormalised) direction of pixel ``(f, r, c)`` is ``forward_f + u right_f + v down_f``:
+
+====  ==============  =================
+face  direction       seen from inside
+====  ==============  =================
++X    ( 1, -v,  u)    right = +Z
+-X    (-1, -v, -u)    right = -Z
++Y    (-u,  1,  v)    right = -X, down = +Z
+-Y    (-u, -1, -v)    right = -X, down = -Z
++Z    (-u, -v,  1)    right = -X
+-Z    ( u, -v, -1)    right = +X
+====  ==============  =================
+
+Each face's (right, down, forward) is a right-handed frame, so every face image looks like
+a photograph taken from the centre.  :func:`cube_directions` returns these directions
+normalised.
+
+The horizontal **cube cross** (4:3, face side s) unfolds the cube seamlessly in the same
+sense::
+
+          [+Y]
+    [+X] [+Z] [-X] [-Z]
+          [-Y]
+
+The **lat-long** (equirectangular, 2:1) convention is OpenEXR's: with
+``s = (col + 0.5) / W`` and ``t = (row + 0.5) / H``, longitude ``phi = pi (1 - 2 s)``,
+latitude ``theta = pi (0.5 - t)`` and direction
+``(sin phi cos theta, sin theta, cos phi cos theta)``: the centre column looks along +Z, the
+top row is +Y, and left-to-right runs +X, +Z, -X, as in the cross.  A panorama read as a
+lat-long map and the same panorama read as a cross therefore give the same cube map.
+
+Radiance is linear (scene-referred).  8-bit inputs (PNG, JPEG) are decoded from sRGB.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from wavetensor._validation import log2_exact
+
+__all__ = [
+    "FACE_NAMES",
+    "cube_directions",
+    "cube_solid_angles",
+    "direction_to_cube",
+    "sample_cube",
+    "resample_envmap",
+    "read_envmap",
+    "read_image",
+    "write_image",
+    "write_latlong",
+    "cube_to_latlong",
+    "cube_to_cross",
+    "latlong_directions",
+    "sky_envmap",
+    "sun_envmap",
+    "constant_envmap",
+    "load_envmap",
+    "srgb_to_linear",
+    "linear_to_srgb",
+    "tonemap",
+]
+
+FACE_NAMES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
+
+# (forward, right, down) of every face, see the module docstring.
+_FORWARD = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+_RIGHT = np.array([[0, 0, 1], [0, 0, -1], [-1, 0, 0], [-1, 0, 0], [-1, 0, 0], [1, 0, 0]], float)
+_DOWN = np.array([[0, -1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1], [0, -1, 0], [0, -1, 0]], float)
+
+# Position (block row, block column) of every face in the 4x3 horizontal cross.
+_CROSS_BLOCKS = ((1, 0), (1, 2), (0, 1), (2, 1), (1, 1), (1, 3))
+
+_LDR_EXT = (".png", ".jpg", ".jpeg")
+_HDR_EXT = (".exr", ".hdr")
+_READ_EXT = _HDR_EXT + _LDR_EXT
+_MAX_SUPERSAMPLE = 8
+
+
+# ---------------------------------------------------------------------------------------------
+# geometry
+# ---------------------------------------------------------------------------------------------
+def _check_n(n, what="n"):
+    log2_exact(n, what)
+    return int(n)
+
+
+def _pixel_coords(n, ss=1):
+    """Face coordinates of the ss x ss sub-pixel sample centres, shape (n*ss,)."""
+    return 2.0 * (np.arange(n * ss) + 0.5) / (n * ss) - 1.0
+
+
+def _face_dirs(f, u, v):
+    """Unnormalised directions of face f at face coordinates u (cols) and v (rows)."""
+    return (_FORWARD[f] + u[..., None] * _RIGHT[f] + v[..., None] * _DOWN[f])
+
+
+def cube_directions(n):
+    """Unit direction of every cube-map pixel centre.
+
+    Parameters
+    ----------
+    n : int
+        Face side, a power of two >= 2.
+
+    Returns
+    -------
+    ndarray, shape (6, n, n, 3), float64
+        ``d[f, r, c]`` is the direction of pixel ``(f, r, c)`` (see the module docstring).
+    """
+    n = _check_n(n)
+    t = _pixel_coords(n)
+    v, u = np.meshgrid(t, t, indexing="ij")
+    d = np.stack([_face_dirs(f, u, v) for f in range(6)])
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def _corner_area(x, y):
+    return np.arctan2(x * y, np.sqrt(x * x + y * y + 1.0))
+
+
+def cube_solid_angles(n):
+    """Exact solid angle of every cube-map pixel, shape (6, n, n); the total is 4 pi.
+
+    Uses the closed form for the solid angle subtended by the rectangle [0, x] x [0, y] on the
+    plane at unit distance, ``atan2(x y, sqrt(x^2 + y^2 + 1))``, combined over the four corners.
+    """
+    n = _check_n(n)
+    e = 2.0 * np.arange(n + 1) / n - 1.0
+    A = _corner_area(e[:, None], e[None, :])
+    face = A[1:, 1:] - A[:-1, 1:] - A[1:, :-1] + A[:-1, :-1]
+    return np.broadcast_to(face, (6, n, n)).copy()
+
+
+def direction_to_cube(d):
+    """Face index and face coordinates (u, v) in [-1, 1] of directions d (..., 3)."""
+    d = np.asarray(d, dtype=np.float64)
+    a = np.abs(d)
+    axis = np.argmax(a, axis=-1)
+    comp = np.take_along_axis(d, axis[..., None], axis=-1)[..., 0]
+    face = 2 * axis + (comp < 0)
+    fwd = np.abs(comp)
+    fwd = np.where(fwd > 0, fwd, 1.0)
+    u = np.einsum("...k,...k->...", d, _RIGHT[face]) / fwd
+    v = np.einsum("...k,...k->...", d, _DOWN[face]) / fwd
+    return face, np.clip(u, -1.0, 1.0), np.clip(v, -1.0, 1.0)
+
+
+def latlong_directions(height):
+    """Unit directions of the pixel centres of a (height, 2*height) lat-long image."""
+    H, W = int(height), 2 * int(height)
+    s = (np.arange(W) + 0.5) / W
+    t = (np.arange(H) + 0.5) / H
+    phi = np.pi * (1.0 - 2.0 * s)[None, :]
+    theta = np.pi * (0.5 - t)[:, None]
+    return np.stack(np.broadcast_arrays(np.sin(phi) * np.cos(theta), np.sin(theta),
+                                        np.cos(phi) * np.cos(theta)), axis=-1)
+
+
+# ---------------------------------------------------------------------------------------------
+# bilinear lookups
+# ---------------------------------------------------------------------------------------------
+def _bilinear(img, row, col, wrap_cols=False):
+    """Bilinear lookup in img (H, W, C) at continuous pixel coordinates (centres at integers)."""
+    H, W = img.shape[:2]
+    row = np.clip(row, 0.0, H - 1.0)
+    r0 = np.clip(np.floor(row).astype(np.int64), 0, max(H - 2, 0))
+    fr = (row - r0)[..., None]
+    r1 = np.minimum(r0 + 1, H - 1)
+    if wrap_cols:
+        c0f = np.floor(col)
+        fc = (col - c0f)[..., None]
+        c0 = c0f.astype(np.int64) % W
+        c1 = (c0 + 1) % W
+    else:
+        col = np.clip(col, 0.0, W - 1.0)
+        c0 = np.clip(np.floor(col).astype(np.int64), 0, max(W - 2, 0))
+        fc = (col - c0)[..., None]
+        c1 = np.minimum(c0 + 1, W - 1)
+    top = img[r0, c0] * (1 - fc) + img[r0, c1] * fc
+    bot = img[r1, c0] * (1 - fc) + img[r1, c1] * fc
+    return top * (1 - fr) + bot * fr
+
+
+def _lookup_latlong(img, d):
+    H, W = img.shape[:2]
+    phi = np.arctan2(d[..., 0], d[..., 2])
+    theta = np.arcsin(np.clip(d[..., 1] / np.linalg.norm(d, axis=-1), -1.0, 1.0))
+    col = (1.0 - phi / np.pi) / 2.0 * W - 0.5
+    row = (0.5 - theta / np.pi) * H - 0.5
+    return _bilinear(img, row, col, wrap_cols=True)
+
+
+def _cross_faces(img):
+    """Split a 4:3 horizontal cross (3s, 4s, C) into a face stack (6, s, s, C)."""
+    s = img.shape[0] // 3
+    return np.stack([img[br * s:(br + 1) * s, bc * s:(bc + 1) * s] for br, bc in _CROSS_BLOCKS])
+
+
+def _lookup_faces(faces, d):
+    """Bilinear lookup in a face stack (6, s, s, C) (clamped inside each face)."""
+    s = faces.shape[1]
+    face, u, v = direction_to_cube(d)
+    col = (u + 1.0) * s / 2.0 - 0.5
+    row = (v + 1.0) * s / 2.0 - 0.5
+    out = np.empty(face.shape + faces.shape[3:], dtype=np.float64)
+    for f in range(6):
+        m = face == f
+        if np.any(m):
+            out[m] = _bilinear(faces[f], row[m], col[m])
+    return out
+
+
+def _padded_cube(cube):
+    """Cube map (6, n, n, C) padded by one pixel per side with values from the adjacent faces."""
+    n = cube.shape[1]
+    pad = np.empty((6, n + 2, n + 2) + cube.shape[3:], dtype=np.float64)
+    pad[:, 1:-1, 1:-1] = cube
+    t = 2.0 * (np.arange(-1, n + 1) + 0.5) / n - 1.0
+    v, u = np.meshgrid(t, t, indexing="ij")
+    border = np.ones((n + 2, n + 2), bool)
+    border[1:-1, 1:-1] = False
+    for f in range(6):
+        d = _face_dirs(f, u[border], v[border])
+        pad[f][border] = _lookup_faces(cube, d)
+    return pad
+
+
+def sample_cube(cube, d):
+    """Bilinear (seamless across face edges) lookup of a cube map at directions d (..., 3).
+
+    Parameters
+    ----------
+    cube : array_like, shape (6, n, n) or (6, n, n, C)
+    d : array_like, shape (..., 3)
+        Directions (need not be normalised).
+
+    Returns
+    -------
+    ndarray, shape d.shape[:-1] (+ (C,))
+    """
+    cube = np.asarray(cube, dtype=np.float64)
+    scalar = cube.ndim == 3
+    if scalar:
+        cube = cube[..., None]
+    if cube.ndim != 4 or cube.shape[0] != 6 or cube.shape[1] != cube.shape[2]:
+        raise ValueError(f"cube must have shape (6, n, n) or (6, n, n, C), got {cube.shape}")
+    n = cube.shape[1]
+    pad = _padded_cube(cube)
+    face, u, v = direction_to_cube(np.asarray(d, dtype=np.float64))
+    col = (u + 1.0) * n / 2.0 + 0.5      # padded coordinates
+    row = (v + 1.0) * n / 2.0 + 0.5
+    out = np.empty(face.shape + cube.shape[3:], dtype=np.float64)
+    for f in range(6):
+        m = face == f
+        if np.any(m):
+            out[m] = _bilinear(pad[f], row[m], col[m])
+    return out[..., 0] if scalar else out
+
+
+def _integrate_cube(fn, n, ss, channels):
+    """Solid-angle-weighted average of fn(directions) over ss x ss sub-samples of every pixel."""
+    t = _pixel_coords(n, ss)
+    v, u = np.meshgrid(t, t, indexing="ij")
+    w = (1.0 + u * u + v * v) ** -1.5                       # d(omega) / (du dv)
+    wsum = w.reshape(n, ss, n, ss).sum(axis=(1, 3))
+    out = np.empty((6, n, n, channels), dtype=np.float64)
+    for f in range(6):
+        d = _face_dirs(f, u, v)
+        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        val = np.asarray(fn(d), dtype=np.float64).reshape(n * ss, n * ss, channels)
+        acc = (val * w[..., None]).reshape(n, ss, n, ss, channels).sum(axis=(1, 3))
+        out[f] = acc / wsum[..., None]
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# colour
+# ---------------------------------------------------------------------------------------------
+def srgb_to_linear(x):
+    """Decode sRGB-encoded values in [0, 1] to linear (IEC 61966-2-1)."""
+    x = np.asarray(x, dtype=np.float64)
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
+
+
+def linear_to_srgb(x):
+    """Encode linear values to sRGB in [0, 1] (values are clipped to [0, 1] first)."""
+    x = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1.0 / 2.4) - 0.055)
+
+
+def tonemap(rgb, method="reinhard", exposure=0.0):
+    """Map linear radiance to display values in [0, 1] (sRGB-encoded).
+
+    Parameters
+    ----------
+    rgb : array_like
+        Linear radiance.
+    method : {"reinhard", "exposure", "linear"}
+        ``"reinhard"``: x / (1 + x) after exposure; ``"exposure"``: clip(x); ``"linear"``: clip(x)
+        without the sRGB curve (for data, not display).
+    exposure : float
+        Stops: the radiance is multiplied by ``2**exposure`` first.
+    """
+    x = np.maximum(np.asarray(rgb, dtype=np.float64), 0.0) * 2.0 ** float(exposure)
+    x = np.nan_to_num(x, nan=0.0, posinf=1e30)
+    if method == "reinhard":
+        return linear_to_srgb(x / (1.0 + x))
+    if method == "exposure":
+        return linear_to_srgb(x)
+    if method == "linear":
+        return np.clip(x, 0.0, 1.0)
+    raise ValueError(f"tonemap method {method!r} is unknown; use 'reinhard', 'exposure' or 'linear'")
+
+
+# ---------------------------------------------------------------------------------------------
+# image I/O through OpenImageIO
+# ---------------------------------------------------------------------------------------------
+def _oiio():
+    try:
+        import OpenImageIO as oiio
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError("reading and writing images needs OpenImageIO "
+                          "(pip install 'wavetensor[app]' or pip install OpenImageIO)") from exc
+    return oiio
+
+
+def read_image(path, linear=None):
+    """Read an image through OpenImageIO as float64 (H, W, 3) linear RGB.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    linear : bool, optional
+        Whether the stored values are linear.  Default: float formats (EXR, HDR) are linear,
+        integer formats (PNG, JPEG) are sRGB and are decoded.
+    """
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in _READ_EXT:
+        raise ValueError(f"{path!r}: unsupported image type {ext or '(none)'}; "
+                         f"use one of {', '.join(_READ_EXT)}")
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"environment map {path!r} does not exist")
+    oiio = _oiio()
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        raise OSError(f"OpenImageIO could not open {path!r}: {oiio.geterror()}")
+    try:
+        spec = inp.spec()
+        fmt = str(spec.format)
+        pix = inp.read_image("float")
+    finally:
+        inp.close()
+    if pix is None:
+        raise OSError(f"OpenImageIO could not read {path!r}: {oiio.geterror()}")
+    pix = np.asarray(pix, dtype=np.float64)
+    if pix.ndim == 2:
+        pix = pix[..., None]
+    nch = pix.shape[2]
+    if nch in (1, 2):
+        pix = np.repeat(pix[..., :1], 3, axis=2)
+    else:
+        pix = pix[..., :3]
+    if linear is None:
+        linear = fmt in ("half", "float", "double")
+    if not linear:
+        pix = srgb_to_linear(np.clip(pix, 0.0, 1.0))
+    return np.ascontiguousarray(pix)
+
+
+def write_image(path, rgb, tonemap_method="reinhard", exposure=0.0):
+    """Write an image through OpenImageIO.
+
+    ``.exr`` and ``.hdr`` store the linear float values unchanged; ``.png`` and ``.jpg`` store
+    8-bit display values made by :func:`tonemap` (``tonemap_method``, ``exposure``).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    rgb : array_like, shape (H, W), (H, W, 3) or (H, W, 4)
+    tonemap_method : {"reinhard", "exposure", "linear"}
+    exposure : float
+        Stops applied before tone mapping (8-bit outputs only).
+    """
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    rgb = np.asarray(rgb, dtype=np.float64)
+    if rgb.ndim == 2:
+        rgb = rgb[..., None]
+    if rgb.ndim != 3 or rgb.shape[2] not in (1, 3, 4):
+        raise ValueError(f"image must have shape (H, W), (H, W, 3) or (H, W, 4), got {rgb.shape}")
+    oiio = _oiio()
+    H, W, C = rgb.shape
+    if ext in _HDR_EXT:
+        data, fmt = np.ascontiguousarray(rgb, dtype=np.float32), "float"
+    elif ext in _LDR_EXT:
+        disp = tonemap(rgb[..., :3], tonemap_method, exposure) if C >= 3 else \
+            tonemap(rgb, tonemap_method, exposure)
+        if C == 4:
+            disp = np.concatenate([disp, np.clip(rgb[..., 3:], 0, 1)], axis=2)
+        data, fmt = np.ascontiguousarray(np.round(disp * 255.0).astype(np.uint8)), "uint8"
+    else:
+        raise ValueError(f"{path!r}: unsupported output type {ext or '(none)'}; "
+                         f"use .exr or .hdr (linear float) or .png or .jpg (tone-mapped 8-bit)")
+    out = oiio.ImageOutput.create(path)
+    if out is None:
+        raise OSError(f"OpenImageIO cannot write {path!r}: {oiio.geterror()}")
+    spec = oiio.ImageSpec(W, H, C, fmt)
+    if not out.open(path, spec):
+        raise OSError(f"OpenImageIO could not create {path!r}: {out.geterror()}")
+    try:
+        if not out.write_image(data):
+            raise OSError(f"OpenImageIO could not write {path!r}: {out.geterror()}")
+    finally:
+        out.close()
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# resampling
+# ---------------------------------------------------------------------------------------------
+def _detect_layout(shape, what="image"):
+    H, W = shape[:2]
+    if W == 2 * H:
+        return "latlong"
+    if 3 * W == 4 * H:
+        return "cross"
+    raise ValueError(f"{what} is {W}x{H} (aspect {W / H:.4g}:1); supported environment maps are "
+                     f"lat-long (width = 2 x height) or a horizontal cube cross (4:3)")
+
+
+def resample_envmap(image, n, layout=None, supersample=None):
+    """Resample a lat-long or cube-cross image to a radiance cube map (6, n, n, C).
+
+    Each output pixel is the solid-angle-weighted mean of ``supersample``\\ :sup:`2` bilinear
+    lookups of the source (default: enough that every source pixel is visited, at least 2,
+    at most 8).
+
+    Parameters
+    ----------
+    image : array_like, shape (H, W) or (H, W, C)
+        Linear radiance, lat-long (W = 2H) or horizontal cross (3W = 4H).
+    n : int
+        Face side of the output, a power of two.
+    layout : {"latlong", "cross"}, optional
+        Detected from the aspect ratio when omitted.
+    supersample : int, optional
+    """
+    n = _check_n(n)
+    img = np.asarray(image, dtype=np.float64)
+    scalar = img.ndim == 2
+    if scalar:
+        img = img[..., None]
+    if img.ndim != 3:
+        raise ValueError(f"image must have shape (H, W) or (H, W, C), got {np.shape(image)}")
+    detected = _detect_layout(img.shape)
+    layout = detected if layout is None else layout
+    if layout not in ("latlong", "cross"):
+        raise ValueError(f"layout {layout!r} is unknown; use 'latlong' or 'cross'")
+    if layout != detected:
+        raise ValueError(f"layout={layout!r} does not match the {img.shape[1]}x{img.shape[0]} image "
+                         f"(its aspect ratio means {detected!r})")
+    src_face = img.shape[1] / 4.0 if layout == "latlong" else img.shape[0] / 3.0
+    if supersample is None:
+        supersample = int(min(_MAX_SUPERSAMPLE, max(2, math.ceil(src_face / n))))
+    supersample = int(supersample)
+    if supersample < 1:
+        raise ValueError(f"supersample must be >= 1, got {supersample}")
+    if layout == "latlong":
+        fn = lambda d: _lookup_latlong(img, d)  # noqa: E731
+    else:
+        faces = _cross_faces(img)
+        fn = lambda d: _lookup_faces(faces, d)  # noqa: E731
+    out = _integrate_cube(fn, n, supersample, img.shape[2])
+    return out[..., 0] if scalar else out
+
+
+def read_envmap(path, n, layout=None, supersample=None, linear=None):
+    """Read an environment map (.exr, .hdr, .png, .jpg) and resample it to a cube map.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A lat-long (2:1) or horizontal cube-cross (4:3) image; the layout is detected from the
+        aspect ratio.
+    n : int
+        Face side of the cube map, a power of two.
+    layout, supersample
+        See :func:`resample_envmap`.
+    linear : bool, optional
+        See :func:`read_image` (8-bit files are decoded from sRGB by default).
+
+    Returns
+    -------
+    ndarray, shape (6, n, n, 3), float64 linear radiance
+    """
+    n = _check_n(n)
+    img = read_image(path, linear=linear)
+    _detect_layout(img.shape, what=f"{os.fspath(path)!r}")
+    return resample_envmap(img, n, layout=layout, supersample=supersample)
+
+
+def cube_to_latlong(cube, height=None):
+    """Resample a cube map (6, n, n[, C]) to a lat-long image (height, 2*height[, C])."""
+    cube = np.asarray(cube, dtype=np.float64)
+    if cube.ndim not in (3, 4) or cube.shape[0] != 6:
+        raise ValueError(f"cube must have shape (6, n, n) or (6, n, n, C), got {cube.shape}")
+    height = 2 * cube.shape[1] if height is None else int(height)
+    return sample_cube(cube, latlong_directions(height))
+
+
+def cube_to_cross(cube, fill=0.0):
+    """Unfold a cube map (6, n, n[, C]) into a horizontal cross image (3n, 4n[, C])."""
+    cube = np.asarray(cube, dtype=np.float64)
+    n = cube.shape[1]
+    out = np.full((3 * n, 4 * n) + cube.shape[3:], fill, dtype=np.float64)
+    for f, (br, bc) in enumerate(_CROSS_BLOCKS):
+        out[br * n:(br + 1) * n, bc * n:(bc + 1) * n] = cube[f]
+    return out
+
+
+def write_latlong(path, cube, height=None, tonemap_method="reinhard", exposure=0.0):
+    """Write a lat-long preview of a cube map (EXR/HDR linear, PNG/JPEG tone-mapped)."""
+    return write_image(path, cube_to_latlong(cube, height), tonemap_method, exposure)
+
+
+# ---------------------------------------------------------------------------------------------
+# procedural environment maps
+# ---------------------------------------------------------------------------------------------
+def _unit(v):
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v)
+
+
+def _dir_from_angles(elevation_deg, azimuth_deg):
+    """Direction at an elevation above the horizon and an azimuth from +Z towards +X."""
+    e, a = np.radians(elevation_deg), np.radians(azimuth_deg)
+    return np.array([np.sin(a) * np.cos(e), np.sin(e), np.cos(a) * np.cos(e)])
+
+
+def _sky_gradient(d):
+    y = d[..., 1:2]
+    zenith = np.array([0.25, 0.42, 0.95])
+    horizon = np.array([1.00, 0.92, 0.80])
+    ground = np.array([0.22, 0.19, 0.16])
+    a = 0.5 * (1.0 + np.tanh(3.0 * (y - 0.35)))           # horizon -> zenith
+    sky = horizon + (zenith - horizon) * a
+    g = 0.5 * (1.0 + np.tanh(y / 0.12))                    # ground -> sky
+    return ground + (sky - ground) * g
+
+
+def sky_envmap(n, supersample=4):
+    """Smooth procedural sky: zenith-to-horizon gradient, dim ground and two broad soft lobes.
+
+    Returns a (6, n, n, 3) linear radiance cube map (every pixel is the solid-angle mean over
+    ``supersample``\\ :sup:`2` samples).  Band-limited: suited to smooth wavelets.
+    """
+    n = _check_n(n)
+    warm, cool = _dir_from_angles(35.0, 40.0), _dir_from_angles(15.0, -120.0)
+
+    def fn(d):
+        out = _sky_gradient(d)
+        out = out + np.array([3.0, 2.4, 1.6]) * np.exp(8.0 * (d @ warm - 1.0))[..., None]
+        out = out + np.array([0.6, 0.8, 1.2]) * np.exp(4.0 * (d @ cool - 1.0))[..., None]
+        return out
+
+    return _integrate_cube(fn, n, int(supersample), 3)
+
+
+def sun_envmap(n, supersample=8, sun_radius_deg=3.0, sun_radiance=300.0):
+    """Sharp procedural lighting: a small bright sun disc and a hard-edged rectangular softbox
+    over a dim sky.
+
+    Returns a (6, n, n, 3) linear radiance cube map; pixels on the disc or softbox edges hold
+    the exact-ish covered fraction (``supersample``\\ :sup:`2` solid-angle weighted samples).
+    """
+    n = _check_n(n)
+    sun = _dir_from_angles(40.0, 30.0)
+    box_c = _dir_from_angles(20.0, -70.0)
+    e1 = _unit(np.cross([0.0, 1.0, 0.0], box_c))
+    e2 = np.cross(box_c, e1)
+    cos_r = np.cos(np.radians(sun_radius_deg))
+
+    def fn(d):
+        out = 0.08 * _sky_gradient(d)
+        disc = (d @ sun) >= cos_r
+        out = out + sun_radiance * np.array([1.0, 0.95, 0.85]) * disc[..., None]
+        z = d @ box_c
+        zs = np.where(z > 0, z, 1.0)
+        x, y = (d @ e1) / zs, (d @ e2) / zs
+        box = (z > 0) & (np.abs(x) < 0.35) & (np.abs(y) < 0.22)
+        out = out + np.array([2.0, 2.0, 2.1]) * box[..., None]
+        return out
+
+    return _integrate_cube(fn, n, int(supersample), 3)
+
+
+def constant_envmap(n, value=1.0):
+    """Uniform environment (6, n, n, 3) of the given radiance (scalar or RGB)."""
+    n = _check_n(n)
+    return np.broadcast_to(np.asarray(value, dtype=np.float64) * np.ones(3), (6, n, n, 3)).copy()
+
+
+_BUILTINS = {"sky": sky_envmap, "sun": sun_envmap, "constant": constant_envmap}
+
+
+def load_envmap(spec, n):
+    """A built-in (``"sky"``, ``"sun"``, ``"constant"``) or a file path, as a (6, n, n, 3) map."""
+    if isinstance(spec, str) and spec in _BUILTINS:
+        return _BUILTINS[spec](n)
+    return read_envmap(spec, n)
