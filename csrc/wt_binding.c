@@ -246,47 +246,101 @@ static size_t expand(const wt_branch_store *st, int64_t b, const int32_t *perm,
     return o;
 }
 
-int wt_emit(const wt_branch_store *st, const wt_combos *cb, int logN, uint64_t *keys, double *vals)
+static int emit_one(const wt_branch_store *st, const wt_combos *cb, size_t c, int logN,
+                    uint64_t *keys, double *vals, uint64_t **ck, double **cv, size_t *colcap)
 {
     const int d = st->d;
     static const int64_t ones[WT_MAX_ORDER] = {1, 1, 1, 1};
-    size_t pos = 0, colcap = 0;
-    uint64_t *ck = NULL;
-    double *cv = NULL;
-    for (size_t c = 0; c < cb->ncombo; ++c) {
-        /* A combination whose column branch is empty contributes nothing (and
-         * has no room reserved for its row part). */
-        if (cb->cbranch[c] >= 0 && branch_size(st, cb->cbranch[c]) == 0) continue;
-        const size_t r0 = pos;
-        pos += expand(st, cb->rbranch[c], cb->rperm + c * d, cb->rstart + c * d,
-                      cb->mult + c * d, logN, keys + pos, vals + pos);
-        if (cb->cbranch[c] < 0) continue;
-        /* Column part: expand once, then take the outer sum of keys and the
-         * outer product of values (separability). */
-        const size_t nc = branch_size(st, cb->cbranch[c]);
-        if (nc > colcap) {
-            free(ck); free(cv);
-            ck = malloc(nc * sizeof(uint64_t));
-            cv = malloc(nc * sizeof(double));
-            if (!ck || !cv) { free(ck); free(cv); return WT_ERR_NOMEM; }
-            colcap = nc;
+    const size_t nr = expand(st, cb->rbranch[c], cb->rperm + c * d, cb->rstart + c * d,
+                             cb->mult + c * d, logN, keys, vals);
+    if (cb->cbranch[c] < 0) return WT_OK;
+    /* Column part: expand once, then take the outer sum of keys and the outer
+     * product of values (separability). */
+    const size_t nc = branch_size(st, cb->cbranch[c]);
+    if (nc > *colcap) {
+        free(*ck); free(*cv);
+        *ck = malloc(nc * sizeof(uint64_t));
+        *cv = malloc(nc * sizeof(double));
+        *colcap = nc;
+        if (!*ck || !*cv) { *colcap = 0; return WT_ERR_NOMEM; }
+    }
+    expand(st, cb->cbranch[c], cb->cperm + c * d, cb->cstart + c * d, ones, logN, *ck, *cv);
+    /* Back to front, so each row entry is read before its slot is overwritten. */
+    for (size_t r = nr; r-- > 0;) {
+        const uint64_t rk = keys[r];
+        const double rv = vals[r];
+        uint64_t *kd = keys + r * nc;
+        double *vd = vals + r * nc;
+        const uint64_t *cks = *ck;
+        const double *cvs = *cv;
+        for (size_t k = 0; k < nc; ++k) {
+            kd[k] = rk + cks[k];
+            vd[k] = rv * cvs[k];
         }
-        expand(st, cb->cbranch[c], cb->cperm + c * d, cb->cstart + c * d, ones, logN, ck, cv);
-        const size_t nr = pos - r0;
-        /* Write back to front so the row entries are read before being overwritten. */
-        for (size_t r = nr; r-- > 0;) {
-            const uint64_t rk = keys[r0 + r];
-            const double rv = vals[r0 + r];
-            uint64_t *kd = keys + r0 + r * nc;
-            double *vd = vals + r0 + r * nc;
-            for (size_t k = 0; k < nc; ++k) {
-                kd[k] = rk + ck[k];
-                vd[k] = rv * cv[k];
+    }
+    return WT_OK;
+}
+
+int wt_emit(const wt_branch_store *st, const wt_combos *cb, int logN, uint64_t *keys, double *vals)
+{
+    const size_t nc = cb->ncombo;
+    uint64_t *offs = malloc((nc + 1) * sizeof(uint64_t));
+    if (!offs) return WT_ERR_NOMEM;
+    offs[0] = 0;
+    for (size_t c = 0; c < nc; ++c) {
+        uint64_t r = branch_size(st, cb->rbranch[c]);
+        uint64_t k = cb->cbranch[c] >= 0 ? branch_size(st, cb->cbranch[c]) : 1;
+        offs[c + 1] = offs[c] + r * k;
+    }
+    int status = WT_OK;
+    #pragma omp parallel
+    {
+        uint64_t *ck = NULL;
+        double *cv = NULL;
+        size_t colcap = 0;
+        #pragma omp for schedule(dynamic, 4)
+        for (size_t c = 0; c < nc; ++c) {
+            /* Empty combinations have no room reserved: skip them. */
+            if (offs[c + 1] == offs[c]) continue;
+            int s2 = emit_one(st, cb, c, logN, keys + offs[c], vals + offs[c], &ck, &cv, &colcap);
+            if (s2 != WT_OK) {
+                #pragma omp atomic write
+                status = s2;
             }
         }
-        pos = r0 + nr * nc;
+        free(ck);
+        free(cv);
     }
-    free(ck);
-    free(cv);
-    return WT_OK;
+    free(offs);
+    return status;
+}
+
+size_t wt__combo_rows(const wt_branch_store *st, const wt_combos *cb, size_t c)
+{
+    return branch_size(st, cb->rbranch[c]);
+}
+
+size_t wt__combo_cols(const wt_branch_store *st, const wt_combos *cb, size_t c)
+{
+    return cb->cbranch[c] >= 0 ? branch_size(st, cb->cbranch[c]) : 1;
+}
+
+/* Row and column expansions of combination c; a combination without a column
+ * part gets a single column entry (key 0, value 1).  Returns the row count
+ * and sets *ncol (0 rows when the column part is empty). */
+size_t wt__combo_parts(const wt_branch_store *st, const wt_combos *cb, size_t c, int logN,
+                       uint64_t *rk, double *rv, uint64_t *ck, double *cv, size_t *ncol)
+{
+    static const int64_t ones[WT_MAX_ORDER] = {1, 1, 1, 1};
+    const int d = st->d;
+    if (cb->cbranch[c] >= 0) {
+        *ncol = expand(st, cb->cbranch[c], cb->cperm + c * d, cb->cstart + c * d, ones, logN, ck, cv);
+        if (*ncol == 0) return 0;
+    } else {
+        *ncol = 1;
+        ck[0] = 0;
+        cv[0] = 1.0;
+    }
+    return expand(st, cb->rbranch[c], cb->rperm + c * d, cb->rstart + c * d, cb->mult + c * d,
+                  logN, rk, rv);
 }

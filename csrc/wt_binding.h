@@ -84,9 +84,10 @@ int wt_emit_count(const wt_branch_store *store, const wt_combos *combos, uint64_
 int wt_emit(const wt_branch_store *store, const wt_combos *combos, int logN,
             uint64_t *keys, double *vals);
 
-/* Sort (keys, vals) by key (LSD radix over the low `bits` bits), then
- * decode keys into coords (d x count, int64). */
-int wt_sort_pairs(uint64_t *keys, double *vals, size_t count, int bits);
-void wt_decode_keys(const uint64_t *keys, size_t count, int d, int logN, int64_t *coords);
+/* Expand the combinations straight into lexicographically sorted COO
+ * (coords d x count int64, data); keys and vals (count each) are scratch and
+ * count must equal wt_emit_count's total. */
+int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, uint64_t *keys,
+                   double *vals, size_t count, int64_t *coords, double *data);
 
 #endif

@@ -1,4 +1,15 @@
-/* LSD radix sort of (key, value) pairs and key decoding. */
+/* Sorted emission: the tensor's entries straight into lexicographic COO order.
+ *
+ * Keys are index_0 << (logN (d-1)) | ... | index_{d-1}.  A counting pass
+ * histograms index_0 (one bucket per first index); the emission pass then
+ * scatters each entry's low key bits and value into its bucket; finally each
+ * bucket (small enough for cache) is LSD-radix sorted on the low bits and
+ * decoded into coords and data.  Both passes split the combinations the same
+ * way between threads, so each thread owns a fixed sub-range of every bucket.
+ */
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 #include <stdlib.h>
 #include <string.h>
 #include "wt_binding.h"
@@ -7,44 +18,169 @@
 #define RADIX_BITS 11
 #define RADIX_SIZE (1u << RADIX_BITS)
 
-int wt_sort_pairs(uint64_t *keys, double *vals, size_t count, int bits)
+/* LSD radix sort of n pairs on the low `bits` bits; result ends in (k, v). */
+static void lsd_sort(uint64_t *k, double *v, uint64_t *k2, double *v2, size_t n, int bits,
+                     size_t *hist)
 {
-    if (count < 2 || bits <= 0) return WT_OK;
-    uint64_t *k2 = malloc(count * sizeof(uint64_t));
-    double *v2 = malloc(count * sizeof(double));
-    size_t *hist = malloc(RADIX_SIZE * sizeof(size_t));
-    if (!k2 || !v2 || !hist) { free(k2); free(v2); free(hist); return WT_ERR_NOMEM; }
-    uint64_t *ks = keys, *kd = k2;
-    double *vs = vals, *vd = v2;
+    if (n < 2) return;
+    if (n <= 32) {             /* insertion sort for tiny buckets */
+        for (size_t i = 1; i < n; ++i) {
+            uint64_t key = k[i];
+            double val = v[i];
+            size_t j = i;
+            while (j > 0 && k[j - 1] > key) { k[j] = k[j - 1]; v[j] = v[j - 1]; --j; }
+            k[j] = key;
+            v[j] = val;
+        }
+        return;
+    }
+    uint64_t *ks = k, *kd = k2;
+    double *vs = v, *vd = v2;
     for (int shift = 0; shift < bits; shift += RADIX_BITS) {
+        const uint64_t mask = RADIX_SIZE - 1;
         memset(hist, 0, RADIX_SIZE * sizeof(size_t));
-        for (size_t i = 0; i < count; ++i) hist[(ks[i] >> shift) & (RADIX_SIZE - 1)]++;
-        /* A digit shared by every key leaves the order unchanged: skip the pass. */
-        if (hist[(ks[0] >> shift) & (RADIX_SIZE - 1)] == count) continue;
+        for (size_t i = 0; i < n; ++i) hist[(ks[i] >> shift) & mask]++;
+        if (hist[(ks[0] >> shift) & mask] == n) continue;
         size_t sum = 0;
         for (size_t b = 0; b < RADIX_SIZE; ++b) { size_t h = hist[b]; hist[b] = sum; sum += h; }
-        for (size_t i = 0; i < count; ++i) {
-            size_t o = hist[(ks[i] >> shift) & (RADIX_SIZE - 1)]++;
+        for (size_t i = 0; i < n; ++i) {
+            size_t o = hist[(ks[i] >> shift) & mask]++;
             kd[o] = ks[i];
             vd[o] = vs[i];
         }
         uint64_t *tk = ks; ks = kd; kd = tk;
         double *tv = vs; vs = vd; vd = tv;
     }
-    if (ks != keys) {
-        memcpy(keys, ks, count * sizeof(uint64_t));
-        memcpy(vals, vs, count * sizeof(double));
+    if (ks != k) {
+        memcpy(k, ks, n * sizeof(uint64_t));
+        memcpy(v, vs, n * sizeof(double));
     }
-    free(k2); free(v2); free(hist);
-    return WT_OK;
 }
 
-void wt_decode_keys(const uint64_t *keys, size_t count, int d, int logN, int64_t *coords)
+/* Expanded row and column parts of one combination (see wt_binding.c). */
+size_t wt__combo_parts(const wt_branch_store *st, const wt_combos *cb, size_t c, int logN,
+                       uint64_t *rk, double *rv, uint64_t *ck, double *cv, size_t *ncol);
+size_t wt__combo_rows(const wt_branch_store *st, const wt_combos *cb, size_t c);
+size_t wt__combo_cols(const wt_branch_store *st, const wt_combos *cb, size_t c);
+
+static int nthreads(void)
 {
-    const uint64_t mask = (logN >= 64) ? ~(uint64_t)0 : (((uint64_t)1 << logN) - 1);
-    for (int f = 0; f < d; ++f) {
-        const int shift = logN * (d - 1 - f);
-        int64_t *out = coords + (size_t)f * count;
-        for (size_t i = 0; i < count; ++i) out[i] = (int64_t)((keys[i] >> shift) & mask);
+#ifdef _OPENMP
+    return omp_get_max_threads();
+#else
+    return 1;
+#endif
+}
+
+static int thread_id(void)
+{
+#ifdef _OPENMP
+    return omp_get_thread_num();
+#else
+    return 0;
+#endif
+}
+
+int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, uint64_t *keys,
+                   double *vals, size_t count, int64_t *coords, double *data)
+{
+    const int d = st->d;
+    const int low_bits = logN * (d - 1);
+    const size_t nbucket = (size_t)1 << logN;
+    const uint64_t low_mask = low_bits >= 64 ? ~(uint64_t)0 : (((uint64_t)1 << low_bits) - 1);
+    const uint64_t idx_mask = ((uint64_t)1 << logN) - 1;
+    const int nt = nthreads();
+    const size_t ncombo = cb->ncombo;
+    size_t maxr = 1, maxc = 1;
+    for (size_t c = 0; c < ncombo; ++c) {
+        size_t r = wt__combo_rows(st, cb, c), k = wt__combo_cols(st, cb, c);
+        if (r > maxr) maxr = r;
+        if (k > maxc) maxc = k;
     }
+    size_t *hist = calloc((size_t)nt * nbucket, sizeof(size_t));   /* per-thread counts -> cursors */
+    size_t *start = calloc(nbucket + 1, sizeof(size_t));
+    if (!hist || !start) { free(hist); free(start); return WT_ERR_NOMEM; }
+    int status = WT_OK;
+    for (int pass = 0; pass < 2; ++pass) {
+        #pragma omp parallel num_threads(nt)
+        {
+            const int me = thread_id();
+            size_t *h = hist + (size_t)me * nbucket;
+            uint64_t *rk = malloc(maxr * sizeof(uint64_t)), *ck = malloc(maxc * sizeof(uint64_t));
+            double *rv = malloc(maxr * sizeof(double)), *cv = malloc(maxc * sizeof(double));
+            if (!rk || !ck || !rv || !cv) {
+                #pragma omp atomic write
+                status = WT_ERR_NOMEM;
+            } else {
+                #pragma omp for schedule(static)
+                for (size_t c = 0; c < ncombo; ++c) {
+                    size_t nc = 0;
+                    const size_t nr = wt__combo_parts(st, cb, c, logN, rk, rv, ck, cv, &nc);
+                    for (size_t r = 0; r < nr; ++r) {
+                        const uint64_t a = rk[r];
+                        const double av = rv[r];
+                        if (pass == 0) {
+                            for (size_t k = 0; k < nc; ++k) h[(a + ck[k]) >> low_bits]++;
+                        } else {
+                            for (size_t k = 0; k < nc; ++k) {
+                                const uint64_t key = a + ck[k];
+                                const size_t o = h[key >> low_bits]++;
+                                keys[o] = key & low_mask;
+                                vals[o] = av * cv[k];
+                            }
+                        }
+                    }
+                }
+            }
+            free(rk); free(ck); free(rv); free(cv);
+        }
+        if (status != WT_OK) break;
+        if (pass == 0) {
+            /* Bucket b, thread t starts at start[b] + sum_{t' < t} count[t'][b]. */
+            size_t pos = 0;
+            for (size_t b = 0; b < nbucket; ++b) {
+                start[b] = pos;
+                for (int t = 0; t < nt; ++t) {
+                    size_t cnt = hist[(size_t)t * nbucket + b];
+                    hist[(size_t)t * nbucket + b] = pos;
+                    pos += cnt;
+                }
+            }
+            start[nbucket] = pos;
+            if (pos != count) { status = WT_ERR_BLOCK; break; }
+        }
+    }
+    free(hist);
+    if (status != WT_OK) { free(start); return status; }
+    size_t maxb = 1;
+    for (size_t b = 0; b < nbucket; ++b)
+        if (start[b + 1] - start[b] > maxb) maxb = start[b + 1] - start[b];
+    #pragma omp parallel num_threads(nt)
+    {
+        size_t *rh = malloc(RADIX_SIZE * sizeof(size_t));
+        uint64_t *sk = malloc(maxb * sizeof(uint64_t));
+        double *sv = malloc(maxb * sizeof(double));
+        if (!rh || !sk || !sv) {
+            #pragma omp atomic write
+            status = WT_ERR_NOMEM;
+        } else {
+            #pragma omp for schedule(dynamic, 16)
+            for (size_t b = 0; b < nbucket; ++b) {
+                const size_t s0 = start[b], n = start[b + 1] - s0;
+                if (n == 0) continue;
+                lsd_sort(keys + s0, vals + s0, sk, sv, n, low_bits, rh);
+                for (size_t i = 0; i < n; ++i) {
+                    const uint64_t key = keys[s0 + i];
+                    coords[s0 + i] = (int64_t)b;
+                    for (int f = 1; f < d; ++f)
+                        coords[(size_t)f * count + s0 + i] =
+                            (int64_t)((key >> (logN * (d - 1 - f))) & idx_mask);
+                    data[s0 + i] = vals[s0 + i];
+                }
+            }
+        }
+        free(rh); free(sk); free(sv);
+    }
+    free(start);
+    return status;
 }

@@ -74,7 +74,11 @@ cdef void _fill(ck.wt_branch_store *store, ck.wt_combos *cb, int d, int log2n,
 
 def emit(int d, int log2n, int logN, bint sort, bstart, bcount, bscale, banchor, trans, vals,
          rbranch, rperm, cbranch, cperm, rstart, mult, cstart, uint64_t limit):
-    """Expand combinations into a sorted COO tensor; returns (coords (d, nnz) int64, data)."""
+    """Expand combinations into a COO tensor.
+
+    With ``sort`` returns (coords (d, nnz) int64 sorted lexicographically, data);
+    without, the raw (keys uint64, vals) in emission order.
+    """
     cdef ck.wt_branch_store store
     cdef ck.wt_combos cb
     cdef uint64_t total = 0
@@ -88,20 +92,23 @@ def emit(int d, int log2n, int logN, bint sort, bstart, bcount, bscale, banchor,
     if total > limit:
         raise MemoryError(f"{total} entries exceed the limit {limit}")
     keys = np.empty(total, dtype=np.uint64)
-    data = np.empty(total, dtype=np.float64)
-    coords = np.empty((d, total), dtype=np.int64)
+    out_vals = np.empty(total, dtype=np.float64)
     cdef uint64_t[::1] kv = keys
-    cdef double[::1] dv = data
-    cdef int64_t[:, ::1] cv = coords
+    cdef double[::1] vv = out_vals
     if total == 0:
-        return coords, data
+        return np.empty((d, 0), dtype=np.int64), out_vals
+    if not sort:
+        with nogil:
+            st = ck.wt_emit(&store, &cb, logN, &kv[0], &vv[0])
+        check_status(st, "tensor emission")
+        return keys, out_vals
+    coords = np.empty((d, total), dtype=np.int64)
+    data = np.empty(total, dtype=np.float64)
+    cdef int64_t[:, ::1] cv = coords
+    cdef double[::1] dv = data
     with nogil:
-        st = ck.wt_emit(&store, &cb, logN, &kv[0], &dv[0])
-        if st == 0 and sort:
-            st = ck.wt_sort_pairs(&kv[0], &dv[0], total, logN * d)
-        if st == 0:
-            ck.wt_decode_keys(&kv[0], total, d, logN, &cv[0, 0])
-    check_status(st, "tensor emission")
+        st = ck.wt_emit_sorted(&store, &cb, logN, &kv[0], &vv[0], total, &cv[0, 0], &dv[0])
+    check_status(st, "sorted tensor emission")
     return coords, data
 
 

@@ -76,5 +76,4 @@ cdef extern from "wt_binding.h" nogil:
     void wt_branch_free(wt_branch_result *res) noexcept
     int wt_emit_count(const wt_branch_store *store, const wt_combos *combos, uint64_t *total) noexcept
     int wt_emit(const wt_branch_store *store, const wt_combos *combos, int logN, uint64_t *keys, double *vals) noexcept
-    int wt_sort_pairs(uint64_t *keys, double *vals, size_t count, int bits) noexcept
-    void wt_decode_keys(const uint64_t *keys, size_t count, int d, int logN, int64_t *coords) noexcept
+    int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, uint64_t *keys, double *vals, size_t count, int64_t *coords, double *data) noexcept

@@ -106,10 +106,20 @@ def canonical(name) -> str:
     raise ValueError(f"unknown wavelet family {name!r}. Accepted: {accepted}")
 
 
-@lru_cache(maxsize=None)
 def get_family(name) -> Family:
-    """The :class:`Family` for a name or alias."""
-    cname = canonical(name)
+    """The :class:`Family` for a name or alias.
+
+    Examples
+    --------
+    >>> import wavetensor as wt
+    >>> wt.get_family("D4").filter_length
+    4
+    """
+    return _family(canonical(name))
+
+
+@lru_cache(maxsize=None)
+def _family(cname: str) -> Family:
     lo = np.array(FILTERS[cname], dtype=np.float64)
     L = lo.size
     # Quadrature-mirror high-pass, with PyWavelets' sign convention.

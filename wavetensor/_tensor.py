@@ -78,6 +78,12 @@ class BindingTensor:
                                              limit)
         except MemoryError as exc:
             raise MemoryBudgetError(self._budget_message(budget)) from exc
+        if not sort:
+            keys = coords
+            mask = np.uint64((1 << face_logN) - 1)
+            coords = np.empty((d, keys.size), dtype=np.int64)
+            for f in range(d):
+                coords[f] = (keys >> np.uint64(face_logN * (d - 1 - f))) & mask
         if self._faces > 1:
             coords = np.concatenate([coords + f * self._face_size for f in range(6)], axis=1)
             data = np.tile(data, 6)

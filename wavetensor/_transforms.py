@@ -20,6 +20,8 @@ def _as_real(x, what):
         raise TypeError(f"{what} is complex; transform the real and imaginary parts separately")
     if x.dtype.kind not in "fiub":
         raise TypeError(f"{what} must be a real numeric array, got dtype {x.dtype}")
+    if x.ndim == 0:
+        raise ValueError(f"{what} is a scalar; pass an array whose trailing axes are the grid")
     dtype = np.float32 if x.dtype == np.float32 else np.float64
     return np.ascontiguousarray(x, dtype=dtype)
 
@@ -73,8 +75,8 @@ def forward(x, family, grid=None, levels=None, layout="nonstandard"):
     --------
     >>> import numpy as np, pywt, wavetensor as wt
     >>> x = np.random.default_rng(0).standard_normal(64)
-    >>> ref = np.concatenate(pywt.wavedec(x, "db2", mode="periodization", level=6))
-    >>> bool(np.allclose(wt.forward(x, "db2"), ref, atol=1e-12))
+    >>> ref = np.concatenate(pywt.wavedec(x, "haar", mode="periodization", level=6))
+    >>> bool(np.allclose(wt.forward(x, "haar"), ref, atol=1e-12))
     True
     """
     x = _as_real(x, "x")

@@ -25,9 +25,13 @@ def check_grid(shape, what="shape"):
     if isinstance(shape, (int, np.integer)) and not isinstance(shape, bool):
         shape = (int(shape),)
     try:
-        shape = tuple(int(s) for s in shape)
+        entries = tuple(shape)
     except TypeError:
         raise TypeError(f"{what} must be an int or a tuple (n,), (n, n) or (6, n, n), got {shape!r}") from None
+    for s in entries:
+        if isinstance(s, (bool, np.bool_)) or not isinstance(s, (int, np.integer)):
+            raise TypeError(f"{what} = {shape!r} must contain integers only, got {s!r}")
+    shape = tuple(int(s) for s in entries)
     if len(shape) == 1:
         n = shape[0]
     elif len(shape) == 2:

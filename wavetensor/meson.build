@@ -5,7 +5,7 @@ foreach ext : ['_status', '_transform_ext', '_binding_ext']
   py.extension_module(ext, ext + '.pyx',
     include_directories: inc,
     link_with: wtcore,
-    dependencies: [m_dep],
+    dependencies: [m_dep, omp_dep],
     cython_args: cython_args,
     install: true,
     subdir: 'wavetensor')
@@ -15,6 +15,6 @@ py.install_sources(
   ['__init__.py', '__main__.py', '_version.py', '_families.py', '_filter_data.py',
    '_validation.py', '_transforms.py', '_cli.py', '_cmd_families.py',
    '_connection.py', '_blocks.py', '_engine.py', '_tensor.py', '_quadrature.py', '_config.py',
-   '_envmap.py',
+   '_envmap.py', '_scene.py', '_visibility.py', '_brdf.py', '_relight_pixel.py',
    '_ckernels.pxd', '_status.pxd'],
   subdir: 'wavetensor')
