@@ -35,8 +35,14 @@ def _transform(batch, wavelet, shape, levels):
         return np.concatenate(flat, axis=-1)
 
 
-def reference_triple_tensor(families, shape, levels=None, rel_tol=64 * np.finfo(float).eps):
-    """(coords (3, nnz), data) of the discrete triple tensor, 1-D or 2-D nonstandard."""
+def reference_triple_tensor(families, shape, levels=None, rel_tol=64 * np.finfo(float).eps,
+                            batched=True):
+    """(coords (3, nnz), data) of the discrete triple tensor, 1-D or 2-D nonstandard.
+
+    ``batched=False`` is the literal loop: one PyWavelets call per overlapping
+    pair (i, j).  ``batched=True`` stacks all pairs of one i into a single
+    call, the faster version a careful numpy user writes.
+    """
     shape = tuple(shape)
     n = shape[-1]
     levels = int(np.log2(n)) if levels is None else levels
@@ -54,7 +60,10 @@ def reference_triple_tensor(families, shape, levels=None, rel_tol=64 * np.finfo(
         if js.size == 0:
             continue
         prods = (Wa[i] * Wb[js]).reshape((js.size,) + shape)
-        c = _transform(prods, wavelet_c, shape, levels)
+        if batched:
+            c = _transform(prods, wavelet_c, shape, levels)
+        else:
+            c = np.concatenate([_transform(p[None], wavelet_c, shape, levels) for p in prods])
         jj, kk = np.nonzero(np.abs(c) > thresh)
         coords.append(np.stack([np.full(jj.size, i), js[jj], kk]))
         values.append(c[jj, kk])

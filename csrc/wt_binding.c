@@ -344,3 +344,48 @@ size_t wt__combo_parts(const wt_branch_store *st, const wt_combos *cb, size_t c,
     return expand(st, cb->rbranch[c], cb->rperm + c * d, cb->rstart + c * d, cb->mult + c * d,
                   logN, rk, rv);
 }
+
+/* Histogram of factor 0's index over the entries of combination c, added to
+ * hist, without expanding the entries: sliding by u * lift visits every
+ * translation t = t_e (mod lift) of the block exactly once, so the count of t
+ * is the number of branch entries with that residue; rows and columns are
+ * independent, so the 2-D count is an outer product. */
+static void part_counts(const wt_branch_store *st, int64_t b, int c0, size_t *cnt, size_t *res)
+{
+    const int d = st->d;
+    const int32_t *sc = st->bscale + b * d;
+    const int sA = sc[st->banchor[b]];
+    const size_t lift = (size_t)1 << (sA - sc[c0]);
+    const size_t nt = (size_t)1 << (st->log2n - sc[c0]);
+    const int32_t *tr = st->trans + st->bstart[b] * d;
+    memset(res, 0, lift * sizeof(size_t));
+    for (int64_t e = 0; e < st->bcount[b]; ++e) res[(size_t)tr[e * d + c0] & (lift - 1)]++;
+    for (size_t t = 0; t < nt; ++t) cnt[t] = res[t & (lift - 1)];
+}
+
+int wt__combo_first_counts(const wt_branch_store *st, const wt_combos *cb, size_t c, int logN,
+                           size_t *hist, size_t *scratch, size_t n)
+{
+    const int d = st->d;
+    const int shift = logN * (d - 1);
+    size_t *rc = scratch, *cc = scratch + n, *res = scratch + 2 * n;
+    const int64_t rb = cb->rbranch[c], kb = cb->cbranch[c];
+    const int r0 = cb->rperm[c * d], k0 = cb->cperm[c * d];
+    const size_t nr = (size_t)1 << (st->log2n - st->bscale[rb * d + r0]);
+    size_t nk = 1;
+    part_counts(st, rb, r0, rc, res);
+    if (kb >= 0) {
+        nk = (size_t)1 << (st->log2n - st->bscale[kb * d + k0]);
+        part_counts(st, kb, k0, cc, res);
+    } else {
+        cc[0] = 1;
+    }
+    const int64_t rs = cb->rstart[c * d], mu = cb->mult[c * d], cs = kb >= 0 ? cb->cstart[c * d] : 0;
+    for (size_t t = 0; t < nr; ++t) {
+        if (!rc[t]) continue;
+        const size_t base = (size_t)((rs + (int64_t)t) * mu + cs);
+        for (size_t k = 0; k < nk; ++k) hist[base + k] += rc[t] * cc[k];
+    }
+    (void)shift;
+    return WT_OK;
+}

@@ -85,9 +85,8 @@ int wt_emit(const wt_branch_store *store, const wt_combos *combos, int logN,
             uint64_t *keys, double *vals);
 
 /* Expand the combinations straight into lexicographically sorted COO
- * (coords d x count int64, data); keys and vals (count each) are scratch and
- * count must equal wt_emit_count's total. */
-int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, uint64_t *keys,
-                   double *vals, size_t count, int64_t *coords, double *data);
+ * (coords d x count int64, data); count must equal wt_emit_count's total. */
+int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, size_t count,
+                   int64_t *coords, double *data);
 
 #endif

@@ -62,6 +62,8 @@ size_t wt__combo_parts(const wt_branch_store *st, const wt_combos *cb, size_t c,
                        uint64_t *rk, double *rv, uint64_t *ck, double *cv, size_t *ncol);
 size_t wt__combo_rows(const wt_branch_store *st, const wt_combos *cb, size_t c);
 size_t wt__combo_cols(const wt_branch_store *st, const wt_combos *cb, size_t c);
+int wt__combo_first_counts(const wt_branch_store *st, const wt_combos *cb, size_t c, int logN,
+                           size_t *hist, size_t *scratch, size_t n);
 
 static int nthreads(void)
 {
@@ -81,9 +83,14 @@ static int thread_id(void)
 #endif
 }
 
-int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, uint64_t *keys,
-                   double *vals, size_t count, int64_t *coords, double *data)
+int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, size_t count,
+                   int64_t *coords, double *data)
 {
+    /* The first coordinate row doubles as the key buffer and data as the value
+     * buffer: each bucket's keys are decoded in place, so no scratch copy of
+     * the tensor is ever allocated. */
+    uint64_t *keys = (uint64_t *)coords;
+    double *vals = data;
     const int d = st->d;
     const int low_bits = logN * (d - 1);
     const size_t nbucket = (size_t)1 << logN;
@@ -91,6 +98,7 @@ int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, uin
     const uint64_t idx_mask = ((uint64_t)1 << logN) - 1;
     const int nt = nthreads();
     const size_t ncombo = cb->ncombo;
+    const size_t n1d = (size_t)1 << st->log2n;
     size_t maxr = 1, maxc = 1;
     for (size_t c = 0; c < ncombo; ++c) {
         size_t r = wt__combo_rows(st, cb, c), k = wt__combo_cols(st, cb, c);
@@ -108,12 +116,17 @@ int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, uin
             size_t *h = hist + (size_t)me * nbucket;
             uint64_t *rk = malloc(maxr * sizeof(uint64_t)), *ck = malloc(maxc * sizeof(uint64_t));
             double *rv = malloc(maxr * sizeof(double)), *cv = malloc(maxc * sizeof(double));
-            if (!rk || !ck || !rv || !cv) {
+            size_t *scratch = malloc(3 * n1d * sizeof(size_t));
+            if (!rk || !ck || !rv || !cv || !scratch) {
                 #pragma omp atomic write
                 status = WT_ERR_NOMEM;
             } else {
                 #pragma omp for schedule(static)
                 for (size_t c = 0; c < ncombo; ++c) {
+                    if (pass == 0) {
+                        wt__combo_first_counts(st, cb, c, logN, h, scratch, n1d);
+                        continue;
+                    }
                     size_t nc = 0;
                     const size_t nr = wt__combo_parts(st, cb, c, logN, rk, rv, ck, cv, &nc);
                     for (size_t r = 0; r < nr; ++r) {
@@ -132,7 +145,7 @@ int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, uin
                     }
                 }
             }
-            free(rk); free(ck); free(rv); free(cv);
+            free(rk); free(ck); free(rv); free(cv); free(scratch);
         }
         if (status != WT_OK) break;
         if (pass == 0) {
@@ -171,11 +184,10 @@ int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, uin
                 lsd_sort(keys + s0, vals + s0, sk, sv, n, low_bits, rh);
                 for (size_t i = 0; i < n; ++i) {
                     const uint64_t key = keys[s0 + i];
-                    coords[s0 + i] = (int64_t)b;
                     for (int f = 1; f < d; ++f)
                         coords[(size_t)f * count + s0 + i] =
                             (int64_t)((key >> (logN * (d - 1 - f))) & idx_mask);
-                    data[s0 + i] = vals[s0 + i];
+                    coords[s0 + i] = (int64_t)b;
                 }
             }
         }

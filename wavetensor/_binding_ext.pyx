@@ -91,25 +91,29 @@ def emit(int d, int log2n, int logN, bint sort, bstart, bcount, bscale, banchor,
     check_status(st, "tensor emission")
     if total > limit:
         raise MemoryError(f"{total} entries exceed the limit {limit}")
-    keys = np.empty(total, dtype=np.uint64)
-    out_vals = np.empty(total, dtype=np.float64)
-    cdef uint64_t[::1] kv = keys
-    cdef double[::1] vv = out_vals
     if total == 0:
-        return np.empty((d, 0), dtype=np.int64), out_vals
+        return np.empty((d, 0), dtype=np.int64), np.empty(0, dtype=np.float64)
     if not sort:
-        with nogil:
-            st = ck.wt_emit(&store, &cb, logN, &kv[0], &vv[0])
-        check_status(st, "tensor emission")
-        return keys, out_vals
+        keys = np.empty(total, dtype=np.uint64)
+        out_vals = np.empty(total, dtype=np.float64)
+        return _emit_raw(&store, &cb, logN, keys, out_vals)
     coords = np.empty((d, total), dtype=np.int64)
     data = np.empty(total, dtype=np.float64)
     cdef int64_t[:, ::1] cv = coords
     cdef double[::1] dv = data
     with nogil:
-        st = ck.wt_emit_sorted(&store, &cb, logN, &kv[0], &vv[0], total, &cv[0, 0], &dv[0])
+        st = ck.wt_emit_sorted(&store, &cb, logN, total, &cv[0, 0], &dv[0])
     check_status(st, "sorted tensor emission")
     return coords, data
+
+
+cdef _emit_raw(ck.wt_branch_store *store, ck.wt_combos *cb, int logN, uint64_t[::1] kv,
+               double[::1] vv):
+    cdef int st
+    with nogil:
+        st = ck.wt_emit(store, cb, logN, &kv[0], &vv[0])
+    check_status(st, "tensor emission")
+    return kv.base, vv.base
 
 
 def count_entries(int d, int log2n, bstart, bcount, bscale, banchor, trans, vals,

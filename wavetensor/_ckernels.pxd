@@ -76,4 +76,4 @@ cdef extern from "wt_binding.h" nogil:
     void wt_branch_free(wt_branch_result *res) noexcept
     int wt_emit_count(const wt_branch_store *store, const wt_combos *combos, uint64_t *total) noexcept
     int wt_emit(const wt_branch_store *store, const wt_combos *combos, int logN, uint64_t *keys, double *vals) noexcept
-    int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, uint64_t *keys, double *vals, size_t count, int64_t *coords, double *data) noexcept
+    int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, size_t count, int64_t *coords, double *data) noexcept
