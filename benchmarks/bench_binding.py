@@ -121,13 +121,15 @@ def sweep(quick, repeat):
                 shape = (n,) if kind == "1-D" else (n, n)
                 T = engine_factored(fams, shape)
                 materialise = T.nnz * (8 * 3 + 8) < 1.5 * 2**30
-                fn = (lambda: engine_full(fams, shape)) if materialise else (lambda: engine_factored(fams, shape))
-                t, _, _ = timed(fn, repeat)
-                mem = peak_memory(fn)
-                rows.append({"families": fams, "kind": kind, "n": n, "nnz": T.nnz,
-                             "materialised": materialise, "seconds_median": t, "peak_bytes": mem})
-                print(f"  {kind} n={n} {','.join(fams)} nnz={T.nnz} t={t:.4f}s mem={mem / 2**20:.1f}MiB",
-                      flush=True)
+                row = {"families": fams, "kind": kind, "n": n, "nnz": T.nnz,
+                       "factored_s": timed(lambda: engine_factored(fams, shape), repeat)[0],
+                       "factored_peak_bytes": peak_memory(lambda: engine_factored(fams, shape))}
+                if materialise:
+                    row["materialised_s"] = timed(lambda: engine_full(fams, shape), repeat)[0]
+                    row["materialised_peak_bytes"] = peak_memory(lambda: engine_full(fams, shape))
+                rows.append(row)
+                print(f"  {kind} n={n} {','.join(fams)} nnz={T.nnz} factored={row['factored_s']:.4f}s "
+                      f"materialised={row.get('materialised_s', float('nan')):.4f}s", flush=True)
     return rows
 
 
@@ -143,10 +145,19 @@ def chart(result, path):
                 continue
             label = f"{kind} {'/'.join(fams)}"
             xs = [r["n"] for r in rows]
-            axes[0].loglog(xs, [r["seconds_median"] for r in rows], marker=marker, label=label)
-            axes[1].loglog(xs, [r["peak_bytes"] / 2**20 for r in rows], marker=marker, label=label)
-    axes[0].set(xlabel="n (per axis)", ylabel="seconds (median)", title="build + materialise time")
-    axes[1].set(xlabel="n (per axis)", ylabel="peak MiB (tracemalloc)", title="memory")
+            line, = axes[0].loglog(xs, [r["factored_s"] for r in rows], marker=marker, ls="--",
+                                   label=label + " (factored)")
+            axes[1].loglog(xs, [r["factored_peak_bytes"] / 2**20 for r in rows], marker=marker,
+                           ls="--", color=line.get_color())
+            mat = [r for r in rows if "materialised_s" in r]
+            axes[0].loglog([r["n"] for r in mat], [r["materialised_s"] for r in mat], marker=marker,
+                           color=line.get_color())
+            axes[1].loglog([r["n"] for r in mat], [r["materialised_peak_bytes"] / 2**20 for r in mat],
+                           marker=marker, color=line.get_color())
+    axes[0].set(xlabel="n (per axis)", ylabel="seconds (median)",
+               title="time: solid = materialised COO, dashed = factored")
+    axes[1].set(xlabel="n (per axis)", ylabel="peak MiB (tracemalloc)",
+               title="memory: solid = materialised, dashed = factored")
     axes[0].legend(fontsize=6)
     names, ratios, colours = [], [], []
     for row in result["targets"]:

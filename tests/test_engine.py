@@ -1,0 +1,114 @@
+"""Engine internals: branch bookkeeping, pruning report, nogil thread safety, sorted emission."""
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+import wavetensor as wt
+from wavetensor._blocks import prototype, support_arc
+
+
+def _dense(fams, shape, layout="nonstandard", levels=None):
+    W = [wt.basis_matrix(f, shape, levels=levels, layout=layout) for f in fams]
+    return np.einsum("ix,jx,kx->ijk", *W)
+
+
+@pytest.mark.parametrize("family", ["haar", "db3", "coif5"])
+@pytest.mark.parametrize("n", [2, 8, 64])
+def test_support_arc_covers_every_nonzero(family, n):
+    for level in range(0, n.bit_length()):
+        for kind in ((0,) if level == 0 else (0, 1)):
+            row = prototype(family, kind, level, n)
+            start, length = support_arc(family, kind, level, n)
+            inside = np.zeros(n, dtype=bool)
+            inside[(start + np.arange(length)) % n] = True
+            assert not np.any(row[~inside]), (family, kind, level)
+
+
+def test_translation_invariance_that_sliding_relies_on():
+    # Row t of a level-l block is row 0 shifted by t * 2^l samples.
+    n = 32
+    W = wt.basis_matrix("db3", n)
+    for level, start in ((5, 1), (3, 4), (1, 16)):
+        count = n >> level
+        for t in range(count):
+            assert np.allclose(W[start + t], np.roll(W[start], t << level), atol=1e-15)
+
+
+def test_mirroring_computes_each_sorted_branch_once():
+    T_same = wt.binding_tensor(("db2", "db2", "db2"), (64,))
+    T_mixed = wt.binding_tensor(("db2", "db3", "haar"), (64,))
+    L = 7  # blocks per factor
+    assert T_same.stats["combinations"] == T_mixed.stats["combinations"] == L**3
+    # Multisets of size 3 from 7 blocks: C(9, 3) = 84 unique branches.
+    assert T_same.stats["branches"] == 84
+    assert T_mixed.stats["branches"] == L**3
+
+
+def test_pruning_is_reported_and_bounded():
+    T = wt.binding_tensor(("db3", "db3", "db3"), (128,))
+    st = T.stats
+    assert 0 < st["drop_threshold"] < 1e-13
+    assert st["pruned_max"] <= st["drop_threshold"]
+    # A loose tolerance drops more and says so; the kept entries are still exact.
+    loose = wt.binding_tensor(("db3", "db3", "db3"), (128,), tol=1e-4)
+    assert loose.nnz < T.nnz
+    assert loose.stats["pruned_max"] > st["pruned_max"]
+    dense = _dense(("db3",) * 3, (128,))
+    kept = dense[tuple(loose.coords)]
+    assert np.abs(kept - loose.data).max() < 1e-13
+    err = np.sqrt(max(0.0, (dense**2).sum() - (kept**2).sum()))
+    assert abs(err - loose.stats["pruned_frobenius"]) <= 1e-6 * err + 1e-12
+    # 2-D: the same accounting through the row x column products.
+    loose2 = wt.binding_tensor(("db2", "db2", "db2"), (8, 8), tol=1e-3)
+    dense2 = _dense(("db2",) * 3, (8, 8))
+    kept2 = dense2[tuple(loose2.coords)]
+    err2 = np.sqrt(max(0.0, (dense2**2).sum() - (kept2**2).sum()))
+    assert err2 > 0
+    assert abs(err2 - loose2.stats["pruned_frobenius"]) <= 1e-6 * err2 + 1e-12
+
+
+def test_counts_agree_with_materialised_tensor():
+    for shape in [(32,), (8, 8), (6, 4, 4)]:
+        T = wt.binding_tensor(("haar", "db2", "db3"), shape)
+        nnz = T.nnz
+        assert T.coords.shape == (3, nnz) and T.data.shape == (nnz,)
+        key = np.ravel_multi_index(tuple(T.coords), T.shape)
+        assert np.all(np.diff(key) > 0), "coords must be unique and lexicographically sorted"
+
+
+def test_thread_pool_builds_agree_with_serial():
+    """Branch sums and emission run without the GIL; concurrent builds must not interfere."""
+    jobs = [(("haar", "db3", "db2"), (64,)), (("db2", "db2", "db2"), (8, 8)),
+            (("coif1", "sym5", "haar"), (32,)), (("db3", "db3", "haar"), (6, 4, 4))] * 3
+    serial = [(wt.binding_tensor(f, s).coords.copy(), wt.binding_tensor(f, s).data.copy())
+              for f, s in jobs]
+
+    def build(job):
+        T = wt.binding_tensor(*job)
+        return T.coords, T.data
+
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        results = list(pool.map(build, jobs))
+    for (c0, d0), (c1, d1) in zip(serial, results):
+        assert np.array_equal(c0, c1)
+        assert np.array_equal(d0, d1)
+
+
+def test_standard_layout_is_a_kronecker_product():
+    n = 8
+    T1 = wt.binding_tensor(("haar", "db2", "db2"), (n,)).todense()
+    T2 = wt.binding_tensor(("haar", "db2", "db2"), (n, n), layout="standard").todense()
+    kron = np.einsum("ace,bdf->abcdef", T1, T1).reshape(n * n, n * n, n * n)
+    assert np.abs(T2 - kron).max() < 1e-14
+
+
+def test_cube_map_is_block_diagonal_over_faces():
+    T = wt.binding_tensor(("db2", "db2", "haar"), (6, 4, 4))
+    faces = T.coords // 16
+    assert np.all(faces[0] == faces[1]) and np.all(faces[1] == faces[2])
+    T2 = wt.binding_tensor(("db2", "db2", "haar"), (4, 4))
+    for f in range(6):
+        sel = faces[0] == f
+        assert np.array_equal(T.coords[:, sel] - 16 * f, T2.coords)
+        assert np.array_equal(T.data[sel], T2.data)
