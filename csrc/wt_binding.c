@@ -389,3 +389,127 @@ int wt__combo_first_counts(const wt_branch_store *st, const wt_combos *cb, size_
     (void)shift;
     return WT_OK;
 }
+
+/* ----------------------------------------------------- one index held fixed */
+
+/* Entries of branch b (under perm) whose factor `axis` sits at translation t:
+ * for each branch entry at most one slide u qualifies, u = ((t - t_e) mod n_c) / lift
+ * when lift divides it.  Writes partial keys and values; returns the count. */
+static size_t expand_fixed(const wt_branch_store *st, int64_t b, const int32_t *perm,
+                           const int64_t *start, const int64_t *mult, int logN, int axis,
+                           long t, const wt_residue_index *rix, uint64_t *pkey, double *pval)
+{
+    const int d = st->d;
+    const int32_t *sc = st->bscale + b * d;
+    const int sA = sc[st->banchor[b]];
+    const int32_t *tr = st->trans + st->bstart[b] * d;
+    const double *v = st->vals + st->bstart[b];
+    const int ca = perm[axis];
+    const long lift_a = 1L << (sA - sc[ca]);
+    const long n_a = 1L << (st->log2n - sc[ca]);
+    int shift[WT_MAX_ORDER], cpos[WT_MAX_ORDER];
+    long lift[WT_MAX_ORDER], mask[WT_MAX_ORDER];
+    for (int f = 0; f < d; ++f) {
+        cpos[f] = perm[f];
+        shift[f] = logN * (d - 1 - f);
+        lift[f] = 1L << (sA - sc[cpos[f]]);
+        mask[f] = (1L << (st->log2n - sc[cpos[f]])) - 1;
+    }
+    /* Only entries with t_e = t (mod lift_a) can slide onto t: read them from
+     * the residue index of canonical position ca. */
+    const wt_residue_index *ri = rix + ca;
+    const int64_t slot = ri->rbase[b] + (t & (lift_a - 1));
+    const int64_t e0 = ri->rptr[slot], e1 = ri->rptr[slot + 1];
+    size_t o = 0;
+    for (int64_t q = e0; q < e1; ++q) {
+        const int64_t e = ri->rorder[q];
+        const long diff = (t - tr[e * d + ca]) & (n_a - 1);
+        const long u = diff / lift_a;
+        uint64_t key = 0;
+        for (int f = 0; f < d; ++f) {
+            const long tf = (tr[e * d + cpos[f]] + u * lift[f]) & mask[f];
+            key += (uint64_t)((start[f] + tf) * mult[f]) << shift[f];
+        }
+        if (pkey) { pkey[o] = key; pval[o] = v[e]; }
+        ++o;
+    }
+    return o;
+}
+
+static void fixed_parts(const wt_branch_store *st, const wt_combos *cb, size_t c, int logN,
+                        int axis, int64_t k, const wt_residue_index *rix, size_t *nr, size_t *nc,
+                        uint64_t *rk, double *rv, uint64_t *ck, double *cv)
+{
+    static const int64_t ones[WT_MAX_ORDER] = {1, 1, 1, 1};
+    const int d = st->d;
+    const int64_t rs = cb->rstart[c * d + axis], mu = cb->mult[c * d + axis];
+    const int64_t cs = cb->cbranch[c] >= 0 ? cb->cstart[c * d + axis] : 0;
+    const long trow = (long)((k - cs) / mu - rs), tcol = (long)((k - cs) % mu);
+    *nr = expand_fixed(st, cb->rbranch[c], cb->rperm + c * d, cb->rstart + c * d,
+                       cb->mult + c * d, logN, axis, trow, rix, rk, rv);
+    if (cb->cbranch[c] >= 0) {
+        *nc = expand_fixed(st, cb->cbranch[c], cb->cperm + c * d, cb->cstart + c * d, ones,
+                           logN, axis, tcol, rix, ck, cv);
+    } else {
+        *nc = 1;
+        if (ck) { ck[0] = 0; cv[0] = 1.0; }
+    }
+}
+
+int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
+                  const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index,
+                  const double *pair_weight, uint64_t **keys_out, double **vals_out,
+                  size_t *count_out)
+{
+    *keys_out = NULL; *vals_out = NULL; *count_out = 0;
+    if (axis < 0 || axis >= st->d) return WT_ERR_BLOCK;
+    size_t *offs = malloc((npairs + 1) * sizeof(size_t));
+    if (!offs) return WT_ERR_NOMEM;
+    size_t maxr = 1, maxc = 1;
+    for (size_t p = 0; p < npairs; ++p) {
+        size_t r = 0, k = 0;
+        fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &r, &k,
+                    NULL, NULL, NULL, NULL);
+        offs[p + 1] = r * k;
+        if (r > maxr) maxr = r;
+        if (k > maxc) maxc = k;
+    }
+    offs[0] = 0;
+    for (size_t p = 0; p < npairs; ++p) offs[p + 1] += offs[p];
+    const size_t total = offs[npairs];
+    uint64_t *keys = malloc((total ? total : 1) * sizeof(uint64_t));
+    double *vals = malloc((total ? total : 1) * sizeof(double));
+    if (!keys || !vals) { free(offs); free(keys); free(vals); return WT_ERR_NOMEM; }
+    int status = WT_OK;
+    #pragma omp parallel
+    {
+        uint64_t *rk = malloc(maxr * sizeof(uint64_t)), *ck = malloc(maxc * sizeof(uint64_t));
+        double *rv = malloc(maxr * sizeof(double)), *cv = malloc(maxc * sizeof(double));
+        if (!rk || !ck || !rv || !cv) {
+            #pragma omp atomic write
+            status = WT_ERR_NOMEM;
+        } else {
+            #pragma omp for schedule(dynamic, 8)
+            for (size_t p = 0; p < npairs; ++p) {
+                size_t nr = 0, nc = 0;
+                fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &nr,
+                            &nc, rk, rv, ck, cv);
+                const double w = pair_weight[p];
+                uint64_t *kd = keys + offs[p];
+                double *vd = vals + offs[p];
+                for (size_t r = 0; r < nr; ++r)
+                    for (size_t q = 0; q < nc; ++q) {
+                        kd[r * nc + q] = rk[r] + ck[q];
+                        vd[r * nc + q] = w * rv[r] * cv[q];
+                    }
+            }
+        }
+        free(rk); free(ck); free(rv); free(cv);
+    }
+    free(offs);
+    if (status != WT_OK) { free(keys); free(vals); return status; }
+    *keys_out = keys; *vals_out = vals; *count_out = total;
+    return WT_OK;
+}
+
+void wt_free(void *p) { free(p); }

@@ -89,4 +89,23 @@ int wt_emit(const wt_branch_store *store, const wt_combos *combos, int logN,
 int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, size_t count,
                    int64_t *coords, double *data);
 
+/* Entries with factor `axis` held at given indices: pair p asks for
+ * combination pair_combo[p] with the (face-local) index pair_index[p] on
+ * `axis`, scaled by pair_weight[p].  Returns malloc'd keys/vals (free with
+ * wt_free); keys encode all d indices. */
+/* Residue index for canonical position c: branch b's entries whose
+ * translation at c is congruent to r modulo its lift are
+ * rorder[rptr[rbase[b] + r] .. rptr[rbase[b] + r + 1]) (entry offsets within b). */
+typedef struct {
+    const int64_t *rbase;      /* per branch, offset into rptr */
+    const int64_t *rptr;
+    const int32_t *rorder;
+} wt_residue_index;
+
+int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
+                  const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index,
+                  const double *pair_weight, uint64_t **keys_out, double **vals_out,
+                  size_t *count_out);
+void wt_free(void *p);
+
 #endif

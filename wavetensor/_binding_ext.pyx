@@ -128,3 +128,52 @@ def count_entries(int d, int log2n, bstart, bcount, bscale, banchor, trans, vals
           rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
     check_status(ck.wt_emit_count(&store, &cb, &total), "tensor emission")
     return int(total)
+
+
+def emit_fixed(int d, int log2n, int logN, int axis, bstart, bcount, bscale, banchor, trans, vals,
+               rbranch, rperm, cbranch, cperm, rstart, mult, cstart, residue_index,
+               const int64_t[::1] pair_combo, const int64_t[::1] pair_index,
+               const double[::1] pair_weight):
+    """Entries with one factor's index held fixed (weighted); returns (keys uint64, vals).
+
+    ``residue_index`` is a list of d (rbase, rptr, rorder) triples, one per
+    canonical position (see wavetensor._engine.BranchTable.residue_index).
+    """
+    cdef ck.wt_branch_store store
+    cdef ck.wt_combos cb
+    cdef ck.wt_residue_index rix[4]
+    cdef uint64_t *keys = NULL
+    cdef double *out = NULL
+    cdef size_t count = 0
+    cdef size_t npairs = pair_combo.shape[0]
+    cdef int st, c
+    cdef const int64_t[::1] rb
+    cdef const int64_t[::1] rp
+    cdef const int32_t[::1] ro
+    if npairs == 0 or len(rbranch) == 0:
+        return np.empty(0, dtype=np.uint64), np.empty(0, dtype=np.float64)
+    if len(residue_index) != d or d > 4:
+        raise ValueError("residue_index needs one entry per canonical position")
+    held = []
+    for c in range(d):
+        rb, rp, ro = residue_index[c]
+        held.append((rb, rp, ro))
+        rix[c].rbase = &rb[0]
+        rix[c].rptr = &rp[0]
+        rix[c].rorder = &ro[0] if ro.shape[0] else NULL
+    _fill(&store, &cb, d, log2n, bstart, bcount, bscale, banchor, trans, vals,
+          rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
+    with nogil:
+        st = ck.wt_emit_fixed(&store, &cb, logN, axis, rix, npairs, &pair_combo[0], &pair_index[0],
+                              &pair_weight[0], &keys, &out, &count)
+    check_status(st, "fixed-index emission")
+    k_arr = np.empty(count, dtype=np.uint64)
+    v_arr = np.empty(count, dtype=np.float64)
+    cdef uint64_t[::1] kv = k_arr
+    cdef double[::1] vv = v_arr
+    if count:
+        memcpy(&kv[0], keys, count * sizeof(uint64_t))
+        memcpy(&vv[0], out, count * sizeof(double))
+    ck.wt_free(keys)
+    ck.wt_free(out)
+    return k_arr, v_arr

@@ -77,3 +77,9 @@ cdef extern from "wt_binding.h" nogil:
     int wt_emit_count(const wt_branch_store *store, const wt_combos *combos, uint64_t *total) noexcept
     int wt_emit(const wt_branch_store *store, const wt_combos *combos, int logN, uint64_t *keys, double *vals) noexcept
     int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, size_t count, int64_t *coords, double *data) noexcept
+    ctypedef struct wt_residue_index:
+        const int64_t *rbase
+        const int64_t *rptr
+        const int32_t *rorder
+    int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis, const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index, const double *pair_weight, uint64_t **keys_out, double **vals_out, size_t *count_out) noexcept
+    void wt_free(void *p) noexcept

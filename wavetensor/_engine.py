@@ -47,6 +47,7 @@ class BranchTable:
         self.vals = []
         self.scales = []
         self.anchors = []
+        self.dropped = []            # per branch: sum of squares pruned, times its copies
         self.stats = {"branches": 0, "candidates": 0, "entries": 0, "ops": 0,
                       "pruned_max": 0.0, "pruned_sumsq": 0.0}
         self._store = None
@@ -88,6 +89,7 @@ class BranchTable:
         st["ops"] += int(ops)
         st["pruned_max"] = max(st["pruned_max"], float(max_dropped))
         st["pruned_sumsq"] += float(sumsq) * copies
+        self.dropped.append(float(sumsq) * copies)
         self._store = None
         return bid
 
@@ -105,6 +107,121 @@ class BranchTable:
                            np.ascontiguousarray(trans, dtype=np.int32),
                            np.ascontiguousarray(vals))
         return self._store
+
+    def residue_index(self):
+        """Per canonical position c: entries of each branch grouped by t_c mod lift.
+
+        Holding one factor at translation t, only the branch entries with
+        t_e ≡ t (mod lift) can slide onto it; this index lets the C kernel
+        visit exactly those (cost in proportion to the answer).
+        Returns a list of (rbase int64 (b,), rptr int64, rorder int32).
+        """
+        cached = getattr(self, "_residue", None)
+        if cached is not None and cached[0] is self._store:
+            return cached[1]
+        starts, counts, scales, anchors, trans, _ = self.store()
+        nb = counts.size
+        d = scales.shape[1] if nb else 1
+        branch_of = np.repeat(np.arange(nb), counts)
+        local = np.arange(counts.sum()) - np.repeat(starts, counts)
+        out = []
+        for c in range(d):
+            lifts = (1 << (scales[np.arange(nb), anchors] - scales[:, c])).astype(np.int64)
+            rbase = np.concatenate([[0], np.cumsum(lifts + 1)[:-1]]).astype(np.int64)
+            res = trans[:, c].astype(np.int64) & (lifts[branch_of] - 1) if nb else np.zeros(0, np.int64)
+            slot = rbase[branch_of] + res if nb else res
+            order = np.argsort(slot, kind="stable")
+            total = int((lifts + 1).sum())
+            hist = np.bincount(slot, minlength=total) if nb else np.zeros(0, np.int64)
+            rptr = np.concatenate([[0], np.cumsum(hist)]).astype(np.int64)
+            # rptr is indexed by slot; entries of slot s are order[rptr[s]:rptr[s+1]].
+            out.append((rbase, rptr, np.ascontiguousarray(local[order], dtype=np.int32)))
+        self._residue = (self._store, out)
+        return out
+
+    # ------------------------------------------------------------ serialization
+    STAT_KEYS = ("branches", "candidates", "entries", "ops", "pruned_max", "pruned_sumsq")
+
+    def to_arrays(self):
+        """The table's whole state as a flat dict of numpy arrays (no pickling needed).
+
+        Keys: ``n``, ``mode``, ``drop``, ``factor`` (0-d), ``families`` (the family
+        names the keys use), ``keys`` (int32 (m, 3): family index, kind, level of every
+        item of every branch key, in branch order), ``key_offsets`` (int64 (b + 1,)),
+        ``trans`` (int32 (entries, d)), ``vals`` (float64 (entries,)), ``offsets``
+        (int64 (b + 1,): branch i owns rows offsets[i]:offsets[i+1]), ``scales``
+        (int32 (b, d)), ``anchors`` (int32 (b,)), ``stats_names``/``stats_values``.
+        :meth:`from_arrays` restores an identical table.
+        """
+        d = len(self.items[0]) if self.items else 1
+        if self.items:
+            _, counts, scales, anchors, trans, vals = self.store()
+        else:
+            counts, anchors = np.zeros(0, np.int64), np.zeros(0, np.int32)
+            scales, trans, vals = np.zeros((0, d), np.int32), np.zeros((0, d), np.int32), np.zeros(0)
+        fams = sorted({f for key in self.items for f, _, _ in key})
+        fidx = {f: i for i, f in enumerate(fams)}
+        flat = [(fidx[f], k, lev) for key in self.items for f, k, lev in key]
+        klen = np.array([len(key) for key in self.items], dtype=np.int64)
+        offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        return {
+            "n": np.array(self.n, dtype=np.int64),
+            "mode": np.array(self.mode),
+            "drop": np.array(self.drop, dtype=np.float64),
+            "factor": np.array(self.factor, dtype=np.float64),
+            "families": np.array(fams, dtype=str) if fams else np.zeros(0, dtype="<U1"),
+            "keys": np.array(flat, dtype=np.int32).reshape(-1, 3),
+            "key_offsets": np.concatenate([[0], np.cumsum(klen)]).astype(np.int64),
+            "trans": np.ascontiguousarray(trans, dtype=np.int32).reshape(-1, d),
+            "vals": np.ascontiguousarray(vals, dtype=np.float64),
+            "offsets": offsets,
+            "scales": np.ascontiguousarray(scales, dtype=np.int32).reshape(-1, d),
+            "anchors": np.asarray(anchors, dtype=np.int32),
+            "stats_names": np.array(self.STAT_KEYS),
+            "stats_values": np.array([float(self.stats[k]) for k in self.STAT_KEYS]),
+        }
+
+    @classmethod
+    def from_arrays(cls, arrays):
+        """Rebuild a table from :meth:`to_arrays` output; raises ValueError if inconsistent."""
+        a = arrays
+        table = cls(int(a["n"]), str(a["mode"]), float(a["drop"]))
+        if float(a["factor"]) != table.factor:
+            raise ValueError("stored factor does not match the mode and grid")
+        fams = [str(f) for f in np.atleast_1d(a["families"])]
+        keys = np.asarray(a["keys"]).reshape(-1, 3)
+        koff = np.asarray(a["key_offsets"], dtype=np.int64)
+        offsets = np.asarray(a["offsets"], dtype=np.int64)
+        trans = np.ascontiguousarray(a["trans"], dtype=np.int32)
+        vals = np.ascontiguousarray(a["vals"], dtype=np.float64)
+        scales = np.ascontiguousarray(a["scales"], dtype=np.int32)
+        anchors = np.ascontiguousarray(a["anchors"], dtype=np.int32)
+        nb = anchors.size
+        if (koff.size != nb + 1 or offsets.size != nb + 1 or scales.shape[0] != nb
+                or koff[0] != 0 or koff[-1] != keys.shape[0] or offsets[0] != 0
+                or offsets[-1] != vals.size or trans.shape[0] != vals.size
+                or np.any(np.diff(koff) < 1) or np.any(np.diff(offsets) < 0)
+                or (keys.size and (keys[:, 0].min() < 0 or keys[:, 0].max() >= len(fams)))):
+            raise ValueError("stored branch arrays are inconsistent")
+        for b in range(nb):
+            key = tuple((fams[int(f)], int(k), int(lev)) for f, k, lev in keys[koff[b]:koff[b + 1]])
+            if key in table.ids or len(key) != scales.shape[1]:
+                raise ValueError("stored branch keys are inconsistent")
+            table.ids[key] = b
+            table.items.append(key)
+            table.trans.append(trans[offsets[b]:offsets[b + 1]])
+            table.vals.append(vals[offsets[b]:offsets[b + 1]])
+            table.scales.append(scales[b])
+            table.anchors.append(int(anchors[b]))
+        names = [str(s) for s in np.atleast_1d(a["stats_names"])]
+        values = np.atleast_1d(a["stats_values"])
+        for name, value in zip(names, values):
+            if name in table.stats:
+                table.stats[name] = float(value) if name.startswith("pruned") else int(value)
+        if nb:
+            counts = np.diff(offsets)
+            table._store = (offsets[:-1].copy(), counts, scales, anchors, trans, vals)
+        return table
 
 
 def _canonical(items):
@@ -136,8 +253,56 @@ class Combos:
         self.mult.append(mult)
         self.cstart.append(cstart)
 
+    _FIELDS = ("rbranch", "rperm", "cbranch", "cperm", "rstart", "mult", "cstart", "blocks")
+
+    def to_arrays(self):
+        """The combinations as a dict of compact integer arrays (see :meth:`from_arrays`)."""
+        d = self.d
+        out = {"d": np.array(d, dtype=np.int64)}
+        for name in self._FIELDS:
+            a = np.asarray(getattr(self, name), dtype=np.int64)
+            if name not in ("rbranch", "cbranch"):
+                a = a.reshape(-1, d)
+            if a.size and (a.min() < np.iinfo(np.int32).min or a.max() > np.iinfo(np.int32).max):
+                raise OverflowError(f"combination field {name} does not fit int32")
+            out[name] = a.astype(np.int32)
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays, nbranches=None):
+        """Rebuild combinations from :meth:`to_arrays`; ValueError if inconsistent.
+
+        With ``nbranches``, every referenced branch id must be below it.
+        """
+        d = int(arrays["d"])
+        combos = cls(d)
+        count = None
+        for name in cls._FIELDS:
+            a = np.asarray(arrays[name]).astype(np.int64)
+            want = (a.shape[0],) if name in ("rbranch", "cbranch") else (a.shape[0], d)
+            if a.shape != want or a.ndim == 0:
+                raise ValueError(f"stored combination field {name} has shape {a.shape}")
+            count = a.shape[0] if count is None else count
+            if a.shape[0] != count:
+                raise ValueError("stored combination fields differ in length")
+            setattr(combos, name, a)
+        if nbranches is not None and count:
+            if (combos.rbranch.min() < 0 or combos.rbranch.max() >= nbranches
+                    or combos.cbranch.min() < -1 or combos.cbranch.max() >= nbranches):
+                raise ValueError("stored combinations reference missing branches")
+        return combos
+
     def arrays(self, select=None):
-        idx = np.arange(len(self.rbranch)) if select is None else np.asarray(select, dtype=np.int64)
+        if select is None:
+            cached = getattr(self, "_all", None)
+            if cached is not None and cached[0] == len(self.rbranch):
+                return cached[1]
+            out = self._arrays(np.arange(len(self.rbranch)))
+            self._all = (len(self.rbranch), out)
+            return out
+        return self._arrays(np.asarray(select, dtype=np.int64))
+
+    def _arrays(self, idx):
         d = self.d
 
         def take(lst, dtype, shape2=False):

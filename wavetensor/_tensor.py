@@ -6,9 +6,9 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from wavetensor import _binding_ext
+from wavetensor import _binding_ext, _cache
 from wavetensor._config import MemoryBudgetError, get_memory_budget
-from wavetensor._engine import DEFAULT_TOL, BranchTable, build_combos, scale_bound
+from wavetensor._engine import DEFAULT_TOL
 from wavetensor._families import canonical
 from wavetensor._validation import check_finite, check_grid, check_layout, check_levels
 
@@ -37,7 +37,11 @@ class BindingTensor:
     stats : dict
         Work counters: branches, unique branch entries, candidates evaluated,
         multiply-adds, combinations, pruning error.
+    cache_info : dict or None
+        How :func:`binding_tensor` used the tensor cache (status, path, …).
     """
+
+    cache_info = None
 
     def __init__(self, families, grid, layout, levels, mode, tol, table, combos, block_starts):
         self.families = tuple(families)
@@ -111,10 +115,36 @@ class BindingTensor:
     def stats(self) -> dict:
         st = dict(self._table.stats)
         st["pruned_frobenius_1d"] = math.sqrt(st.pop("pruned_sumsq"))
+        st["pruned_frobenius"] = self._pruned_frobenius()
         st["combinations"] = len(self._combos.rbranch)
         st["nnz"] = self.nnz
         st["drop_threshold"] = self._table.drop
         return st
+
+    def _pruned_frobenius(self):
+        """Frobenius norm of everything pruning removed from this tensor (all faces).
+
+        A branch's drops appear once per combination that uses it; in 2-D an
+        entry is a row value times a column value, so the removed mass is
+        dropped_r * (kept_c + dropped_c) + kept_r * dropped_c.
+        """
+        t = self._table
+        dropped = getattr(t, "dropped", None)
+        if dropped is None or len(dropped) != len(t.vals):
+            return None
+        dropped = np.asarray(dropped)
+        kept = np.array([float(v @ v) * (t.n >> int(s[a])) for v, s, a
+                         in zip(t.vals, t.scales, t.anchors)])
+        rb = np.asarray(self._combos.rbranch, dtype=np.int64)
+        cb = np.asarray(self._combos.cbranch, dtype=np.int64)
+        if rb.size == 0:
+            return 0.0
+        if np.all(cb < 0):
+            total = dropped[rb].sum()
+        else:
+            dr, kr, dc, kc = dropped[rb], kept[rb], dropped[cb], kept[cb]
+            total = (dr * (kc + dc) + kr * dc).sum()
+        return math.sqrt(self._faces * total)
 
     # ------------------------------------------------------------ full tensor
     def _materialise(self):
@@ -155,23 +185,75 @@ class BindingTensor:
             raise ValueError(f"axis = {axis} is out of range for an order-{self.order} tensor")
         return int(axis) % self.order
 
-    def _blocks_touching(self, axis, indices):
-        """Combination ids whose block on `axis` contains any of the (face-local) indices."""
-        local = np.unique(np.asarray(indices) % self._face_size)
+    def _block_ids(self, local):
+        """Block id (within one face) of each face-local index; also the block count."""
         starts = self._block_starts
+        local = np.asarray(local, dtype=np.int64)
         if len(self.grid) >= 2 and self.layout == "standard":
             # Blocks are (row block, column block) pairs of the 1-D canonical blocks.
             n = self.grid[-1]
             rows = np.searchsorted(starts, local // n, side="right") - 1
             cols = np.searchsorted(starts, local % n, side="right") - 1
-            ids = rows * len(starts) + cols
-            hit = np.zeros(len(starts) ** 2, dtype=bool)
-        else:
-            ids = np.searchsorted(starts, local, side="right") - 1
-            hit = np.zeros(len(starts), dtype=bool)
+            return rows * len(starts) + cols, len(starts) ** 2
+        return np.searchsorted(starts, local, side="right") - 1, len(starts)
+
+    def _blocks_touching(self, axis, indices):
+        """Combination ids whose block on `axis` contains any of the (face-local) indices."""
+        ids, nblocks = self._block_ids(np.unique(np.asarray(indices) % self._face_size))
+        hit = np.zeros(nblocks, dtype=bool)
         hit[ids] = True
         blocks = np.asarray(self._combos.blocks, dtype=np.int64)
         return np.flatnonzero(hit[blocks[:, axis]])
+
+    def _combos_by_block(self, axis):
+        """For `axis`: combination ids sorted by their block there, and each block's range."""
+        cache = self.__dict__.setdefault("_by_block", {})
+        if axis not in cache:
+            blocks = np.asarray(self._combos.blocks, dtype=np.int64)[:, axis]
+            order = np.argsort(blocks, kind="stable")
+            _, nblocks = self._block_ids(np.zeros(1, dtype=np.int64))
+            bounds = np.searchsorted(blocks[order], np.arange(nblocks + 1))
+            cache[axis] = (order, bounds)
+        return cache[axis]
+
+    def _fixed(self, axis, indices, weights):
+        """COO (coords of all axes, data) of Σ over the given indices on `axis`, weighted.
+
+        Only the branch entries whose slide puts `axis` at a requested index are
+        expanded (csrc/wt_binding.c: wt_emit_fixed), so the cost follows the
+        size of the answer, not of the tensor.
+        """
+        indices = np.asarray(indices, dtype=np.int64)
+        weights = np.asarray(weights, dtype=np.float64)
+        order, bounds = self._combos_by_block(axis)
+        d, t = self.order, self._table
+        face_logN = int(self._face_size).bit_length() - 1
+        mask = np.uint64((1 << face_logN) - 1)
+        faces = indices // self._face_size
+        coords_all, data_all = [], []
+        for face in np.unique(faces):
+            sel = faces == face
+            local = indices[sel] % self._face_size
+            ids, _ = self._block_ids(local)
+            counts = bounds[ids + 1] - bounds[ids]
+            pair_index = np.repeat(local, counts)
+            pair_weight = np.repeat(weights[sel], counts)
+            pair_combo = np.concatenate([order[bounds[b]:bounds[b + 1]] for b in ids]) \
+                if ids.size else np.zeros(0, dtype=np.int64)
+            keys, data = _binding_ext.emit_fixed(
+                d, t.J, face_logN, axis, *self._store_args(), *self._combos.arrays(),
+                t.residue_index(), np.ascontiguousarray(pair_combo, dtype=np.int64),
+                np.ascontiguousarray(pair_index, dtype=np.int64),
+                np.ascontiguousarray(pair_weight))
+            coords = np.empty((d, keys.size), dtype=np.int64)
+            for f in range(d):
+                coords[f] = ((keys >> np.uint64(face_logN * (d - 1 - f))) & mask).astype(np.int64)
+            coords += face * self._face_size
+            coords_all.append(coords)
+            data_all.append(data)
+        if not coords_all:
+            return np.zeros((d, 0), dtype=np.int64), np.zeros(0)
+        return np.concatenate(coords_all, axis=1), np.concatenate(data_all)
 
     def _check_index(self, index):
         if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
@@ -196,7 +278,7 @@ class BindingTensor:
         """
         axis = self._check_axis(axis)
         index = self._check_index(index)
-        coords, data = self._partial(axis, [index])
+        coords, data = self._fixed(axis, [index], [1.0])
         rest = [a for a in range(self.order) if a != axis]
         return self._assemble(coords[rest], data)
 
@@ -210,11 +292,68 @@ class BindingTensor:
             return sp.coo_array((data, (coords[0], coords[1])), shape=(N, N)).tocsr()
         return sp.coo_array((data, tuple(coords)), shape=(N,) * coords.shape[0])
 
+    def block(self, ranges):
+        """COO entries inside a box of indices: ``(coords, data)``, lexicographically sorted.
+
+        ``ranges`` has one entry per axis: ``None`` (the whole axis), a ``(start, stop)``
+        pair, a ``range`` with step 1 or a ``slice``.  Only the block combinations that
+        meet the box are reconstructed.
+        """
+        if len(ranges) != self.order:
+            raise ValueError(f"ranges has {len(ranges)} entries for an order-{self.order} tensor")
+        N = self.shape[0]
+        bounds = []
+        for axis, r in enumerate(ranges):
+            if r is None:
+                lo, hi = 0, N
+            elif isinstance(r, slice):
+                if r.step not in (None, 1):
+                    raise ValueError(f"ranges[{axis}] = {r!r}: only step 1 is supported")
+                lo, hi, _ = r.indices(N)
+            elif isinstance(r, range):
+                if r.step != 1:
+                    raise ValueError(f"ranges[{axis}] = {r!r}: only step 1 is supported")
+                lo, hi = max(r.start, 0), min(r.stop, N)
+            else:
+                lo, hi = (int(v) for v in r)
+                if not 0 <= lo <= hi <= N:
+                    raise ValueError(f"ranges[{axis}] = {r!r} is not within 0..{N}")
+            bounds.append((lo, max(lo, hi)))
+        if any(lo == hi for lo, hi in bounds):
+            return np.zeros((self.order, 0), dtype=np.int64), np.zeros(0)
+        presorted = True
+        if self._coo is not None:
+            coords, data = self._coo
+        else:
+            select = None
+            for axis, (lo, hi) in enumerate(bounds):
+                if (lo, hi) != (0, N):
+                    ids = self._blocks_touching(axis, np.arange(lo, min(hi, lo + self._face_size)))
+                    select = ids if select is None else np.intersect1d(select, ids)
+            if select is not None and select.size == 0:
+                return np.zeros((self.order, 0), dtype=np.int64), np.zeros(0)
+            if select is None:
+                coords, data = self._materialise()
+            else:
+                coords, data = self._emit(select, sort=False)
+                presorted = False
+        mask = np.ones(data.size, dtype=bool)
+        for axis, (lo, hi) in enumerate(bounds):
+            if (lo, hi) != (0, N):
+                mask &= (coords[axis] >= lo) & (coords[axis] < hi)
+        coords, data = coords[:, mask], data[mask]
+        if presorted:
+            return coords, data
+        order = np.lexsort(coords[::-1])
+        return coords[:, order], data[order]
+
     def contract(self, vector, axis=-1):
         """Σ_k C_{…k…} v_k over one axis.
 
         ``vector`` may be a dense 1-D array or a scipy sparse vector.  Only the
-        blocks that the nonzeros of ``vector`` touch are reconstructed.
+        entries whose index on ``axis`` is a nonzero of ``vector`` are
+        reconstructed (nothing else is expanded), so a sparse lighting vector
+        costs in proportion to its support.
         Returns a csr_array for order 3, a dense vector for order 2 and a 3-D
         coo_array for order 4.
         """
@@ -231,13 +370,8 @@ class BindingTensor:
         rest = [a for a in range(self.order) if a != axis]
         if support.size == 0:
             return self._assemble(np.zeros((len(rest), 0), dtype=np.int64), np.zeros(0))
-        if self._coo is not None:
-            coords, data = self._coo
-        else:
-            coords, data = self._emit(self._blocks_touching(axis, support), sort=False)
-        weights = vec[coords[axis]]
-        keep = weights != 0
-        return self._assemble(coords[rest][:, keep], data[keep] * weights[keep])
+        coords, data = self._fixed(axis, support, vec[support])
+        return self._assemble(coords[rest], data)
 
 
 def _check_families(families):
@@ -250,7 +384,7 @@ def _check_families(families):
 
 
 def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="discrete",
-                   tol=DEFAULT_TOL):
+                   tol=DEFAULT_TOL, cache=True, cache_dir=None):
     """Binding coefficients C_{ijk} for a mix of orthogonal wavelet families.
 
     Parameters
@@ -270,6 +404,12 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
         Relative pruning tolerance: 1-D branch entries with
         ``|C| <= tol * S`` are dropped, S an a-priori bound on max|C|.  The
         error this introduces is reported in ``T.stats``.
+    cache : bool
+        Look the tensor's branches up in the tensor cache (user directory, then the
+        shipped database) and store them there after a build (SPEC §5); ``False``
+        computes in memory only.  ``T.cache_info`` says what happened.
+    cache_dir : str or path-like, optional
+        User cache directory (default ``$WAVETENSOR_CACHE`` or the platform's cache).
 
     Examples
     --------
@@ -289,11 +429,11 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
     tol = float(tol)
     if not (tol >= 0 and math.isfinite(tol)):
         raise ValueError(f"tol = {tol} must be a finite number >= 0")
-    drop = tol * scale_bound(fams, n, levels, mode)
-    table = BranchTable(n, mode, drop)
-    combos, starts = build_combos(table, fams, len(grid) if len(grid) < 3 else 2, n,
-                                         levels, layout)
-    return BindingTensor(fams, grid, layout, levels, mode, tol, table, combos, starts)
+    table, combos, starts, info = _cache.build_table(fams, grid, n, levels, layout, mode, tol,
+                                                     cache=cache, cache_dir=cache_dir)
+    T = BindingTensor(fams, grid, layout, levels, mode, tol, table, combos, starts)
+    T.cache_info = info
+    return T
 
 
 def product_integral(factors, families, shape, layout="nonstandard", levels=None,
