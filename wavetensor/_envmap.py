@@ -72,6 +72,7 @@ __all__ = [
     "sky_envmap",
     "sun_envmap",
     "constant_envmap",
+    "skimage_envmap",
     "load_envmap",
     "srgb_to_linear",
     "linear_to_srgb",
@@ -619,11 +620,48 @@ def constant_envmap(n, value=1.0):
     return np.broadcast_to(np.asarray(value, dtype=np.float64) * np.ones(3), (6, n, n, 3)).copy()
 
 
+def skimage_envmap(name, n, supersample=None):
+    """An image bundled with scikit-image (``"coffee"``, ``"astronaut"``, ``"chelsea"``,
+    ``"camera"``, ...) used as an LDR lat-long panorama: centre-cropped to 2:1, decoded from
+    sRGB, resampled to a (6, n, n, 3) cube map."""
+    n = _check_n(n)
+    try:
+        from skimage import data
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError("skimage_envmap needs scikit-image") from exc
+    loader = getattr(data, str(name), None)
+    if not callable(loader) or str(name).startswith("_"):
+        raise ValueError(f"scikit-image has no bundled image {name!r} (try 'coffee', "
+                         f"'astronaut', 'chelsea' or 'camera')")
+    img = np.asarray(loader())
+    if img.ndim == 2:
+        img = np.repeat(img[..., None], 3, axis=2)
+    if img.ndim != 3 or img.dtype != np.uint8:
+        raise ValueError(f"scikit-image image {name!r} is not an 8-bit picture")
+    img = img[..., :3]
+    H, W = img.shape[:2]
+    if W >= 2 * H:
+        c0 = (W - 2 * H) // 2
+        img = img[:, c0:c0 + 2 * H]
+    else:
+        h = W // 2
+        r0 = (H - h) // 2
+        img = img[r0:r0 + h, : 2 * h]
+    return resample_envmap(srgb_to_linear(img / 255.0), n, "latlong", supersample)
+
+
 _BUILTINS = {"sky": sky_envmap, "sun": sun_envmap, "constant": constant_envmap}
 
 
 def load_envmap(spec, n):
-    """A built-in (``"sky"``, ``"sun"``, ``"constant"``) or a file path, as a (6, n, n, 3) map."""
+    """A (6, n, n, 3) environment map from a name or a path.
+
+    ``"sky"``, ``"sun"``, ``"constant"``: procedural built-ins; ``"skimage:<name>"``: a
+    scikit-image picture as a panorama (:func:`skimage_envmap`); anything else: a file read
+    by :func:`read_envmap`.
+    """
     if isinstance(spec, str) and spec in _BUILTINS:
         return _BUILTINS[spec](n)
+    if isinstance(spec, str) and spec.startswith("skimage:"):
+        return skimage_envmap(spec.split(":", 1)[1], n)
     return read_envmap(spec, n)

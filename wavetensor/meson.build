@@ -15,6 +15,11 @@ py.install_sources(
   ['__init__.py', '__main__.py', '_version.py', '_families.py', '_filter_data.py',
    '_validation.py', '_transforms.py', '_cli.py', '_cmd_families.py',
    '_connection.py', '_blocks.py', '_engine.py', '_tensor.py', '_quadrature.py', '_config.py',
-   '_envmap.py', '_scene.py', '_visibility.py', '_brdf.py', '_relight_pixel.py',
+   '_envmap.py', '_scene.py', '_visibility.py', '_brdf.py', '_relight_pixel.py', '_metrics.py',
+   '_render.py', '_relight.py',
+   '_cache.py', '_cmd_build.py', '_cmd_cache.py', '_cmd_slice.py', '_slice_plot.py',
    '_ckernels.pxd', '_status.pxd'],
   subdir: 'wavetensor')
+
+# The shipped read-only tensor database (SPEC §5), installed as wavetensor/tensors.
+install_subdir('../tensors', install_dir: py.get_install_dir() / 'wavetensor')
