@@ -211,6 +211,41 @@ int wt_emit_count(const wt_branch_store *st, const wt_combos *cb, uint64_t *tota
     return WT_OK;
 }
 
+/* Per-factor constants for sliding branch b under perm: where each factor's
+ * translation sits in an entry, its lift (translation steps per anchor step),
+ * its mask (translations mod the block size) and its key shift. */
+typedef struct {
+    int cpos[WT_MAX_ORDER], shift[WT_MAX_ORDER];
+    long lift[WT_MAX_ORDER], mask[WT_MAX_ORDER];
+    long nA;                   /* translations of the anchor */
+} slide_plan;
+
+static void plan_slide(const wt_branch_store *st, int64_t b, const int32_t *perm, int logN,
+                       slide_plan *p)
+{
+    const int d = st->d;
+    const int32_t *sc = st->bscale + b * d;
+    const int sA = sc[st->banchor[b]];
+    p->nA = 1L << (st->log2n - sA);
+    for (int f = 0; f < d; ++f) {
+        p->cpos[f] = perm[f];
+        p->shift[f] = logN * (d - 1 - f);
+        p->lift[f] = 1L << (sA - sc[perm[f]]);
+        p->mask[f] = (1L << (st->log2n - sc[perm[f]])) - 1;
+    }
+}
+
+static uint64_t slide_key(const slide_plan *p, int d, const int32_t *entry, long u,
+                          const int64_t *start, const int64_t *mult)
+{
+    uint64_t key = 0;
+    for (int f = 0; f < d; ++f) {
+        const long t = (entry[p->cpos[f]] + u * p->lift[f]) & p->mask[f];
+        key += (uint64_t)((start[f] + t) * mult[f]) << p->shift[f];
+    }
+    return key;
+}
+
 /* Expand branch b under permutation perm into partial keys and values:
  * pkey = sum_f ((start_f + t_f) * mult_f) << shift_f. */
 static size_t expand(const wt_branch_store *st, int64_t b, const int32_t *perm,
@@ -218,29 +253,15 @@ static size_t expand(const wt_branch_store *st, int64_t b, const int32_t *perm,
                      uint64_t *pkey, double *pval)
 {
     const int d = st->d;
-    const int32_t *sc = st->bscale + b * d;
-    const int sA = sc[st->banchor[b]];
-    const long nA = 1L << (st->log2n - sA);
     const int32_t *tr = st->trans + st->bstart[b] * d;
     const double *v = st->vals + st->bstart[b];
     const int64_t cnt = st->bcount[b];
-    int shift[WT_MAX_ORDER], cpos[WT_MAX_ORDER];
-    long lift[WT_MAX_ORDER], mask[WT_MAX_ORDER];
-    for (int f = 0; f < d; ++f) {
-        cpos[f] = perm[f];
-        shift[f] = logN * (d - 1 - f);
-        lift[f] = 1L << (sA - sc[cpos[f]]);
-        mask[f] = (1L << (st->log2n - sc[cpos[f]])) - 1;
-    }
+    slide_plan p;
+    plan_slide(st, b, perm, logN, &p);
     size_t o = 0;
-    for (long u = 0; u < nA; ++u)
+    for (long u = 0; u < p.nA; ++u)
         for (int64_t e = 0; e < cnt; ++e) {
-            uint64_t key = 0;
-            for (int f = 0; f < d; ++f) {
-                const long t = (tr[e * d + cpos[f]] + u * lift[f]) & mask[f];
-                key += (uint64_t)((start[f] + t) * mult[f]) << shift[f];
-            }
-            pkey[o] = key;
+            pkey[o] = slide_key(&p, d, tr + e * d, u, start, mult);
             pval[o++] = v[e];
         }
     return o;
@@ -400,37 +421,24 @@ static size_t expand_fixed(const wt_branch_store *st, int64_t b, const int32_t *
                            long t, const wt_residue_index *rix, uint64_t *pkey, double *pval)
 {
     const int d = st->d;
-    const int32_t *sc = st->bscale + b * d;
-    const int sA = sc[st->banchor[b]];
     const int32_t *tr = st->trans + st->bstart[b] * d;
     const double *v = st->vals + st->bstart[b];
+    slide_plan p;
+    plan_slide(st, b, perm, logN, &p);
     const int ca = perm[axis];
-    const long lift_a = 1L << (sA - sc[ca]);
-    const long n_a = 1L << (st->log2n - sc[ca]);
-    int shift[WT_MAX_ORDER], cpos[WT_MAX_ORDER];
-    long lift[WT_MAX_ORDER], mask[WT_MAX_ORDER];
-    for (int f = 0; f < d; ++f) {
-        cpos[f] = perm[f];
-        shift[f] = logN * (d - 1 - f);
-        lift[f] = 1L << (sA - sc[cpos[f]]);
-        mask[f] = (1L << (st->log2n - sc[cpos[f]])) - 1;
-    }
+    const long lift_a = p.lift[axis], n_a = p.mask[axis] + 1;
     /* Only entries with t_e = t (mod lift_a) can slide onto t: read them from
      * the residue index of canonical position ca. */
     const wt_residue_index *ri = rix + ca;
     const int64_t slot = ri->rbase[b] + (t & (lift_a - 1));
-    const int64_t e0 = ri->rptr[slot], e1 = ri->rptr[slot + 1];
     size_t o = 0;
-    for (int64_t q = e0; q < e1; ++q) {
+    for (int64_t q = ri->rptr[slot]; q < ri->rptr[slot + 1]; ++q) {
         const int64_t e = ri->rorder[q];
-        const long diff = (t - tr[e * d + ca]) & (n_a - 1);
-        const long u = diff / lift_a;
-        uint64_t key = 0;
-        for (int f = 0; f < d; ++f) {
-            const long tf = (tr[e * d + cpos[f]] + u * lift[f]) & mask[f];
-            key += (uint64_t)((start[f] + tf) * mult[f]) << shift[f];
+        const long u = ((t - tr[e * d + ca]) & (n_a - 1)) / lift_a;
+        if (pkey) {
+            pkey[o] = slide_key(&p, d, tr + e * d, u, start, mult);
+            pval[o] = v[e];
         }
-        if (pkey) { pkey[o] = key; pval[o] = v[e]; }
         ++o;
     }
     return o;

@@ -120,8 +120,9 @@ static int SUFFIX(wt__check)(size_t n, size_t flen, int levels)
     return WT_OK;
 }
 
-int SUFFIX(wt_dwt1)(const TYPE *in, TYPE *out, size_t batch, size_t n,
-                    const double *dec_lo, const double *dec_hi, size_t flen, int levels)
+/* Batched 1-D analysis (inverse = 0) or synthesis (inverse = 1). */
+static int SUFFIX(wt__run1)(const TYPE *in, TYPE *out, size_t batch, size_t n, const double *dec_lo,
+                            const double *dec_hi, size_t flen, int levels, int inverse)
 {
     int st = SUFFIX(wt__check)(n, flen, levels);
     if (st != WT_OK) return st;
@@ -132,31 +133,29 @@ int SUFFIX(wt_dwt1)(const TYPE *in, TYPE *out, size_t batch, size_t n,
     for (size_t b = 0; b < batch; ++b) {
         TYPE *x = out + b * n;
         if (x != in + b * n) memcpy(x, in + b * n, n * sizeof(TYPE));
-        size_t m = n;
-        for (int l = 0; l < levels; ++l, m /= 2)
-            STEP_FWD(x, m, rlo, rhi, flen, ext);
+        if (inverse) {
+            for (int l = levels; l >= 1; --l)
+                STEP_INV(x, n >> (l - 1), rlo, rhi, flen, ext);
+        } else {
+            size_t m = n;
+            for (int l = 0; l < levels; ++l, m /= 2)
+                STEP_FWD(x, m, rlo, rhi, flen, ext);
+        }
     }
     free(buf);
     return WT_OK;
 }
 
+int SUFFIX(wt_dwt1)(const TYPE *in, TYPE *out, size_t batch, size_t n,
+                    const double *dec_lo, const double *dec_hi, size_t flen, int levels)
+{
+    return SUFFIX(wt__run1)(in, out, batch, n, dec_lo, dec_hi, flen, levels, 0);
+}
+
 int SUFFIX(wt_idwt1)(const TYPE *in, TYPE *out, size_t batch, size_t n,
                      const double *dec_lo, const double *dec_hi, size_t flen, int levels)
 {
-    int st = SUFFIX(wt__check)(n, flen, levels);
-    if (st != WT_OK) return st;
-    TYPE *buf = malloc((2 * flen + n + flen) * sizeof(TYPE));
-    if (!buf) return WT_ERR_NOMEM;
-    TYPE *rlo = buf, *rhi = buf + flen, *ext = buf + 2 * flen;
-    FILTERS(dec_lo, dec_hi, flen, rlo, rhi);
-    for (size_t b = 0; b < batch; ++b) {
-        TYPE *x = out + b * n;
-        if (x != in + b * n) memcpy(x, in + b * n, n * sizeof(TYPE));
-        for (int l = levels; l >= 1; --l)
-            STEP_INV(x, n >> (l - 1), rlo, rhi, flen, ext);
-    }
-    free(buf);
-    return WT_OK;
+    return SUFFIX(wt__run1)(in, out, batch, n, dec_lo, dec_hi, flen, levels, 1);
 }
 
 /* Canonical nonstandard order <-> Mallat pyramid layout of an n x n image. */
@@ -181,8 +180,59 @@ static void SUFFIX(wt__pyramid_to_canonical)(const TYPE *X, TYPE *out, size_t n,
     }
 }
 
-int SUFFIX(wt_dwt2)(const TYPE *in, TYPE *out, size_t batch, size_t n,
-                    const double *dec_lo, const double *dec_hi, size_t flen, int levels, int layout)
+/* One image: analysis in the chosen layout, into canonical order. */
+static void SUFFIX(wt__fwd2)(const TYPE *src, TYPE *dst, size_t n, const TYPE *rlo, const TYPE *rhi,
+                             size_t flen, int levels, int layout, TYPE *ext, TYPE *X, TYPE *tmp)
+{
+    const size_t nn = n * n;
+    if (layout == WT_LAYOUT_NONSTANDARD) {
+        memcpy(X, src, nn * sizeof(TYPE));
+        size_t m = n;
+        for (int l = 0; l < levels; ++l, m /= 2) {
+            for (size_t r = 0; r < m; ++r)
+                STEP_FWD(X + r * n, m, rlo, rhi, flen, ext);
+            COLS_FWD(X, n, m, m, rlo, rhi, flen, tmp);
+        }
+        SUFFIX(wt__pyramid_to_canonical)(X, dst, n, levels, 0);
+    } else {
+        if (dst != src) memcpy(dst, src, nn * sizeof(TYPE));
+        for (size_t r = 0; r < n; ++r) {
+            size_t m = n;
+            for (int l = 0; l < levels; ++l, m /= 2)
+                STEP_FWD(dst + r * n, m, rlo, rhi, flen, ext);
+        }
+        size_t m = n;
+        for (int l = 0; l < levels; ++l, m /= 2)
+            COLS_FWD(dst, n, m, n, rlo, rhi, flen, tmp);
+    }
+}
+
+/* One image: synthesis from canonical order (the adjoint of wt__fwd2). */
+static void SUFFIX(wt__inv2)(const TYPE *src, TYPE *dst, size_t n, const TYPE *rlo, const TYPE *rhi,
+                             size_t flen, int levels, int layout, TYPE *ext, TYPE *X, TYPE *tmp)
+{
+    const size_t nn = n * n;
+    if (layout == WT_LAYOUT_NONSTANDARD) {
+        SUFFIX(wt__pyramid_to_canonical)(X, (TYPE *)src, n, levels, 1);
+        for (int l = levels; l >= 1; --l) {
+            const size_t m = n >> (l - 1);
+            COLS_INV(X, n, m, m, rlo, rhi, flen, tmp);
+            for (size_t r = 0; r < m; ++r)
+                STEP_INV(X + r * n, m, rlo, rhi, flen, ext);
+        }
+        memcpy(dst, X, nn * sizeof(TYPE));
+    } else {
+        if (dst != src) memcpy(dst, src, nn * sizeof(TYPE));
+        for (int l = levels; l >= 1; --l)
+            COLS_INV(dst, n, n >> (l - 1), n, rlo, rhi, flen, tmp);
+        for (size_t r = 0; r < n; ++r)
+            for (int l = levels; l >= 1; --l)
+                STEP_INV(dst + r * n, n >> (l - 1), rlo, rhi, flen, ext);
+    }
+}
+
+static int SUFFIX(wt__run2)(const TYPE *in, TYPE *out, size_t batch, size_t n, const double *dec_lo,
+                            const double *dec_hi, size_t flen, int levels, int layout, int inverse)
 {
     int st = SUFFIX(wt__check)(n, flen, levels);
     if (st != WT_OK) return st;
@@ -194,68 +244,25 @@ int SUFFIX(wt_dwt2)(const TYPE *in, TYPE *out, size_t batch, size_t n,
     TYPE *X = ext + n + flen, *tmp = X + nn;
     FILTERS(dec_lo, dec_hi, flen, rlo, rhi);
     for (size_t b = 0; b < batch; ++b) {
-        const TYPE *src = in + b * nn;
-        TYPE *dst = out + b * nn;
-        if (layout == WT_LAYOUT_NONSTANDARD) {
-            memcpy(X, src, nn * sizeof(TYPE));
-            size_t m = n;
-            for (int l = 0; l < levels; ++l, m /= 2) {
-                for (size_t r = 0; r < m; ++r)
-                    STEP_FWD(X + r * n, m, rlo, rhi, flen, ext);
-                COLS_FWD(X, n, m, m, rlo, rhi, flen, tmp);
-            }
-            SUFFIX(wt__pyramid_to_canonical)(X, dst, n, levels, 0);
-        } else {
-            if (dst != src) memcpy(dst, src, nn * sizeof(TYPE));
-            for (size_t r = 0; r < n; ++r) {
-                size_t m = n;
-                for (int l = 0; l < levels; ++l, m /= 2)
-                    STEP_FWD(dst + r * n, m, rlo, rhi, flen, ext);
-            }
-            size_t m = n;
-            for (int l = 0; l < levels; ++l, m /= 2)
-                COLS_FWD(dst, n, m, n, rlo, rhi, flen, tmp);
-        }
+        if (inverse)
+            SUFFIX(wt__inv2)(in + b * nn, out + b * nn, n, rlo, rhi, flen, levels, layout, ext, X, tmp);
+        else
+            SUFFIX(wt__fwd2)(in + b * nn, out + b * nn, n, rlo, rhi, flen, levels, layout, ext, X, tmp);
     }
     free(buf);
     return WT_OK;
 }
 
+int SUFFIX(wt_dwt2)(const TYPE *in, TYPE *out, size_t batch, size_t n,
+                    const double *dec_lo, const double *dec_hi, size_t flen, int levels, int layout)
+{
+    return SUFFIX(wt__run2)(in, out, batch, n, dec_lo, dec_hi, flen, levels, layout, 0);
+}
+
 int SUFFIX(wt_idwt2)(const TYPE *in, TYPE *out, size_t batch, size_t n,
                      const double *dec_lo, const double *dec_hi, size_t flen, int levels, int layout)
 {
-    int st = SUFFIX(wt__check)(n, flen, levels);
-    if (st != WT_OK) return st;
-    if (layout != WT_LAYOUT_NONSTANDARD && layout != WT_LAYOUT_STANDARD) return WT_ERR_LAYOUT;
-    const size_t nn = n * n;
-    TYPE *buf = malloc((2 * flen + n + flen + 2 * nn) * sizeof(TYPE));
-    if (!buf) return WT_ERR_NOMEM;
-    TYPE *rlo = buf, *rhi = buf + flen, *ext = buf + 2 * flen;
-    TYPE *X = ext + n + flen, *tmp = X + nn;
-    FILTERS(dec_lo, dec_hi, flen, rlo, rhi);
-    for (size_t b = 0; b < batch; ++b) {
-        const TYPE *src = in + b * nn;
-        TYPE *dst = out + b * nn;
-        if (layout == WT_LAYOUT_NONSTANDARD) {
-            SUFFIX(wt__pyramid_to_canonical)(X, (TYPE *)src, n, levels, 1);
-            for (int l = levels; l >= 1; --l) {
-                const size_t m = n >> (l - 1);
-                COLS_INV(X, n, m, m, rlo, rhi, flen, tmp);
-                for (size_t r = 0; r < m; ++r)
-                    STEP_INV(X + r * n, m, rlo, rhi, flen, ext);
-            }
-            memcpy(dst, X, nn * sizeof(TYPE));
-        } else {
-            if (dst != src) memcpy(dst, src, nn * sizeof(TYPE));
-            for (int l = levels; l >= 1; --l)
-                COLS_INV(dst, n, n >> (l - 1), n, rlo, rhi, flen, tmp);
-            for (size_t r = 0; r < n; ++r)
-                for (int l = levels; l >= 1; --l)
-                    STEP_INV(dst + r * n, n >> (l - 1), rlo, rhi, flen, ext);
-        }
-    }
-    free(buf);
-    return WT_OK;
+    return SUFFIX(wt__run2)(in, out, batch, n, dec_lo, dec_hi, flen, levels, layout, 1);
 }
 
 #undef STEP_FWD
