@@ -314,7 +314,8 @@ int wt_emit(const wt_branch_store *st, const wt_combos *cb, int logN, uint64_t *
         offs[c + 1] = offs[c] + r * k;
     }
     int status = WT_OK;
-    #pragma omp parallel
+    /* Threads only pay off on large emissions. */
+    #pragma omp parallel if (offs[nc] > WT_PARALLEL_MIN)
     {
         uint64_t *ck = NULL;
         double *cv = NULL;
@@ -489,7 +490,7 @@ int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int 
     double *vals = malloc((total ? total : 1) * sizeof(double));
     if (!keys || !vals) { free(offs); free(keys); free(vals); return WT_ERR_NOMEM; }
     int status = WT_OK;
-    #pragma omp parallel
+    #pragma omp parallel if (total > WT_PARALLEL_MIN)
     {
         uint64_t *rk = malloc(maxr * sizeof(uint64_t)), *ck = malloc(maxc * sizeof(uint64_t));
         double *rv = malloc(maxr * sizeof(double)), *cv = malloc(maxc * sizeof(double));

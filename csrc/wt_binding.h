@@ -20,6 +20,8 @@
 #include <stdint.h>
 
 #define WT_MAX_ORDER 4
+/* Emissions smaller than this run on one thread (thread start-up dominates). */
+#define WT_PARALLEL_MIN ((size_t)1 << 16)
 
 typedef struct {
     int d;                     /* number of functions, 2..WT_MAX_ORDER */

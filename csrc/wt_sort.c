@@ -96,7 +96,8 @@ int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, siz
     const size_t nbucket = (size_t)1 << logN;
     const uint64_t low_mask = low_bits >= 64 ? ~(uint64_t)0 : (((uint64_t)1 << low_bits) - 1);
     const uint64_t idx_mask = ((uint64_t)1 << logN) - 1;
-    const int nt = nthreads();
+    /* Threads only pay off on large emissions. */
+    const int nt = count > WT_PARALLEL_MIN ? nthreads() : 1;
     const size_t ncombo = cb->ncombo;
     const size_t n1d = (size_t)1 << st->log2n;
     size_t maxr = 1, maxc = 1;

@@ -40,6 +40,9 @@ class BranchTable:
         self.J = self.n.bit_length() - 1
         self.mode = mode
         self.drop = float(drop)
+        # Continuous mode: ∫ Π_q Ψ_q of d factors carries 2^{J(d/2 - 1)} per dimension,
+        # i.e. factor ** (d - 2) with factor = 2^{J/2} (one φ_{J,p} normalisation each,
+        # one 2^{-J} from the change of variables).
         self.factor = 2.0 ** (self.J / 2) if mode == "continuous" else 1.0
         self.ids = {}
         self.items = []
@@ -73,7 +76,8 @@ class BranchTable:
         else:
             st_off, st_w, radius = np.zeros((1, d - 1), dtype=np.int64), np.ones(1), 0
         trans, vals, computed, max_dropped, sumsq, ops = _binding_ext.compute_branch(
-            protos, scale, sup_lo, sup_len, anchor, st_off, st_w, radius, self.factor, self.drop)
+            protos, scale, sup_lo, sup_len, anchor, st_off, st_w, radius,
+            self.factor ** (d - 2), self.drop)
         bid = len(self.items)
         self.ids[key] = bid
         self.items.append(key)
@@ -150,7 +154,8 @@ class BranchTable:
         item of every branch key, in branch order), ``key_offsets`` (int64 (b + 1,)),
         ``trans`` (int32 (entries, d)), ``vals`` (float64 (entries,)), ``offsets``
         (int64 (b + 1,): branch i owns rows offsets[i]:offsets[i+1]), ``scales``
-        (int32 (b, d)), ``anchors`` (int32 (b,)), ``stats_names``/``stats_values``.
+        (int32 (b, d)), ``anchors`` (int32 (b,)), ``dropped`` (float64 (b,): pruned sum
+        of squares per branch, times its copies), ``stats_names``/``stats_values``.
         :meth:`from_arrays` restores an identical table.
         """
         d = len(self.items[0]) if self.items else 1
@@ -177,6 +182,7 @@ class BranchTable:
             "offsets": offsets,
             "scales": np.ascontiguousarray(scales, dtype=np.int32).reshape(-1, d),
             "anchors": np.asarray(anchors, dtype=np.int32),
+            "dropped": np.asarray(getattr(self, "dropped", []), dtype=np.float64),
             "stats_names": np.array(self.STAT_KEYS),
             "stats_values": np.array([float(self.stats[k]) for k in self.STAT_KEYS]),
         }
@@ -213,6 +219,11 @@ class BranchTable:
             table.vals.append(vals[offsets[b]:offsets[b + 1]])
             table.scales.append(scales[b])
             table.anchors.append(int(anchors[b]))
+        if "dropped" in a:
+            dropped = np.asarray(a["dropped"], dtype=np.float64)
+            if dropped.shape != (nb,):
+                raise ValueError("stored pruning record is inconsistent")
+            table.dropped = [float(v) for v in dropped]
         names = [str(s) for s in np.atleast_1d(a["stats_names"])]
         values = np.atleast_1d(a["stats_values"])
         for name, value in zip(names, values):
@@ -367,7 +378,7 @@ def scale_bound(families, n, levels, mode):
     """A-priori bound S on max|C| used to make the pruning tolerance relative.
 
     In discrete mode |C_ijk| <= max|Ψ_i| because the rows of W have unit norm
-    (Hölder); continuous entries carry the factor 2^{J/2} per dimension.
+    (Hölder); continuous entries of d factors carry 2^{J(d/2-1)} per dimension.
     """
     peak = 0.0
     for fam in set(families):
@@ -375,5 +386,5 @@ def scale_bound(families, n, levels, mode):
             for kind in ((0,) if lev == 0 else (0, 1)):
                 peak = max(peak, float(np.abs(prototype(fam, kind, lev, n)).max()))
     if mode == "continuous":
-        peak *= 2.0 ** ((n.bit_length() - 1) / 2)
+        peak *= 2.0 ** ((n.bit_length() - 1) / 2 * (len(families) - 2))
     return peak
