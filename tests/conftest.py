@@ -117,3 +117,17 @@ def pywt_ref():
     return types.SimpleNamespace(wavelet=pywt_wavelet, forward=ref_forward,
                                  forward_1d=ref_forward_1d, forward_2d=ref_forward_2d,
                                  quiet=_quiet)
+
+
+# ---------------------------------------------------------------------------------------
+# Tensor cache: tests never read or write the real user cache (SPEC §5)
+# ---------------------------------------------------------------------------------------
+@pytest.fixture(scope="session")
+def _session_tensor_cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("wavetensor-cache")
+
+
+@pytest.fixture(autouse=True)
+def _isolated_tensor_cache(_session_tensor_cache, monkeypatch):
+    """Point ``WAVETENSOR_CACHE`` at a per-session temporary folder for every test."""
+    monkeypatch.setenv("WAVETENSOR_CACHE", str(_session_tensor_cache))

@@ -7,6 +7,7 @@ from wavetensor._families import Family, canonical, families, get_family
 from wavetensor._transforms import basis_matrix, forward, inverse
 from wavetensor._config import MemoryBudgetError, get_memory_budget, set_memory_budget
 from wavetensor._tensor import BindingTensor, binding_tensor, product_integral
+from wavetensor._quadrature import quadrature_tensor
 
 __all__ = [
     "__version__",
@@ -22,5 +23,6 @@ __all__ = [
     "get_memory_budget",
     "inverse",
     "product_integral",
+    "quadrature_tensor",
     "set_memory_budget",
 ]

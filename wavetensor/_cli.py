@@ -32,6 +32,9 @@ __all__ = ["COMMANDS", "CommandError", "add_json_flag", "build_parser", "main", 
 #: Command names, in the order ``wavetensor --help`` lists them; module ``_cmd_<name>`` each.
 COMMANDS = [
     "families",
+    "build",
+    "cache",
+    "slice",
 ]
 
 EXIT_OK = 0

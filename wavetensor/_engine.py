@@ -20,7 +20,7 @@ from wavetensor._connection import stencil
 __all__ = ["DEFAULT_TOL", "BranchTable", "Combos", "build_combos", "scale_bound"]
 
 EPS = np.finfo(np.float64).eps
-DEFAULT_TOL = 64 * EPS
+DEFAULT_TOL = 64 * float(EPS)
 
 
 class BranchTable:

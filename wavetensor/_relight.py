@@ -34,7 +34,7 @@ import scipy.sparse as sp
 from wavetensor._config import MemoryBudgetError
 from wavetensor._families import canonical
 from wavetensor._transforms import basis_matrix, forward, inverse
-from wavetensor._validation import check_grid
+from wavetensor._validation import check_finite, check_grid
 
 __all__ = ["WaveletRelighter", "truncate_rows", "truncate_global", "DEFAULT_FAMILIES"]
 
@@ -135,6 +135,8 @@ class WaveletRelighter:
         T = np.asarray(T)
         if V.shape != T.shape or V.ndim != 4:
             raise ValueError(f"V {V.shape} and T {T.shape} must both be (P, 6, n, n)")
+        check_finite(V, "V")
+        check_finite(T, "T")
         self._setup(V.shape[1:], families, levels, layout, tensor)
         self.Vc = self._encode(V, self.families[0], v_budget, "v_budget")
         self.Tc = self._encode(T, self.families[1], t_budget, "t_budget")
@@ -226,6 +228,7 @@ class WaveletRelighter:
         if L.shape[:3] != self.shape or L.ndim not in (3, 4):
             raise ValueError(f"lighting must have shape {self.shape} or {self.shape} + (C,), "
                              f"got {L.shape}")
+        check_finite(L, "lighting L")
         if L.ndim == 3:
             c = forward(L, self.families[2], grid=self.shape, levels=self.levels,
                         layout=self.layout)

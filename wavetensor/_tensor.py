@@ -72,6 +72,8 @@ class BindingTensor:
     def _emit(self, select=None, sort=True):
         t = self._table
         d = self.order
+        if select is not None and len(select) == 0:
+            return np.zeros((d, 0), dtype=np.int64), np.zeros(0)
         combos = self._combos.arrays(select)
         face_logN = int(self._face_size).bit_length() - 1
         budget = get_memory_budget()

@@ -1,0 +1,70 @@
+"""``wavetensor cache list|verify|clear``: inspect and maintain the tensor cache."""
+from __future__ import annotations
+
+from wavetensor import _cache
+from wavetensor._cli import add_json_flag, print_json
+
+NAME = "cache"
+
+
+def register(subparsers):
+    parser = subparsers.add_parser(
+        NAME, help="list, verify or clear the tensor cache",
+        description="Inspect the tensor cache: the user directory ($WAVETENSOR_CACHE or the "
+                    "platform cache folder) and the read-only database shipped with the "
+                    "package.  'verify' checks schema version, filter hash, parameters and "
+                    "checksums (exit code 1 if any file is bad); 'clear' deletes the user "
+                    "entries (never the shipped ones).")
+    parser.add_argument("action", choices=("list", "verify", "clear"), help="what to do")
+    parser.add_argument("--cache-dir", default=None, metavar="DIR",
+                        help="user cache directory (default: $WAVETENSOR_CACHE or the "
+                             "platform cache folder)")
+    parser.add_argument("--no-shipped", action="store_true",
+                        help="leave out the shipped database (list, verify)")
+    add_json_flag(parser)
+    parser.set_defaults(func=run)
+    return parser
+
+
+def _describe(params):
+    if not params:
+        return "?"
+    shape = "x".join(map(str, params.get("shape", [])))
+    return (f"{','.join(params.get('families', []))} {shape} {params.get('layout')} "
+            f"L{params.get('levels')} {params.get('mode')}")
+
+
+def run(args):
+    user = _cache._user_dir(args.cache_dir)
+    shipped = None if args.no_shipped else _cache.shipped_dir()
+    where = {"user_dir": str(user), "shipped_dir": str(shipped) if shipped else None}
+    if args.action == "list":
+        rows = _cache.list_entries(args.cache_dir, shipped=not args.no_shipped)
+        if args.json:
+            print_json({**where, "entries": rows})
+            return 0
+        print(f"user cache:  {user}")
+        print(f"shipped:     {shipped or '(none)'}")
+        for r in rows:
+            print(f"{r['location']:8s} {r['bytes'] / 1024:9.1f} KiB  {r['branches']:6d} br  "
+                  f"{_describe(r['params'])}  {r['name']}")
+        total = sum(r["bytes"] for r in rows)
+        print(f"{len(rows)} entries, {total / 2**20:.2f} MiB")
+        return 0
+    if args.action == "verify":
+        rows = _cache.verify(args.cache_dir, shipped=not args.no_shipped)
+        bad = [r for r in rows if r["status"] != "ok"]
+        if args.json:
+            print_json({**where, "ok": not bad, "files": rows})
+        else:
+            for r in rows:
+                print(f"{r['status']:3s} {r['location']:8s} {r['name']}"
+                      + (f": {r['message']}" if r["message"] else ""))
+            print(f"{len(rows) - len(bad)} ok, {len(bad)} bad")
+        return 1 if bad else 0
+    removed = _cache.clear(args.cache_dir)
+    if args.json:
+        print_json({**where, "removed": removed})
+    else:
+        print(f"removed {len(removed)} files from {user}")
+    return 0
