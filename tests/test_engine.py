@@ -112,3 +112,24 @@ def test_cube_map_is_block_diagonal_over_faces():
         sel = faces[0] == f
         assert np.array_equal(T.coords[:, sel] - 16 * f, T2.coords)
         assert np.array_equal(T.data[sel], T2.data)
+
+
+def test_lazy_tensor_computes_only_touched_branches():
+    fams = ("haar", "db3", "db2")
+    eager = wt.binding_tensor(fams, (8, 8), cache=False)
+    dense = eager.todense()
+    lazy = wt.binding_tensor(fams, (8, 8), lazy=True)
+    st = lazy.stats
+    assert st["branches"] == 0 and st["branches_pending"] == st["branches_registered"] > 0
+    assert st["nnz"] is None
+    v = np.zeros(lazy.shape[0])
+    v[[0, 1]] = [1.0, -2.0]                         # coarse lighting only
+    M = lazy.contract(v, axis=2).toarray()
+    assert np.abs(M - np.tensordot(dense, v, axes=([2], [0]))).max() < 1e-13
+    touched = lazy.stats["branches"]
+    assert 0 < touched < st["branches_registered"]
+    assert np.abs(lazy.slice(1, 63).toarray() - dense[:, 63]).max() < 1e-13
+    # Full materialisation completes every pending branch and agrees exactly.
+    assert np.array_equal(lazy.coords, eager.coords)
+    assert np.array_equal(lazy.data, eager.data)
+    assert lazy.stats["branches_pending"] == 0 and lazy.stats["nnz"] == eager.nnz

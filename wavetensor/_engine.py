@@ -35,8 +35,11 @@ class BranchTable:
         Absolute threshold: branch entries with ``|value| <= drop`` are pruned.
     """
 
-    def __init__(self, n, mode, drop):
+    def __init__(self, n, mode, drop, lazy=False):
         self.n = int(n)
+        # lazy: branch_id only registers a key; ensure() computes what a request touches.
+        self.lazy = bool(lazy)
+        self.pending = set()
         self.J = self.n.bit_length() - 1
         self.mode = mode
         self.drop = float(drop)
@@ -57,13 +60,43 @@ class BranchTable:
 
     # ------------------------------------------------------------ computing
     def branch_id(self, key):
-        """Id of the branch for a sorted item tuple, computing it on first use."""
+        """Id of the branch for a sorted item tuple, computing it on first use.
+
+        A lazy table only registers the key (an empty placeholder); :meth:`ensure`
+        computes it when a request needs it.
+        """
         bid = self.ids.get(key)
         if bid is None:
-            bid = self._compute(key)
+            if self.lazy:
+                bid = self._register(key, None)
+            else:
+                bid = self._compute(key)
         return bid
 
-    def _compute(self, key):
+    def ensure(self, ids):
+        """Compute every pending branch among ``ids`` (no-op for an eager table)."""
+        if not self.pending:
+            return
+        for bid in sorted(self.pending.intersection(int(b) for b in np.unique(ids) if b >= 0)):
+            self._compute(self.items[bid], bid)
+
+    def _register(self, key, bid):
+        """Placeholder for a registered but not yet computed branch."""
+        d = len(key)
+        scale = np.array([l for _, _, l in key], dtype=np.int32)
+        bid = len(self.items)
+        self.ids[key] = bid
+        self.items.append(key)
+        self.trans.append(np.zeros((0, d), dtype=np.int32))
+        self.vals.append(np.zeros(0))
+        self.scales.append(scale)
+        self.anchors.append(int(np.argmax(scale)))
+        self.dropped.append(0.0)
+        self.pending.add(bid)
+        self._store = None
+        return bid
+
+    def _compute(self, key, bid=None):
         n, d = self.n, len(key)
         protos = np.ascontiguousarray(np.stack([prototype(f, k, l, n) for f, k, l in key]))
         scale = np.array([l for _, _, l in key], dtype=np.intc)
@@ -78,13 +111,18 @@ class BranchTable:
         trans, vals, computed, max_dropped, sumsq, ops = _binding_ext.compute_branch(
             protos, scale, sup_lo, sup_len, anchor, st_off, st_w, radius,
             self.factor ** (d - 2), self.drop)
-        bid = len(self.items)
-        self.ids[key] = bid
-        self.items.append(key)
-        self.trans.append(trans)
-        self.vals.append(vals)
-        self.scales.append(scale.astype(np.int32))
-        self.anchors.append(anchor)
+        if bid is None:
+            bid = len(self.items)
+            self.ids[key] = bid
+            self.items.append(key)
+            self.trans.append(trans)
+            self.vals.append(vals)
+            self.scales.append(scale.astype(np.int32))
+            self.anchors.append(anchor)
+            self.dropped.append(0.0)
+        else:                                   # fill a lazy placeholder
+            self.trans[bid], self.vals[bid] = trans, vals
+            self.pending.discard(bid)
         copies = n >> int(scale[anchor])
         st = self.stats
         st["branches"] += 1
@@ -93,7 +131,7 @@ class BranchTable:
         st["ops"] += int(ops)
         st["pruned_max"] = max(st["pruned_max"], float(max_dropped))
         st["pruned_sumsq"] += float(sumsq) * copies
-        self.dropped.append(float(sumsq) * copies)
+        self.dropped[bid] = float(sumsq) * copies
         self._store = None
         return bid
 

@@ -8,7 +8,7 @@ import scipy.sparse as sp
 
 from wavetensor import _binding_ext, _cache
 from wavetensor._config import MemoryBudgetError, get_memory_budget
-from wavetensor._engine import DEFAULT_TOL
+from wavetensor._engine import DEFAULT_TOL, BranchTable, build_combos, scale_bound
 from wavetensor._families import canonical
 from wavetensor._validation import check_finite, check_grid, check_layout, check_levels
 
@@ -66,6 +66,11 @@ class BindingTensor:
         return (f"BindingTensor(families=({fam}), grid={self.grid}, layout={self.layout!r}, "
                 f"levels={self.levels}, mode={self.mode!r}, nnz={self.nnz})")
 
+    def _ensure(self, combos):
+        """Compute the pending (lazy) branches that these combination arrays use."""
+        if self._table.pending:
+            self._table.ensure(np.concatenate([combos[0], combos[2]]))
+
     def _store_args(self):
         return self._table.store()
 
@@ -75,6 +80,7 @@ class BindingTensor:
         if select is not None and len(select) == 0:
             return np.zeros((d, 0), dtype=np.int64), np.zeros(0)
         combos = self._combos.arrays(select)
+        self._ensure(combos)
         face_logN = int(self._face_size).bit_length() - 1
         budget = get_memory_budget()
         per_entry = 8 * d + 40
@@ -109,18 +115,32 @@ class BindingTensor:
                 self._nnz = int(self._coo[1].size)
             else:
                 t = self._table
+                self._ensure(self._combos.arrays())
                 self._nnz = self._faces * _binding_ext.count_entries(
                     self.order, t.J, *self._store_args(), *self._combos.arrays())
         return self._nnz
 
     @property
     def stats(self) -> dict:
-        st = dict(self._table.stats)
+        """Work counters (see docs/engine.md).
+
+        For a lazy tensor with branches still pending, ``nnz`` and
+        ``pruned_frobenius`` are None (they would force every branch) and
+        ``branches_pending`` says how much of the tensor was never needed.
+        """
+        t = self._table
+        st = dict(t.stats)
         st["pruned_frobenius_1d"] = math.sqrt(st.pop("pruned_sumsq"))
-        st["pruned_frobenius"] = self._pruned_frobenius()
+        st["branches_registered"] = len(t.items)
+        st["branches_pending"] = len(t.pending)
         st["combinations"] = len(self._combos.rbranch)
-        st["nnz"] = self.nnz
-        st["drop_threshold"] = self._table.drop
+        if t.pending:
+            st["pruned_frobenius"] = None
+            st["nnz"] = None
+        else:
+            st["pruned_frobenius"] = self._pruned_frobenius()
+            st["nnz"] = self.nnz
+        st["drop_threshold"] = t.drop
         return st
 
     def _pruned_frobenius(self):
@@ -242,6 +262,9 @@ class BindingTensor:
             pair_weight = np.repeat(weights[sel], counts)
             pair_combo = np.concatenate([order[bounds[b]:bounds[b + 1]] for b in ids]) \
                 if ids.size else np.zeros(0, dtype=np.int64)
+            if t.pending:
+                allc = self._combos.arrays()
+                t.ensure(np.concatenate([allc[0][pair_combo], allc[2][pair_combo]]))
             keys, data = _binding_ext.emit_fixed(
                 d, t.J, face_logN, axis, *self._store_args(), *self._combos.arrays(),
                 t.residue_index(), np.ascontiguousarray(pair_combo, dtype=np.int64),
@@ -386,7 +409,7 @@ def _check_families(families):
 
 
 def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="discrete",
-                   tol=DEFAULT_TOL, cache=True, cache_dir=None):
+                   tol=DEFAULT_TOL, cache=True, cache_dir=None, lazy=False):
     """Binding coefficients C_{ijk} for a mix of orthogonal wavelet families.
 
     Parameters
@@ -412,6 +435,11 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
         computes in memory only.  ``T.cache_info`` says what happened.
     cache_dir : str or path-like, optional
         User cache directory (default ``$WAVETENSOR_CACHE`` or the platform's cache).
+    lazy : bool
+        Register the branches without computing them; slices, contractions and
+        blocks then compute only the branches they touch (``T.stats`` reports
+        ``branches`` computed of ``branches_registered``).  Lazy tensors bypass
+        the cache.
 
     Examples
     --------
@@ -431,8 +459,16 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
     tol = float(tol)
     if not (tol >= 0 and math.isfinite(tol)):
         raise ValueError(f"tol = {tol} must be a finite number >= 0")
-    table, combos, starts, info = _cache.build_table(fams, grid, n, levels, layout, mode, tol,
-                                                     cache=cache, cache_dir=cache_dir)
+    if lazy:
+        # Branches are computed only when a request touches them, so there is no
+        # complete entry to store: lazy tensors bypass the cache.
+        table = BranchTable(n, mode, tol * scale_bound(fams, n, levels, mode), lazy=True)
+        combos, starts = build_combos(table, fams, len(grid) if len(grid) < 3 else 2, n, levels,
+                                      layout)
+        info = {"status": "lazy", "path": None, "location": None, "computed": 0, "problems": []}
+    else:
+        table, combos, starts, info = _cache.build_table(fams, grid, n, levels, layout, mode, tol,
+                                                         cache=cache, cache_dir=cache_dir)
     T = BindingTensor(fams, grid, layout, levels, mode, tol, table, combos, starts)
     T.cache_info = info
     return T
