@@ -467,8 +467,8 @@ static void fixed_parts(const wt_branch_store *st, const wt_combos *cb, size_t c
 
 int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
                   const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index,
-                  const double *pair_weight, uint64_t **keys_out, double **vals_out,
-                  size_t *count_out)
+                  const double *pair_weight, size_t limit, uint64_t **keys_out,
+                  double **vals_out, size_t *count_out)
 {
     *keys_out = NULL; *vals_out = NULL; *count_out = 0;
     if (axis < 0 || axis >= st->d) return WT_ERR_BLOCK;
@@ -486,6 +486,8 @@ int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int 
     offs[0] = 0;
     for (size_t p = 0; p < npairs; ++p) offs[p + 1] += offs[p];
     const size_t total = offs[npairs];
+    /* Counted before anything large is allocated, so an oversized request costs nothing. */
+    if (total > limit) { free(offs); *count_out = total; return WT_ERR_BUDGET; }
     uint64_t *keys = malloc((total ? total : 1) * sizeof(uint64_t));
     double *vals = malloc((total ? total : 1) * sizeof(double));
     if (!keys || !vals) { free(offs); free(keys); free(vals); return WT_ERR_NOMEM; }

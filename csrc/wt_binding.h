@@ -106,8 +106,8 @@ typedef struct {
 
 int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
                   const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index,
-                  const double *pair_weight, uint64_t **keys_out, double **vals_out,
-                  size_t *count_out);
+                  const double *pair_weight, size_t limit, uint64_t **keys_out,
+                  double **vals_out, size_t *count_out);
 void wt_free(void *p);
 
 #endif

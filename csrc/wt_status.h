@@ -13,7 +13,8 @@ enum wt_status {
     WT_ERR_BLOCK = 6,          /* inconsistent block description */
     WT_ERR_OVERFLOW = 7,       /* index or count does not fit */
     WT_ERR_ORDER = 8,          /* product order outside the supported range */
-    WT_ERR_STENCIL = 9         /* connection-coefficient stencil is malformed */
+    WT_ERR_STENCIL = 9,        /* connection-coefficient stencil is malformed */
+    WT_ERR_BUDGET = 10         /* the result would exceed the caller's entry limit */
 };
 
 #endif

@@ -490,11 +490,6 @@ def test_huge_request_refused_quickly_without_allocating():
     assert 0 < S.nnz < 10**6
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="bug: BindingTensor.contract/_fixed expand every entry touching the "
-                          "vector's support without checking the memory budget (a dense "
-                          "vector = full materialisation); WaveletRelighter.contract relies "
-                          "on a MemoryBudgetError that never comes")
 def test_contract_respects_the_memory_budget(memory_budget):
     T = wt.binding_tensor(("haar", "db3", "db3"), (6, 8, 8), cache=False)
     budget = 2 * 2**20

@@ -133,8 +133,10 @@ def count_entries(int d, int log2n, bstart, bcount, bscale, banchor, trans, vals
 def emit_fixed(int d, int log2n, int logN, int axis, bstart, bcount, bscale, banchor, trans, vals,
                rbranch, rperm, cbranch, cperm, rstart, mult, cstart, residue_index,
                const int64_t[::1] pair_combo, const int64_t[::1] pair_index,
-               const double[::1] pair_weight):
+               const double[::1] pair_weight, size_t limit):
     """Entries with one factor's index held fixed (weighted); returns (keys uint64, vals).
+
+    Raises MemoryError (before allocating) when more than ``limit`` entries would result.
 
     ``residue_index`` is a list of d (rbase, rptr, rorder) triples, one per
     canonical position (see wavetensor._engine.BranchTable.residue_index).
@@ -165,7 +167,7 @@ def emit_fixed(int d, int log2n, int logN, int axis, bstart, bcount, bscale, ban
           rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
     with nogil:
         st = ck.wt_emit_fixed(&store, &cb, logN, axis, rix, npairs, &pair_combo[0], &pair_index[0],
-                              &pair_weight[0], &keys, &out, &count)
+                              &pair_weight[0], limit, &keys, &out, &count)
     check_status(st, "fixed-index emission")
     k_arr = np.empty(count, dtype=np.uint64)
     v_arr = np.empty(count, dtype=np.float64)

@@ -14,6 +14,7 @@ cdef extern from "wt_status.h" nogil:
         WT_ERR_OVERFLOW
         WT_ERR_ORDER
         WT_ERR_STENCIL
+        WT_ERR_BUDGET
 
 cdef extern from "wt_dwt.h" nogil:
     int WT_LAYOUT_NONSTANDARD
@@ -81,5 +82,5 @@ cdef extern from "wt_binding.h" nogil:
         const int64_t *rbase
         const int64_t *rptr
         const int32_t *rorder
-    int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis, const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index, const double *pair_weight, uint64_t **keys_out, double **vals_out, size_t *count_out) noexcept
+    int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis, const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index, const double *pair_weight, size_t limit, uint64_t **keys_out, double **vals_out, size_t *count_out) noexcept
     void wt_free(void *p) noexcept

@@ -1,7 +1,7 @@
 """The one place where C status codes become Python exceptions."""
 from wavetensor._ckernels cimport (
     WT_OK, WT_ERR_NOMEM, WT_ERR_SIZE, WT_ERR_LEVELS, WT_ERR_FILTER, WT_ERR_LAYOUT,
-    WT_ERR_BLOCK, WT_ERR_OVERFLOW, WT_ERR_ORDER, WT_ERR_STENCIL)
+    WT_ERR_BLOCK, WT_ERR_OVERFLOW, WT_ERR_ORDER, WT_ERR_STENCIL, WT_ERR_BUDGET)
 
 _MESSAGES = {
     WT_ERR_NOMEM: (MemoryError, "the C kernel could not allocate its work memory"),
@@ -13,6 +13,7 @@ _MESSAGES = {
     WT_ERR_OVERFLOW: (OverflowError, "tensor index does not fit in 64 bits; use slice/contract"),
     WT_ERR_ORDER: (ValueError, "product order must be 2, 3 or 4"),
     WT_ERR_STENCIL: (ValueError, "connection-coefficient stencil is malformed"),
+    WT_ERR_BUDGET: (MemoryError, "the result would exceed the memory budget"),
 }
 
 

@@ -265,11 +265,20 @@ class BindingTensor:
             if t.pending:
                 allc = self._combos.arrays()
                 t.ensure(np.concatenate([allc[0][pair_combo], allc[2][pair_combo]]))
-            keys, data = _binding_ext.emit_fixed(
-                d, t.J, face_logN, axis, *self._store_args(), *self._combos.arrays(),
-                t.residue_index(), np.ascontiguousarray(pair_combo, dtype=np.int64),
-                np.ascontiguousarray(pair_index, dtype=np.int64),
-                np.ascontiguousarray(pair_weight))
+            budget = get_memory_budget()
+            per_entry = 8 * d + 40          # keys + values + decoded coords + sparse assembly
+            try:
+                keys, data = _binding_ext.emit_fixed(
+                    d, t.J, face_logN, axis, *self._store_args(), *self._combos.arrays(),
+                    t.residue_index(), np.ascontiguousarray(pair_combo, dtype=np.int64),
+                    np.ascontiguousarray(pair_index, dtype=np.int64),
+                    np.ascontiguousarray(pair_weight), budget // per_entry)
+            except MemoryError as exc:
+                raise MemoryBudgetError(
+                    f"this slice/contraction expands more than {budget // per_entry} entries "
+                    f"({budget / 2**30:.2f} GiB memory budget); contract with fewer nonzeros at "
+                    f"a time (split the vector), or raise the budget with "
+                    f"wavetensor.set_memory_budget / WAVETENSOR_MEMORY_BUDGET") from exc
             coords = np.empty((d, keys.size), dtype=np.int64)
             for f in range(d):
                 coords[f] = ((keys >> np.uint64(face_logN * (d - 1 - f))) & mask).astype(np.int64)
