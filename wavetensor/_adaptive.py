@@ -1,0 +1,343 @@
+"""Scene-adaptive modelling: the cheapest relighting model that meets an error target.
+
+Given a scene, a lighting and a target relative L2 error on the relit vertex radiance, choose
+the cube-map resolution n, the decomposition levels, the basis per factor (V, T, L) and the
+coefficient budget per factor, so that the measured error meets the target at the least time
+per frame (then memory).
+
+How it stays cheap:
+
+* The search runs on a fixed random sample of vertices against the pixel-domain ground truth at
+  the reference resolution.  Discrete binding coefficients make the wavelet triple product
+  *exactly* the pixel sum of the truncated signals reconstructed in the pixel domain, so each
+  candidate's error is measured with a few batched transforms and no tensor at all.
+* Budgets are found by a descent over powers of two, spending the error target in stages: the
+  lighting may use 60 % of it, then transport up to 80 %, then visibility the rest.
+* Only candidates that no other candidate beats on every cost coordinate (resolution, stored
+  numbers, lighting budget, filter lengths) are timed, on the sample, with lazy binding tensors
+  that compute only the branches the retained lighting coefficients touch; the per-vertex part
+  of the time is scaled to the whole scene.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from wavetensor._families import canonical
+from wavetensor._relight import WaveletRelighter, truncate_global, truncate_rows
+from wavetensor._relight_pixel import downsample, ground_truth
+from wavetensor._transforms import forward, inverse
+from wavetensor._validation import log2_exact
+
+__all__ = ["Model", "AdaptiveResult", "choose_model", "DEFAULT_FAMILY_SETS"]
+
+#: Basis mixes (V, T, L) the search considers: Haar visibility with smooth or Haar T and L.
+DEFAULT_FAMILY_SETS = (("haar", "haar", "haar"), ("haar", "db2", "db2"), ("haar", "db3", "db3"),
+                       ("haar", "db3", "coif1"))
+
+
+@dataclass
+class Model:
+    """One relighting model and what it was measured to cost."""
+
+    n: int
+    levels: int
+    families: tuple
+    v_budget: int
+    t_budget: int
+    l_budget: int
+    sample_error: float = math.nan
+    error: float = math.nan
+    time_per_frame_s: float = math.nan
+    stored_per_vertex: float = math.nan
+    memory_bytes: float = math.nan
+    branches_computed: int | None = None
+    branches_registered: int | None = None
+    notes: list = field(default_factory=list)
+
+    def describe(self):
+        return (f"n={self.n} levels={self.levels} bases(V,T,L)={'/'.join(self.families)} "
+                f"budgets(V,T,L)=({self.v_budget},{self.t_budget},{self.l_budget})")
+
+    def to_json(self):
+        out = asdict(self)
+        out["families"] = list(self.families)
+        return out
+
+
+@dataclass
+class AdaptiveResult:
+    target_error: float
+    chosen: Model | None
+    candidates: list
+    reference_n: int
+    sample_size: int
+    search_s: float
+
+    def to_json(self):
+        return {"target_error": self.target_error, "reference_n": self.reference_n,
+                "sample_size": self.sample_size, "search_s": self.search_s,
+                "chosen": self.chosen.to_json() if self.chosen else None,
+                "candidates": [c.to_json() for c in self.candidates]}
+
+
+def _rel_error(B, ref):
+    return float(np.linalg.norm(B - ref) / max(np.linalg.norm(ref), 1e-300))
+
+
+def _budgets(N):
+    out, b = [], 1
+    while b < N:
+        out.append(b)
+        b *= 2
+    return out + [N]
+
+
+class _Evaluator:
+    """Errors of truncated models on the sample, measured in the pixel domain."""
+
+    def __init__(self, V, T, L, families, shape, levels, reference):
+        self.shape, self.levels, self.families = shape, levels, families
+        self.N = int(np.prod(shape))
+        self.Vc = forward(V, families[0], grid=shape, levels=levels)
+        self.Tc = forward(T, families[1], grid=shape, levels=levels)
+        self.Lc = forward(np.moveaxis(L, -1, 0), families[2], grid=shape, levels=levels).T
+        self.reference = reference
+        self._cache = {}
+
+    def _rows(self, coeffs, family, budget):
+        kept = truncate_rows(coeffs, budget).toarray() if budget < self.N else coeffs
+        return inverse(kept, family, shape=self.shape, levels=self.levels)
+
+    def error(self, bv, bt, bl):
+        key = (bv, bt, bl)
+        if key not in self._cache:
+            V = self._rows(self.Vc, self.families[0], bv)
+            T = self._rows(self.Tc, self.families[1], bt)
+            Lk = truncate_global(self.Lc, bl) if bl < self.N else self.Lc
+            L = np.moveaxis(inverse(Lk.T, self.families[2], shape=self.shape, levels=self.levels),
+                            0, -1)
+            self._cache[key] = _rel_error(ground_truth(V, T, L), self.reference)
+        return self._cache[key]
+
+    def smallest(self, target, fixed, which):
+        """Smallest power-of-two budget for factor `which` with error <= target."""
+        best = None
+        for b in reversed(_budgets(self.N)):
+            trial = list(fixed)
+            trial[which] = b
+            if self.error(*trial) <= target:
+                best = b
+            else:
+                break
+        return best
+
+
+def choose_model(scene, envmap, target_error, brdf="lambert", reference_n=32, resolutions=None,
+                 family_sets=DEFAULT_FAMILY_SETS, level_options=(0, 2), sample=768, seed=0,
+                 progress=True):
+    """Search resolutions, levels, bases and budgets for the cheapest model meeting a target.
+
+    Parameters
+    ----------
+    scene : wavetensor._scene.Scene
+    envmap : callable or str
+        ``envmap(n) -> (6, n, n, 3)`` radiance cube map, or a name for
+        :func:`wavetensor._envmap.load_envmap` (``"sky"``, ``"sun"``, a file).
+    target_error : float
+        Target relative L2 error of the relit vertex radiance against the pixel-domain
+        ground truth at ``reference_n``.
+    resolutions : sequence of int, optional
+        Cube-map sides to try (default: 8, 16, ..., reference_n).
+    level_options : sequence of int
+        Levels below full depth to try (0 = full decomposition).
+    sample : int
+        Vertices in the search sample.
+
+    Returns
+    -------
+    AdaptiveResult
+        ``chosen`` is None when no candidate meets the target (then raise the resolution).
+    """
+    from tqdm.auto import tqdm
+
+    from wavetensor._brdf import transport
+    from wavetensor._envmap import load_envmap
+    from wavetensor._visibility import visibility
+
+    if not (isinstance(target_error, (int, float)) and 0 < target_error < 1):
+        raise ValueError(f"target_error = {target_error!r} must be a relative error in (0, 1)")
+    Jref = log2_exact(reference_n, "reference_n")
+    resolutions = sorted(resolutions or [1 << j for j in range(3, Jref + 1)])
+    for n in resolutions:
+        if log2_exact(n, "resolution") > Jref:
+            raise ValueError(f"resolution {n} exceeds reference_n = {reference_n}")
+    light = envmap if callable(envmap) else (lambda n: load_envmap(envmap, n))
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    P = scene.n_vertices
+    idx = np.sort(rng.choice(P, size=min(sample, P), replace=False))
+    V_ref = visibility(scene, reference_n, vertices=idx, progress=False).astype(np.float64)
+    T_ref = transport(brdf, scene.normals, scene.view_directions(), reference_n, vertices=idx)
+    L_ref = np.asarray(light(reference_n), dtype=np.float64)
+    B_ref = ground_truth(V_ref, T_ref, L_ref)
+    candidates = []
+    jobs = [(n, lv, fams) for n in resolutions for lv in level_options for fams in family_sets]
+    for n, drop_levels, fams in tqdm(jobs, desc="model search", disable=not progress, leave=False):
+        fams = tuple(canonical(f) for f in fams)
+        J = n.bit_length() - 1
+        levels = J - drop_levels
+        if levels < 1:
+            continue
+        k = Jref - J
+        V = downsample(V_ref, k, "density") if k else V_ref
+        T = downsample(T_ref, k, "measure") if k else T_ref
+        L = downsample(L_ref, k, "density", channels_last=True) if k else L_ref
+        ev = _Evaluator(V, T, L, fams, (6, n, n), levels, B_ref)
+        N = ev.N
+        if ev.error(N, N, N) > target_error:
+            continue                              # resolution alone misses the target
+        bl = ev.smallest(0.6 * target_error, (N, N, N), 2)
+        bt = ev.smallest(0.8 * target_error, (N, N, bl), 1) if bl else None
+        bv = ev.smallest(target_error, (N, bt, bl), 0) if bt else None
+        if bv is None:
+            continue
+        candidates.append(Model(n, levels, fams, bv, bt, bl, sample_error=ev.error(bv, bt, bl)))
+    for m in _undominated(candidates):
+        _time_on_sample(m, scene, idx, V_ref, T_ref, L_ref, Jref, P)
+    feasible = [m for m in candidates
+                if m.sample_error <= target_error and math.isfinite(m.time_per_frame_s)]
+    chosen = min(feasible, key=lambda m: (m.time_per_frame_s, m.memory_bytes)) if feasible else None
+    return AdaptiveResult(target_error, chosen, candidates, reference_n, len(idx),
+                          time.perf_counter() - t0)
+
+
+def _cost_key(m):
+    """What makes a model slower, each monotone: resolution, stored numbers, lighting
+    budget, and the filter length of each basis (longer filters give denser tensors)."""
+    from wavetensor._families import get_family
+    return (m.n, m.v_budget + m.t_budget, m.l_budget,
+            *(get_family(f).filter_length for f in m.families))
+
+
+def _undominated(candidates):
+    """Candidates that no other candidate beats or ties on every cost coordinate.
+
+    A dominated model cannot be faster than the one dominating it, so only the rest are
+    timed (timing is the expensive part of the search); dominated ones are noted.
+    """
+    keys = [_cost_key(m) for m in candidates]
+    keep = []
+    for i, (m, k) in enumerate(zip(candidates, keys)):
+        dominated = any(j != i and all(a <= b for a, b in zip(keys[j], k)) and
+                        (keys[j] != k or j < i) for j in range(len(candidates)))
+        if dominated:
+            m.notes.append("not timed: another candidate is no costlier in every respect")
+        else:
+            keep.append(m)
+    return keep
+
+
+def _time_on_sample(model, scene, idx, V_ref, T_ref, L_ref, Jref, P, frames=2):
+    """Time per frame on the sample (contraction + per-vertex part scaled to P vertices)."""
+    import wavetensor as wt
+
+    n = model.n
+    k = Jref - (n.bit_length() - 1)
+    V = downsample(V_ref, k, "density") if k else V_ref
+    T = downsample(T_ref, k, "measure") if k else T_ref
+    L = downsample(L_ref, k, "density", channels_last=True) if k else L_ref
+    tensor = wt.binding_tensor(model.families, (6, n, n), levels=model.levels, lazy=True)
+    rl = WaveletRelighter(V, T, model.families, v_budget=model.v_budget, t_budget=model.t_budget,
+                          levels=model.levels, tensor=tensor)
+    contract, bilinear = [], []
+    rl.relight(L, l_budget=model.l_budget)         # warm-up: computes the touched branches
+    for _ in range(frames):
+        rl.relight(L, l_budget=model.l_budget)
+        contract.append(rl.last_timing["contract_s"])
+        bilinear.append(rl.last_timing["bilinear_s"])
+    scale = P / max(1, len(idx))
+    model.time_per_frame_s = float(np.median(contract) + np.median(bilinear) * scale)
+    model.stored_per_vertex = float(rl.stored_per_vertex)
+    # V and T per vertex as (index int32 + value float64); lighting and computed branches.
+    st = tensor.stats
+    model.memory_bytes = float(P * model.stored_per_vertex * 12 + model.l_budget * 3 * 12
+                               + st["entries"] * (4 * 3 + 8))
+    model.branches_computed = st["branches"]
+    model.branches_registered = st["branches_registered"]
+
+
+def evaluate_model(model, scene, envmap, brdf="lambert", reference_n=32, frames=3,
+                   progress=True, reference=None):
+    """Build ``model`` on the whole scene, relight, and measure its error and time per frame.
+
+    ``reference`` may pass a precomputed ground truth (P, 3) at ``reference_n``.
+    Returns (model, ground_truth, estimate); the model's fields are filled in.
+    """
+    import wavetensor as wt
+    from wavetensor._brdf import transport
+    from wavetensor._envmap import load_envmap
+    from wavetensor._visibility import visibility
+
+    light = envmap if callable(envmap) else (lambda n: load_envmap(envmap, n))
+    if reference is None:
+        V = visibility(scene, reference_n, progress=progress)
+        T = transport(brdf, scene.normals, scene.view_directions(), reference_n)
+        reference = ground_truth(V, T, light(reference_n))
+        del V, T
+    tensor = wt.binding_tensor(model.families, (6, model.n, model.n), levels=model.levels,
+                               lazy=True)
+    rl = WaveletRelighter.from_scene(scene, model.n, brdf=brdf, families=model.families,
+                                     v_budget=model.v_budget, t_budget=model.t_budget,
+                                     levels=model.levels, tensor=tensor, progress=progress)
+    L = light(model.n)
+    times, est = [], None
+    rl.relight(L, l_budget=model.l_budget)         # warm-up: computes the touched branches
+    for _ in range(frames):
+        est = rl.relight(L, l_budget=model.l_budget)
+        times.append(rl.last_timing["total_s"])
+    model.error = _rel_error(est, reference)
+    model.time_per_frame_s = float(np.median(times))
+    model.stored_per_vertex = float(rl.stored_per_vertex)
+    st = tensor.stats
+    model.memory_bytes = float(rl.n_vertices * model.stored_per_vertex * 12
+                               + model.l_budget * 3 * 12 + st["entries"] * (4 * 3 + 8))
+    model.branches_computed = st["branches"]
+    model.branches_registered = st["branches_registered"]
+    return model, reference, est
+
+
+
+
+def adapt(scene, envmap, target_error, brdf="lambert", reference_n=32, rounds=3, progress=True,
+          **search):
+    """Choose a model (:func:`choose_model`), verify it on the whole scene, and tighten.
+
+    The search measures errors on a vertex sample; if the chosen model misses the target on
+    the whole scene, the search is repeated with a target scaled by the observed overshoot
+    (at most ``rounds`` times).  Returns (model, result, reference ground truth); ``model.error``
+    is the whole-scene error, which meets ``target_error`` unless no candidate could.
+    """
+    goal = target_error
+    reference = None
+    result = model = None
+    for _ in range(rounds):
+        result = choose_model(scene, envmap, goal, brdf=brdf, reference_n=reference_n,
+                              progress=progress, **search)
+        if result.chosen is None:
+            break
+        model, reference, _ = evaluate_model(result.chosen, scene, envmap, brdf=brdf,
+                                             reference_n=reference_n, progress=progress,
+                                             reference=reference)
+        if model.error <= target_error:
+            break
+        model.notes.append(f"missed {target_error:g} on the whole scene ({model.error:.4g}); "
+                           f"searching again")
+        goal *= 0.9 * target_error / model.error
+    return model, result, reference
+
+
+__all__ += ["evaluate_model", "adapt"]
