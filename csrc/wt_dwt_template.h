@@ -35,8 +35,16 @@ static void STEP_FWD(TYPE *x, size_t m, const TYPE *rlo, const TYPE *rhi, size_t
 {
     const long s = (long)F / 2 - 1;
     const size_t half = m / 2, next = m + F - 2;
-    for (size_t t = 0; t < next; ++t)
-        ext[t] = x[SUFFIX(wt__mod)((long)t - s, (long)m)];
+    if ((size_t)s <= m && next - (size_t)s - m <= m) {
+        /* ext = [last s samples | x | first F-2-s samples]: copies, no modulo. */
+        memcpy(ext, x + m - (size_t)s, (size_t)s * sizeof(TYPE));
+        memcpy(ext + s, x, m * sizeof(TYPE));
+        memcpy(ext + s + m, x, (next - (size_t)s - m) * sizeof(TYPE));
+    } else {
+        /* Filters longer than the signal wrap several times. */
+        for (size_t t = 0; t < next; ++t)
+            ext[t] = x[SUFFIX(wt__mod)((long)t - s, (long)m)];
+    }
     for (size_t o = 0; o < half; ++o) {
         const TYPE *e = ext + 2 * o;
         TYPE a = 0, d = 0;
@@ -62,9 +70,17 @@ static void STEP_INV(TYPE *x, size_t m, const TYPE *rlo, const TYPE *rhi, size_t
         for (size_t j = 0; j < F; ++j)
             e[j] += rlo[j] * a + rhi[j] * d;
     }
-    memset(x, 0, m * sizeof(TYPE));
-    for (size_t t = 0; t < next; ++t)
-        x[SUFFIX(wt__mod)((long)t - s, (long)m)] += ext[t];
+    if ((size_t)s <= m && next - (size_t)s - m <= m) {
+        /* Fold the wrapped ends back: x = body + head + tail, no modulo. */
+        const size_t tail = next - (size_t)s - m;
+        memcpy(x, ext + s, m * sizeof(TYPE));
+        for (size_t t = 0; t < (size_t)s; ++t) x[m - (size_t)s + t] += ext[t];
+        for (size_t t = 0; t < tail; ++t) x[t] += ext[(size_t)s + m + t];
+    } else {
+        memset(x, 0, m * sizeof(TYPE));
+        for (size_t t = 0; t < next; ++t)
+            x[SUFFIX(wt__mod)((long)t - s, (long)m)] += ext[t];
+    }
 }
 
 /* Analysis step along axis 0 of the block X[0..m) x [0..ncols) (row stride ld),
