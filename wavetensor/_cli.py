@@ -35,6 +35,9 @@ COMMANDS = [
     "build",
     "cache",
     "slice",
+    "relight",
+    "bench",
+    "demo",
 ]
 
 EXIT_OK = 0

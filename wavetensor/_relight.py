@@ -9,23 +9,36 @@ Truncation (the approximation being studied) keeps, per factor, a budget of the 
 coefficients: per vertex for V and T (stored as sparse rows), globally for L (one index set for
 all colour channels, ranked by the coefficient's norm over the channels).
 
-Evaluation per frame (per colour channel):
+Evaluation per frame (all colour channels together):
 
-1. ``M = C.contract(L, axis=2)`` -- the N x N sparse matrix sum_k C_ijk L_k, once per frame;
-2. ``B = rowsum((V_sparse @ M) * T_sparse)`` -- one sparse bilinear form per vertex, vectorised
-   over all vertices (in row chunks to bound memory).
+1. the contraction ``M_c = sum_k C_ijk L[k, c]``, one sparse N x N matrix per channel, stored as
+   one CSR pattern with C values per entry (:class:`ChannelMatrix`);
+2. ``B[p, c] = V_p^T M_c T_p`` for every vertex, by the bilinear kernel of
+   :mod:`wavetensor._relight_ext`: T_p is scattered into a work vector and the rows of M picked
+   by V_p's nonzeros are scanned once for all channels, so the cost is
+   ``sum_{i in V_p} nnz(M[i, :])`` per vertex (OpenMP over vertices; ``WAVETENSOR_THREADS``
+   sets the thread count).
 
-If contracting the whole lighting vector at once would exceed the memory budget
-(:class:`wavetensor.MemoryBudgetError`), its support is split in halves, recursively, and the
-partial matrices are summed (same result, more passes).
+Three ways to get M (``method=``):
 
-``method="basis"`` is a comparator that skips the tensor: for the discrete coefficients,
-``sum_k C_ijk L_k = (W_V diag(L~) W_T^T)_ij`` with L~ the truncated lighting reconstructed in
-the pixel domain, face by face (dense n^2 x n^2 blocks).  It gives the same numbers to round-off
-and its cost does not depend on the lighting budget.
+* ``"tensor"`` (the method of Michiels et al.): ``C.contract(L_c, axis=2)`` through the cached
+  binding tensor, one channel at a time.  If contracting the whole lighting vector at once
+  would exceed the memory budget (:class:`wavetensor.MemoryBudgetError`), its support is split
+  in halves, recursively, and the partial matrices are summed (same result, more passes).
+* ``"basis"`` (factored contraction, the fast route for the discrete tensors): for
+  ``mode="discrete"``, ``sum_k C_ijk L_k = (W_V diag(L~) W_T^T)_ij`` with L~ the truncated
+  lighting reconstructed in the pixel domain.  The pixel-lighting tensor
+  ``Q[(i, j), x] = W_V[i, x] W_T[j, x]`` of one face is precomputed once (sparse), so that
+  M's entries for all faces and channels are one sparse-dense product ``Q @ L~``.  Same
+  numbers to round-off; its cost does not depend on the lighting budget.
+* ``"haar"`` (Ng et al. 2004, all three factors in Haar): the closed form of
+  :mod:`wavetensor._haar_triple`, no tensor at all.
+
+M's entries at round-off (``|M| <= 64 eps max|M|``, SPEC §3) are dropped.
 """
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -33,15 +46,20 @@ import scipy.sparse as sp
 
 from wavetensor._config import MemoryBudgetError
 from wavetensor._families import canonical
-from wavetensor._transforms import basis_matrix, forward, inverse
+from wavetensor._transforms import forward, inverse
 from wavetensor._validation import check_finite, check_grid
 
-__all__ = ["WaveletRelighter", "truncate_rows", "truncate_global", "DEFAULT_FAMILIES"]
+__all__ = ["WaveletRelighter", "ChannelMatrix", "truncate_rows", "truncate_global",
+           "stack_channels", "stack_csr", "bilinear_channels", "DEFAULT_FAMILIES", "METHODS"]
 
 #: (visibility, transport, lighting): Haar for the piecewise-constant visibility, D6 otherwise.
 DEFAULT_FAMILIES = ("haar", "db3", "db3")
 
+#: Ways of contracting the lighting (see the module docstring).
+METHODS = ("tensor", "basis", "haar")
+
 _CHUNK_ELEMENTS = 1 << 22
+_ROUNDOFF = 64 * np.finfo(np.float64).eps
 
 
 def _check_budget(budget, N, what):
@@ -102,6 +120,202 @@ def truncate_global(coeffs, budget):
     return out
 
 
+# ---------------------------------------------------------------------------------------------
+# contracted lighting matrices with one pattern for all channels, and the bilinear kernel
+# ---------------------------------------------------------------------------------------------
+class ChannelMatrix:
+    """An N x N sparse matrix per colour channel, sharing one CSR pattern.
+
+    Attributes
+    ----------
+    indptr, indices : int64 arrays
+        CSR structure (sorted column indices, no duplicates).
+    data : (nnz, C) float64 array
+        The entries of every channel.
+    N : int
+    """
+
+    def __init__(self, indptr, indices, data, N):
+        self.indptr = np.ascontiguousarray(indptr, dtype=np.int64)
+        self.indices = np.ascontiguousarray(indices, dtype=np.int64)
+        data = np.asarray(data, dtype=np.float64)
+        self.data = np.ascontiguousarray(data[:, None] if data.ndim == 1 else data)
+        self.N = int(N)
+        if self.indptr.shape != (self.N + 1,) or self.data.shape[0] != self.indices.size:
+            raise ValueError("inconsistent ChannelMatrix arrays")
+
+    @property
+    def nnz(self):
+        return int(self.indices.size)
+
+    @property
+    def channels(self):
+        return int(self.data.shape[1])
+
+    def row_nnz(self):
+        return np.diff(self.indptr)
+
+    def indices32(self):
+        """The column indices as int32 (cached; N < 2**31 always holds for cube maps)."""
+        got = self.__dict__.get("_indices32")
+        if got is None:
+            got = self._indices32 = self.indices.astype(np.int32)
+        return got
+
+    def channel(self, c):
+        """Channel ``c`` as a scipy CSR array."""
+        return sp.csr_array((self.data[:, c], self.indices, self.indptr), shape=(self.N, self.N))
+
+    def transpose(self):
+        """The transposed matrices (same channels), also as one CSR pattern."""
+        rows = np.repeat(np.arange(self.N, dtype=np.int64), self.row_nnz())
+        order = np.argsort(self.indices, kind="stable")       # rows stay sorted within a column
+        indptr = np.zeros(self.N + 1, dtype=np.int64)
+        np.cumsum(np.bincount(self.indices, minlength=self.N), out=indptr[1:])
+        return ChannelMatrix(indptr, rows[order], self.data[order], self.N)
+
+    def __repr__(self):
+        return f"ChannelMatrix(N={self.N}, nnz={self.nnz}, channels={self.channels})"
+
+
+def _prune(indptr, indices, data, N, min_fraction=0.0):
+    """Drop entries at round-off in every channel (|x| <= 64 eps max|M|, SPEC §3), unless
+    fewer than ``min_fraction`` of them are (then compressing costs more than it saves in
+    the bilinear forms; the round-off entries are harmless)."""
+    if data.size == 0:
+        return ChannelMatrix(indptr, indices, data, N)
+    mag = np.abs(data[:, 0])
+    for c in range(1, data.shape[1]):          # (faster than .max(axis=1) for few channels)
+        np.maximum(mag, np.abs(data[:, c]), out=mag)
+    keep = mag > _ROUNDOFF * mag.max()
+    if keep.all() or (min_fraction and (keep.size - np.count_nonzero(keep))
+                      < min_fraction * keep.size):
+        return ChannelMatrix(indptr, indices, data, N)
+    kept_before = np.concatenate([[0], np.cumsum(keep, dtype=np.int64)])
+    return ChannelMatrix(kept_before[indptr], indices[keep], data[keep], N)
+
+
+def stack_channels(rows, cols, data, N):
+    """A :class:`ChannelMatrix` from COO entries ``data`` (nnz, C); duplicates are summed."""
+    rows = np.asarray(rows, dtype=np.int64)
+    cols = np.asarray(cols, dtype=np.int64)
+    data = np.asarray(data, dtype=np.float64)
+    data = data[:, None] if data.ndim == 1 else data
+    key = rows * N + cols
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    start = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]])) if key.size else \
+        np.zeros(0, dtype=np.int64)
+    summed = np.add.reduceat(data[order], start, axis=0) if key.size else data[:0]
+    ukey = key[start]
+    urow, ucol = np.divmod(ukey, N)
+    indptr = np.zeros(N + 1, dtype=np.int64)
+    np.cumsum(np.bincount(urow, minlength=N), out=indptr[1:])
+    return _prune(indptr, ucol, summed, N)
+
+
+def stack_csr(mats):
+    """A :class:`ChannelMatrix` from one scipy sparse (N, N) matrix per channel."""
+    mats = [sp.csr_array(m) for m in mats]
+    N = mats[0].shape[0]
+    for m in mats:
+        m.sum_duplicates()                      # also sorts the indices
+    first = mats[0]
+    if all(np.array_equal(m.indptr, first.indptr) and np.array_equal(m.indices, first.indices)
+           for m in mats[1:]):
+        data = np.stack([m.data for m in mats], axis=1)
+        return _prune(first.indptr, first.indices, data, N)
+    rows, cols, data = [], [], []
+    C = len(mats)
+    for c, m in enumerate(mats):
+        coo = m.tocoo()
+        d = np.zeros((coo.nnz, C))
+        d[:, c] = coo.data
+        rows.append(coo.row)
+        cols.append(coo.col)
+        data.append(d)
+    return stack_channels(np.concatenate(rows), np.concatenate(cols), np.concatenate(data), N)
+
+
+def _threads():
+    env = os.environ.get("WAVETENSOR_THREADS", "")
+    try:
+        return max(1, int(env)) if env else max(1, os.cpu_count() or 1)
+    except ValueError:
+        raise ValueError(f"WAVETENSOR_THREADS={env!r} is not an integer") from None
+
+
+def _csr64(X):
+    X = sp.csr_array(X)
+    X.sum_duplicates()
+    return (np.ascontiguousarray(X.indptr, dtype=np.int64),
+            np.ascontiguousarray(X.indices, dtype=np.int64),
+            np.ascontiguousarray(X.data, dtype=np.float64))
+
+
+def bilinear_channels(Vc, Tc, M, orientation="auto", info=None, counts=None):
+    """``B[p, c] = Vc[p] M_c Tc[p]^T`` for every row p and channel c.
+
+    Parameters
+    ----------
+    Vc, Tc : (P, N) sparse arrays (CSR preferred), or tuples (indptr, indices, data) of int64
+        CSR arrays as returned by ``_csr64``.
+    M : ChannelMatrix
+    orientation : {"auto", "V", "T"}
+        ``"V"`` scans the rows of M picked by Vc's nonzeros, ``"T"`` the columns picked by Tc's
+        (through M's transpose); ``"auto"`` takes the cheaper one (counted exactly).
+    info : dict, optional
+        Filled with ``orientation`` and ``scanned`` (M entries visited per vertex).
+    counts : (array, array), optional
+        ``bincount`` of Vc's and Tc's column indices (length N), if already known: the
+        orientation's cost is then counted in O(N) instead of O(nnz).
+
+    Returns
+    -------
+    (P, C) float64 array
+    """
+    V = Vc if isinstance(Vc, tuple) else _csr64(Vc)
+    T = Tc if isinstance(Tc, tuple) else _csr64(Tc)
+    P = V[0].size - 1
+    if T[0].size - 1 != P:
+        raise ValueError(f"V has {P} rows and T has {T[0].size - 1}")
+    if orientation not in ("auto", "V", "T"):
+        raise ValueError(f"orientation={orientation!r}: use 'auto', 'V' or 'T'")
+    if orientation == "auto":
+        if counts is None:
+            counts = (np.bincount(V[1], minlength=M.N), np.bincount(T[1], minlength=M.N))
+        cost_v = float(counts[0] @ M.row_nnz())
+        cost_t = float(counts[1] @ np.bincount(M.indices, minlength=M.N))
+        orientation = "T" if cost_t < 0.7 * cost_v else "V"
+    if orientation == "T":
+        M = M.transpose()
+        V, T = T, V
+    out = np.empty((P, M.channels))
+    try:
+        from wavetensor import _relight_ext
+    except ImportError:  # pragma: no cover - the extension is part of the build
+        scanned = _bilinear_scipy(V, T, M, out)
+    else:
+        scanned = _relight_ext.bilinear(*V, *T, M.indptr, M.indices32(), M.data, out,
+                                        _threads())
+    if info is not None:
+        info.update(orientation=orientation, scanned=scanned / max(1, P))
+    return out
+
+
+def _bilinear_scipy(V, T, M, out, chunk=4096):
+    P = out.shape[0]
+    N = M.N
+    Vs = sp.csr_array((V[2], V[1], V[0]), shape=(P, N))
+    Ts = sp.csr_array((T[2], T[1], T[0]), shape=(P, N))
+    for c in range(M.channels):
+        Mc = M.channel(c)
+        for s in range(0, P, chunk):
+            out[s:s + chunk, c] = np.asarray(
+                (Vs[s:s + chunk] @ Mc).multiply(Ts[s:s + chunk]).sum(axis=1)).ravel()
+    return int(M.row_nnz()[V[1]].sum())
+
+
 class WaveletRelighter:
     """Precomputed, truncated per-vertex visibility and transport in wavelet bases.
 
@@ -152,18 +366,25 @@ class WaveletRelighter:
         self.N = 6 * self.n * self.n
         self.families = tuple(canonical(f) for f in families)
         self.levels, self.layout = levels, layout
-        if tensor is None:
-            import wavetensor as wt
-            tensor = wt.binding_tensor(self.families, shape=self.shape, layout=layout,
-                                       levels=levels, mode="discrete")
-        if tuple(tensor.shape) != (self.N,) * 3:
-            raise ValueError(f"tensor shape {tensor.shape} does not match the cube map "
-                             f"{self.shape} (N = {self.N})")
-        tfam = getattr(tensor, "families", None)
-        if tfam is not None and tuple(canonical(f) for f in tfam) != self.families:
-            raise ValueError(f"tensor families {tuple(tfam)} differ from {self.families}")
-        self.tensor = tensor
+        if tensor is not None:
+            if tuple(tensor.shape) != (self.N,) * 3:
+                raise ValueError(f"tensor shape {tensor.shape} does not match the cube map "
+                                 f"{self.shape} (N = {self.N})")
+            tfam = getattr(tensor, "families", None)
+            if tfam is not None and tuple(canonical(f) for f in tfam) != self.families:
+                raise ValueError(f"tensor families {tuple(tfam)} differ from {self.families}")
+        self._tensor = tensor
         self.last_timing = {}
+
+    @property
+    def tensor(self):
+        """The discrete binding tensor of (V, T, L) on the cube map, built (or read from the
+        tensor cache) on first use; ``method="haar"`` and ``"basis"`` never need it."""
+        if self._tensor is None:
+            import wavetensor as wt
+            self._tensor = wt.binding_tensor(self.families, shape=self.shape, layout=self.layout,
+                                             levels=self.levels, mode="discrete")
+        return self._tensor
 
     def _encode(self, X, family, budget, what):
         P = len(X)
@@ -202,6 +423,20 @@ class WaveletRelighter:
             tparts.append(self._encode(T, self.families[1], t_budget, "t_budget"))
         self.Vc = sp.csr_array(sp.vstack(vparts, format="csr"))
         self.Tc = sp.csr_array(sp.vstack(tparts, format="csr"))
+        return self
+
+    @classmethod
+    def from_coefficients(cls, Vc, Tc, shape, families=DEFAULT_FAMILIES, v_budget=None,
+                          t_budget=None, levels=None, layout="nonstandard", tensor=None):
+        """Wrap already-encoded (and truncated) coefficient rows ``Vc``, ``Tc`` (P, N) in the
+        bases ``families[0]`` and ``families[1]``; the budgets are recorded, not applied."""
+        self = cls.__new__(cls)
+        self._setup(tuple(shape), families, levels, layout, tensor)
+        Vc, Tc = sp.csr_array(Vc), sp.csr_array(Tc)
+        if Vc.shape != Tc.shape or Vc.shape[1] != self.N:
+            raise ValueError(f"Vc {Vc.shape} and Tc {Tc.shape} must both be (P, {self.N})")
+        self.Vc, self.Tc = Vc, Tc
+        self.v_budget, self.t_budget = v_budget, t_budget
         return self
 
     # -- properties ----------------------------------------------------------------------------
@@ -247,44 +482,82 @@ class WaveletRelighter:
         l_budget : int or None
             Lighting coefficients kept (global, shared by the channels; None: all).
         chunk : int, optional
-            Vertices per sparse product (bounds the memory of V_sparse @ M).
-        method : {"tensor", "basis"}
-            ``"tensor"``: M = C.contract(L, axis=2) through the binding tensor (the method);
-            ``"basis"``: M = W_V diag(L~) W_T^T per face, the tensor-free comparator (see the
-            module docstring).
+            Ignored (kept for compatibility: the bilinear kernel needs no vertex chunks).
+        method : {"tensor", "basis", "haar"}
+            How M = sum_k C_ijk L_k is formed (see the module docstring): ``"tensor"`` through
+            the binding tensor (the method), ``"basis"`` by the factored contraction
+            W_V diag(L~) W_T^T (tensor-free, same numbers), ``"haar"`` by Ng et al.'s closed
+            form (all three families Haar).
 
         Returns
         -------
         ndarray, shape (P, C) (or (P,) for scalar lighting)
         """
-        if method not in ("tensor", "basis"):
-            raise ValueError(f"method={method!r}: use 'tensor' (binding tensor) or 'basis'")
+        if method not in METHODS:
+            raise ValueError(f"method={method!r}: use 'tensor' (binding tensor), 'basis' "
+                             f"(factored contraction) or 'haar' (Ng et al. closed form)")
+        if method == "haar":
+            self._check_haar()
         t0 = time.perf_counter()
         Lc = self.lighting_coefficients(L, l_budget)
         scalar = Lc.ndim == 1
         Lc = Lc[:, None] if scalar else Lc
-        P = self.n_vertices
-        out = np.zeros((P, Lc.shape[1]))
-        t_contract = t_bilinear = 0.0
-        if chunk is None:
-            chunk = max(256, _CHUNK_ELEMENTS // max(1, self.N))
-        for ch in range(Lc.shape[1]):
-            t1 = time.perf_counter()
-            if method == "tensor":
-                M = self.contract(Lc[:, ch])
-                t2 = time.perf_counter()
-                out[:, ch] = self.bilinear(M, chunk)
-            else:
-                blocks = self._basis_blocks(Lc[:, ch])
-                t2 = time.perf_counter()
-                out[:, ch] = self._bilinear_blocks(blocks, chunk)
-            t_contract += t2 - t1
-            t_bilinear += time.perf_counter() - t2
-        self.last_timing = {"contract_s": t_contract, "bilinear_s": t_bilinear,
-                            "total_s": time.perf_counter() - t0, "method": method,
+        t1 = time.perf_counter()
+        M = self.contract_channels(Lc, method)
+        t2 = time.perf_counter()
+        info = {}
+        out = bilinear_channels(self._rows64("V"), self._rows64("T"), M, info=info,
+                                counts=self._index_counts())
+        t3 = time.perf_counter()
+        self.last_timing = {"transform_s": t1 - t0, "contract_s": t2 - t1,
+                            "bilinear_s": t3 - t2, "total_s": t3 - t0, "method": method,
                             "l_budget": l_budget,
-                            "l_nonzeros": int(np.count_nonzero(np.any(Lc != 0, axis=1)))}
+                            "l_nonzeros": int(np.count_nonzero(np.any(Lc != 0, axis=1))),
+                            "nnz_M": M.nnz, "scanned_per_vertex": info["scanned"],
+                            "orientation": info["orientation"]}
         return out[:, 0] if scalar else out
+
+    def _rows64(self, which):
+        """int64 CSR arrays of Vc or Tc, converted once (the kernel's input format)."""
+        X = self.Vc if which == "V" else self.Tc
+        cache = self.__dict__.setdefault("_rows_cache", {})
+        hit = cache.get(which)
+        if hit is None or hit[0] is not X:
+            hit = cache[which] = (X, _csr64(X))
+        return hit[1]
+
+    def _index_counts(self):
+        """How many vertices keep each coefficient of V and of T (cached with the rows)."""
+        cache = self.__dict__.setdefault("_rows_cache", {})
+        key = ("counts", id(self._rows64("V")), id(self._rows64("T")))
+        if cache.get("counts_key") != key:
+            cache["counts"] = (np.bincount(self._rows64("V")[1], minlength=self.N),
+                               np.bincount(self._rows64("T")[1], minlength=self.N))
+            cache["counts_key"] = key
+        return cache["counts"]
+
+    def _check_haar(self):
+        if self.families != ("haar", "haar", "haar") or self.layout != "nonstandard":
+            raise ValueError(f"method='haar' (Ng et al.'s closed form) needs all three factors "
+                             f"in Haar and the nonstandard layout, got {self.families} "
+                             f"({self.layout}); use method='tensor' for mixed bases")
+
+    def contract_channels(self, Lc, method="tensor"):
+        """The contracted lighting M_c = sum_k C_ijk Lc[k, c] of every channel, as a
+        :class:`ChannelMatrix`; ``method`` as in :meth:`relight`."""
+        Lc = np.asarray(Lc, dtype=np.float64)
+        Lc = Lc[:, None] if Lc.ndim == 1 else Lc
+        if method == "tensor":
+            return stack_csr([self.contract(Lc[:, c]) for c in range(Lc.shape[1])])
+        if method == "basis":
+            return self._basis_matrix(Lc)
+        if method == "haar":
+            self._check_haar()
+            if getattr(self, "_haar", None) is None:
+                from wavetensor._haar_triple import HaarTriple
+                self._haar = HaarTriple(self.shape, self.levels)
+            return stack_channels(*self._haar.matrix_entries(Lc), self.N)
+        raise ValueError(f"method={method!r}: use one of {', '.join(METHODS)}")
 
     def contract(self, lc):
         """M = sum_k C_ijk lc_k as a CSR (N, N) array, splitting the support of ``lc`` when one
@@ -306,35 +579,77 @@ class WaveletRelighter:
             parts.append(self.contract(v))
         return sp.csr_array(parts[0] + parts[1])
 
-    def _basis_blocks(self, lc):
-        """Per-face dense blocks W_V diag(L~_f) W_T^T of M (the tensor-free comparator)."""
-        n = self.n
-        if not hasattr(self, "_W"):
-            self._W = tuple(basis_matrix(f, (n, n), levels=self.levels, layout=self.layout)
-                            for f in self.families[:2])
-        Wv, Wt = self._W
-        Lpix = inverse(lc, self.families[2], shape=self.shape, levels=self.levels,
-                       layout=self.layout).reshape(6, n * n)
-        return [(Wv * Lpix[f]) @ Wt.T for f in range(6)]
+    def _sparse_basis(self, family):
+        """Sparse (n^2, n^2) basis matrix of one face (rows: basis functions), built in row
+        chunks so that no dense matrix is held for large faces."""
+        cache = self.__dict__.setdefault("_basis_cache", {})
+        if family not in cache:
+            n, m = self.n, self.n * self.n
+            step = max(1, _CHUNK_ELEMENTS // m)
+            parts = []
+            for s in range(0, m, step):
+                e = min(m, s + step)
+                eye = np.zeros((e - s, m))
+                eye[np.arange(e - s), np.arange(s, e)] = 1.0
+                rows = inverse(eye, family, shape=(n, n), levels=self.levels,
+                               layout=self.layout).reshape(e - s, m)
+                rows[np.abs(rows) <= _ROUNDOFF] = 0.0
+                parts.append(sp.csr_array(rows))
+            cache[family] = sp.csr_array(sp.vstack(parts, format="csr"))
+        return cache[family]
 
-    def _bilinear_blocks(self, blocks, chunk):
-        P = self.n_vertices
+    def _basis_products(self):
+        """The pixel-lighting tensor of one face, Q[e, x] = W_V[i, x] W_T[j, x] for the pattern
+        entries e = (i, j) of W_V W_T^T, as a CSR (entries, n^2) array with the pattern's
+        (indptr, indices); cached (it depends on the V and T bases only).  The factored
+        contraction of any lighting L~ is then ``M.data = Q @ L~`` (one sparse-dense
+        product for all faces and channels)."""
+        got = self.__dict__.get("_basis_q")
+        if got is None:
+            m = self.n * self.n
+            Wv = sp.csc_array(self._sparse_basis(self.families[0]))
+            Wt = sp.csc_array(self._sparse_basis(self.families[1]))
+            Wv.sort_indices()
+            Wt.sort_indices()
+            a, b = np.diff(Wv.indptr), np.diff(Wt.indptr)         # functions per pixel
+            cnt = a * b
+            total = int(cnt.sum())
+            base = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+            x = np.repeat(np.arange(m, dtype=np.int64), cnt)
+            local = np.arange(total, dtype=np.int64) - base[x]
+            bx = b[x]
+            vi = Wv.indptr[x] + local // bx
+            ti = Wt.indptr[x] + local % bx
+            key = Wv.indices[vi].astype(np.int64) * m + Wt.indices[ti]
+            ukey, e = np.unique(key, return_inverse=True)
+            Q = sp.csr_array((Wv.data[vi] * Wt.data[ti], (e.ravel(), x)), shape=(ukey.size, m))
+            rows, cols = np.divmod(ukey, m)
+            ptr0 = np.zeros(m + 1, dtype=np.int64)
+            np.cumsum(np.bincount(rows, minlength=m), out=ptr0[1:])
+            k = ukey.size                          # the same pattern on all six faces
+            indptr = np.concatenate([[0], (ptr0[1:][None, :] + k * np.arange(6)[:, None])
+                                     .ravel()])
+            indices = (cols[None, :] + m * np.arange(6)[:, None]).ravel()
+            got = self._basis_q = (Q, indptr, indices)
+        return got
+
+    def _basis_matrix(self, Lc):
+        """Factored contraction: M_c = W_V diag(L~_c) W_T^T face by face, i.e.
+        M.data = Q @ L~ with the cached pixel-lighting tensor Q (:meth:`_basis_products`)."""
         m = self.n * self.n
-        out = np.zeros(P)
-        for f, Mf in enumerate(blocks):
-            Vf = self.Vc[:, f * m:(f + 1) * m]
-            Tf = self.Tc[:, f * m:(f + 1) * m]
-            for s in range(0, P, chunk):
-                prod = Vf[s:s + chunk] @ Mf                      # dense (chunk, m)
-                out[s:s + chunk] += np.asarray(Tf[s:s + chunk].multiply(prod).sum(axis=1)).ravel()
-        return out
+        Q, indptr, indices = self._basis_products()
+        C = Lc.shape[1]
+        Lpix = inverse(Lc.T, self.families[2], shape=self.shape, levels=self.levels,
+                       layout=self.layout).reshape(C * 6, m)
+        vals = Q @ Lpix.T                                    # (entries, C * 6): [c, f]
+        k = vals.shape[0]
+        data = vals.reshape(k, C, 6).transpose(2, 0, 1).reshape(6 * k, C)
+        return _prune(indptr, indices, np.ascontiguousarray(data), self.N)
 
-    def bilinear(self, M, chunk=4096):
-        """rowsum((V_sparse @ M) * T_sparse): B_p = V_p^T M T_p for every vertex."""
-        P = self.n_vertices
-        out = np.empty(P)
-        for s in range(0, P, chunk):
-            Vp = self.Vc[s:s + chunk]
-            Tp = self.Tc[s:s + chunk]
-            out[s:s + chunk] = np.asarray((Vp @ M).multiply(Tp).sum(axis=1)).ravel()
-        return out
+    def bilinear(self, M, chunk=None):
+        """B_p = V_p^T M T_p for every vertex, for one (N, N) sparse matrix M (or a
+        :class:`ChannelMatrix`, giving (P, C))."""
+        if not isinstance(M, ChannelMatrix):
+            return bilinear_channels(self._rows64("V"), self._rows64("T"),
+                                     stack_csr([M]))[:, 0]
+        return bilinear_channels(self._rows64("V"), self._rows64("T"), M)

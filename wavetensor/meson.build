@@ -1,7 +1,7 @@
 inc = include_directories('../csrc')
 cython_args = ['-X', 'language_level=3', '-X', 'boundscheck=False', '-X', 'wraparound=False']
 
-foreach ext : ['_status', '_transform_ext', '_binding_ext']
+foreach ext : ['_status', '_transform_ext', '_binding_ext', '_relight_ext']
   py.extension_module(ext, ext + '.pyx',
     include_directories: inc,
     link_with: wtcore,
@@ -18,6 +18,7 @@ py.install_sources(
    '_envmap.py', '_scene.py', '_visibility.py', '_brdf.py', '_relight_pixel.py', '_metrics.py',
    '_render.py', '_relight.py', '_adaptive.py',
    '_cache.py', '_cmd_build.py', '_cmd_cache.py', '_cmd_slice.py', '_slice_plot.py',
+   '_haar_triple.py', '_relight_app.py', '_cmd_relight.py', '_cmd_demo.py', '_cmd_bench.py',
    '_ckernels.pxd', '_status.pxd'],
   subdir: 'wavetensor')
 

@@ -1,0 +1,282 @@
+"""``wavetensor bench``: speed versus accuracy of the relighting methods.
+
+On the demo scene (12,417 vertices, 6 x 32 x 32 cube maps) and both built-in maps, every method
+is run at several budgets and timed over several frames (the lighting turns 20 degrees per
+frame; medians reported):
+
+* pixel domain at full resolution (the ground truth) and at n/2, n/4 (downsampled factors);
+* Haar triple product (Ng et al. 2004: all factors Haar, closed form);
+* D6 triple product (D6 lighting and transport, Haar visibility) through the binding tensor,
+  and the same numbers through the factored contraction (tensor-free, see
+  :mod:`wavetensor._relight`);
+* mixed bases (Haar visibility, D6 transport, Coif5 lighting; factored contraction).
+
+The wavelet budgets are equal for the three factors (V and T per vertex, L global).  Writes
+``relight.json`` and the chart ``speed_accuracy.png`` (relative L2 image error against time per
+frame and against numbers stored per vertex, Pareto fronts marked), and reports whether D6's
+triple-product evaluation is within 3x of Haar's at equal budgets, with what bounds it.
+"""
+from __future__ import annotations
+
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from wavetensor._cli import CommandError, add_json_flag, print_json
+from wavetensor._cmd_relight import (add_scene_arguments, budget_list, load_scene_arg,
+                                     make_brdf_arg, positive_int, write_json)
+
+NAME = "bench"
+MAPS = ("sky", "sun")
+TENSOR_MAX_BUDGET = 128          # the tensor route is timed up to this lighting budget
+
+
+def register(subparsers):
+    parser = subparsers.add_parser(
+        NAME, help="speed versus accuracy of the relighting methods (JSON + chart)",
+        description="Time every relighting method (pixel domain at n, n/2, n/4; Haar triple "
+                    "product of Ng et al.; D6 triple product through the binding tensor and "
+                    "through the factored contraction; mixed bases) at several budgets on the "
+                    "smooth and the sharp map, and chart relative L2 image error against time "
+                    "per relit frame and against numbers stored per vertex, with the Pareto "
+                    "fronts.  Writes relight.json and speed_accuracy.png.",
+        epilog="example: wavetensor bench --out bench/ (benchmarks/bench_relight.py writes "
+               "benchmarks/results/relight.json and docs/figures/speed_accuracy.png)")
+    add_scene_arguments(parser)
+    parser.add_argument("--budgets", type=budget_list, default=[32, 64, 128, 256],
+                        metavar="K,K,...",
+                        help="budgets, the same for V and T (per vertex) and L (default "
+                             "32,64,128,256)")
+    parser.add_argument("--maps", default="sky,sun", metavar="MAP,MAP",
+                        help="built-in maps (default sky,sun)")
+    parser.add_argument("--frames", type=positive_int, default=5, metavar="F",
+                        help="frames timed per configuration (default %(default)s)")
+    parser.add_argument("--tensor-frames", type=positive_int, default=3, metavar="F",
+                        help="frames for the (slow) binding-tensor route (default %(default)s)")
+    parser.add_argument("--tensor-max-budget", type=positive_int, default=TENSOR_MAX_BUDGET,
+                        metavar="K", help="largest budget timed through the binding tensor "
+                                          "(default %(default)s)")
+    parser.add_argument("--out", "-o", default="wavetensor-bench", metavar="DIR",
+                        help="output folder for relight.json and speed_accuracy.png (default "
+                             "%(default)s)")
+    parser.add_argument("--json-path", default=None, metavar="PATH",
+                        help="where to write the JSON (default DIR/relight.json)")
+    parser.add_argument("--figure", default=None, metavar="PNG",
+                        help="where to write the chart (default DIR/speed_accuracy.png)")
+    add_json_flag(parser)
+    parser.set_defaults(func=run)
+    return parser
+
+
+def retruncate(X, budget):
+    """Keep the ``budget`` largest-magnitude entries of every row of a CSR array (the top-b of
+    a top-B truncation, b <= B, is the top-b of the original row)."""
+    X = sp.csr_array(X)
+    if budget is None:
+        return X
+    counts = np.diff(X.indptr)
+    if counts.max(initial=0) <= budget:
+        return X
+    P = X.shape[0]
+    width = int(counts.max())
+    vals = np.zeros((P, width))
+    cols = np.zeros((P, width), dtype=np.int64)
+    pos = np.arange(X.nnz) - np.repeat(X.indptr[:-1], counts)
+    rows = np.repeat(np.arange(P), counts)
+    vals[rows, pos] = X.data
+    cols[rows, pos] = X.indices
+    keep = np.argpartition(-np.abs(vals), budget - 1, axis=1)[:, :budget]
+    v = np.take_along_axis(vals, keep, axis=1)
+    c = np.take_along_axis(cols, keep, axis=1)
+    out = sp.csr_array((v.ravel(), (np.repeat(np.arange(P), budget), c.ravel())),
+                       shape=X.shape)
+    out.eliminate_zeros()
+    return out
+
+
+def run(args):
+    out = run_bench(args)
+    if args.json:
+        print_json(out)
+    else:
+        _print(out)
+    return 0
+
+
+def run_bench(args):
+    """The benchmark; returns the JSON document (also written to disk)."""
+    from wavetensor._envmap import load_envmap
+    from wavetensor._relight import WaveletRelighter
+    from wavetensor._relight_app import (Imager, evaluate_pixel, evaluate_wavelet, precompute,
+                                         rotate_envmap, speed_accuracy_chart)
+
+    t_start = time.perf_counter()
+    progress = not args.no_progress
+    if None in args.budgets:
+        raise CommandError("--budgets: give numbers, not 'all'")
+    budgets = sorted(set(args.budgets))
+    maps = [m.strip() for m in str(args.maps).split(",") if m.strip()]
+    bad = [m for m in maps if m not in MAPS]
+    if bad or not maps:
+        raise CommandError(f"--maps {args.maps!r}: choose from {', '.join(MAPS)}")
+    n = args.n
+    if n < 8:
+        raise CommandError(f"--n {n}: the benchmark needs n >= 8 (it also runs n/4)")
+    N = 6 * n * n
+    if max(budgets) > N:
+        raise CommandError(f"--budgets {max(budgets)} exceeds the {N} coefficients of a "
+                           f"6x{n}x{n} cube map")
+    os.makedirs(args.out, exist_ok=True)
+    json_path = args.json_path or os.path.join(args.out, "relight.json")
+    fig_path = args.figure or os.path.join(args.out, "speed_accuracy.png")
+    for p in (json_path, fig_path):
+        d = os.path.dirname(os.path.abspath(p))
+        os.makedirs(d, exist_ok=True)
+
+    scene = load_scene_arg(args)
+    brdf = make_brdf_arg(args)
+    lights = {m: load_envmap(m, n) for m in maps}
+    bmax = max(budgets)
+    pre = precompute(scene, n, brdf, ("haar",), ("haar", "db3"), bmax, bmax, lights=lights,
+                     keep_pixels=(0, 1, 2), chunk=args.chunk, progress=progress)
+    t_pre = time.perf_counter() - t_start
+    imager = Imager(scene, args.image_size)
+    shape = (6, n, n)
+    frames = args.frames
+    rot = {m: [rotate_envmap(lights[m], 20.0 * f) for f in range(max(frames,
+                                                                     args.tensor_frames))]
+           for m in maps}
+    truth_img = {m: imager(pre.truth[m]) for m in maps}
+    Vb = {b: retruncate(pre.Vc["haar"], b) for b in budgets}
+    Tb = {(f, b): retruncate(pre.Tc[f], b) for f in ("haar", "db3") for b in budgets}
+
+    methods = [  # key, group, label, families, T family, route, budgets, frames
+        ("haar", "haar", "Haar triple product (Ng et al. 2004)", ("haar", "haar", "haar"),
+         "haar", "haar", budgets, frames),
+        ("d6_tensor", "d6", "D6 triple product, binding tensor", ("haar", "db3", "db3"),
+         "db3", "tensor", [b for b in budgets if b <= args.tensor_max_budget],
+         args.tensor_frames),
+        ("d6_basis", "d6_basis", "D6 triple product, factored contraction",
+         ("haar", "db3", "db3"), "db3", "basis", budgets, frames),
+        ("mixed", "mixed", "mixed: Haar V, D6 T, Coif5 L (factored)", ("haar", "db3", "coif5"),
+         "db3", "basis", budgets, frames),
+    ]
+    jobs = [(m, "pixel", k) for m in maps for k in (0, 1, 2)]
+    jobs += [(m, key, b) for m in maps for key, *_rest in methods
+             for b in next(x for x in methods if x[0] == key)[6]]
+    records = []
+    relighters = {}
+    from tqdm import tqdm
+    for mp, key, b in tqdm(jobs, desc="bench", unit="config", file=sys.stderr,
+                           disable=not progress, leave=False):
+        if key == "pixel":
+            V, T = pre.pixels[b]
+            rec, _, _ = evaluate_pixel(V, T, b, rot[mp], frames, imager, truth_img[mp],
+                                       pre.truth[mp])
+            rec.update(group="pixel", method=f"pixel_n{1 << b}" if b else "pixel",
+                       label="pixel domain (n, n/2, n/4)",
+                       point=f"n={n >> b}", budget=None)
+        else:
+            _, group, label, fams, tf, route, _b, fr = next(x for x in methods if x[0] == key)
+            rk = (fams, b)
+            if rk not in relighters:
+                relighters[rk] = WaveletRelighter.from_coefficients(
+                    Vb[b], Tb[(tf, b)], shape, fams, b, b)
+            rl = relighters[rk]
+            rec, _, _ = evaluate_wavelet(rl, rot[mp], b, route, fr, imager, truth_img[mp],
+                                         pre.truth[mp])
+            rec.update(group=group, method=key, label=label, point=str(b), budget=b)
+        rec["map"] = mp
+        rec.pop("files", None)
+        records.append(rec)
+    fronts = speed_accuracy_chart(
+        records, fig_path,
+        title=f"{scene.name} ({scene.n_vertices} vertices), 6x{n}x{n} cube maps, "
+              f"{type(brdf).__name__} BRDF: relative L2 image error vs cost "
+              f"(median of {frames} frames; budgets V = T = L)")
+    comparison = _d6_vs_haar(records, maps, budgets)
+    doc = {
+        "settings": {"scene": scene.name, "vertices": scene.n_vertices, "n": n,
+                     "brdf": repr(brdf), "budgets": budgets, "maps": maps, "frames": frames,
+                     "tensor_frames": args.tensor_frames,
+                     "tensor_max_budget": args.tensor_max_budget,
+                     "image_size": [imager.width, imager.height],
+                     "threads": _threads_used(),
+                     "machine": {"platform": platform.platform(),
+                                 "processor": platform.processor() or platform.machine(),
+                                 "cpus": os.cpu_count()}},
+        "precompute": {"seconds": t_pre, **pre.timing},
+        "records": records,
+        "pareto": fronts,
+        "d6_vs_haar": comparison,
+        "figure": fig_path,
+        "wall_s": time.perf_counter() - t_start,
+    }
+    doc["json"] = write_json(json_path, doc)
+    return doc
+
+
+def _threads_used():
+    from wavetensor._relight import _threads
+    return _threads()
+
+
+def _d6_vs_haar(records, maps, budgets):
+    """Per map and budget: times of Haar and D6, the ratios, and what bounds D6."""
+    out = {"question": "is D6's triple-product evaluation within 3x of Haar's (Ng et al.) "
+                       "at equal budgets?"}
+    get = {(r["map"], r["method"], r["budget"]): r for r in records}
+    rows = {}
+    for mp in maps:
+        rows[mp] = {}
+        for b in budgets:
+            h = get.get((mp, "haar", b))
+            dt = get.get((mp, "d6_tensor", b))
+            db = get.get((mp, "d6_basis", b))
+            if h is None or db is None:
+                continue
+            row = {"haar_s": h["time_per_frame_s"], "d6_basis_s": db["time_per_frame_s"],
+                   "ratio_basis": db["time_per_frame_s"] / h["time_per_frame_s"],
+                   "nnz_M_haar": h["nnz_M"], "nnz_M_d6": db["nnz_M"],
+                   "scanned_per_vertex_haar": h["scanned_per_vertex"],
+                   "scanned_per_vertex_d6": db["scanned_per_vertex"],
+                   "bilinear_s_haar": h["bilinear_s"], "bilinear_s_d6": db["bilinear_s"],
+                   "contract_s_haar": h["contract_s"], "contract_s_d6_basis": db["contract_s"],
+                   "l2_haar": h["relative_l2"], "l2_d6": db["relative_l2"]}
+            if dt is not None:
+                row.update(d6_tensor_s=dt["time_per_frame_s"],
+                           ratio_tensor=dt["time_per_frame_s"] / h["time_per_frame_s"],
+                           contract_s_d6_tensor=dt["contract_s"])
+            rows[mp][str(b)] = row
+    out["per_map"] = rows
+    ratios = [r["ratio_basis"] for m in rows.values() for r in m.values()]
+    out["within_3x_basis"] = bool(ratios) and all(r <= 3 for r in ratios)
+    rt = [r["ratio_tensor"] for m in rows.values() for r in m.values() if "ratio_tensor" in r]
+    out["within_3x_tensor"] = bool(rt) and all(r <= 3 for r in rt)
+    out["ratio_range_basis"] = [min(ratios), max(ratios)] if ratios else None
+    out["ratio_range_tensor"] = [min(rt), max(rt)] if rt else None
+    return out
+
+
+def _print(doc):
+    st = doc["settings"]
+    print(f"{st['scene']}: {st['vertices']} vertices, n = {st['n']}, {st['brdf']}, "
+          f"{st['threads']} thread(s); precompute {doc['precompute']['seconds']:.0f} s")
+    print(f"{'map':<5}{'method':<11}{'budget':>7}{'rel. L2':>10}{'s/frame':>10}"
+          f"{'stored/vtx':>11}{'nnz(M)':>10}")
+    for r in doc["records"]:
+        b = r["point"]
+        print(f"{r['map']:<5}{r['method']:<11}{b:>7}{r['relative_l2']:10.4g}"
+              f"{r['time_per_frame_s']:10.4f}{r['stored_per_vertex']:11.0f}"
+              f"{r.get('nnz_M', 0):>10}")
+    c = doc["d6_vs_haar"]
+    print(f"\n{c['question']} factored: {'yes' if c['within_3x_basis'] else 'no'} (ratio "
+          f"{c['ratio_range_basis'][0]:.1f}-{c['ratio_range_basis'][1]:.1f}x); tensor: "
+          f"{'yes' if c['within_3x_tensor'] else 'no'}"
+          + (f" ({c['ratio_range_tensor'][0]:.1f}-{c['ratio_range_tensor'][1]:.1f}x)"
+             if c["ratio_range_tensor"] else ""))
+    print(f"wrote {doc['json']} and {doc['figure']} (wall {doc['wall_s']:.0f} s)")

@@ -1,0 +1,344 @@
+"""``wavetensor demo``: the paper's relighting comparison (Figures 8-10) on built-in defaults.
+
+A self-shadowing scene (torus knot over a ground plane, 12,417 vertices), the smooth ``sky`` and
+the sharp ``sun`` maps on 6 x 32 x 32 cube maps, glossy BRDF.  For each map and each lighting
+budget (16, 64, 128): the ground truth, Haar for all three factors evaluated by Ng et al.'s
+closed form, and D6 (db3) lighting and transport with Haar visibility through the binding
+tensor; and Haar / Coif5 / Sym5 lighting with the rest fixed (Figure 10).  Writes the figures,
+``metrics.json`` (per map, method and budget: relative L2, PSNR, SSIM, time per frame), the
+speed-versus-accuracy chart, and every panel as EXR and PNG, and tests the paper's claim that D6
+lighting beats Haar on the smooth map at 64 and 128 coefficients.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+from wavetensor._cli import CommandError, add_json_flag, print_json
+from wavetensor._cmd_relight import (add_scene_arguments, budget_list, load_scene_arg,
+                                     make_brdf_arg, positive_int, write_json, write_view)
+
+NAME = "demo"
+MIXED = ("haar", "coif5", "sym5")
+LABELS = {"haar": "Haar", "db3": "D6", "coif5": "Coif5", "sym5": "Sym5"}
+CLAIM_BUDGETS = (64, 128)
+RANKINGS = ("magnitude", "transport_weighted")
+
+
+def register(subparsers):
+    parser = subparsers.add_parser(
+        NAME, help="the relighting demo: Haar vs D6 figures, metrics and speed chart",
+        description="Reproduce the relighting comparison of Michiels et al. (Figures 8-10) on "
+                    "built-in defaults: a 12,417-vertex self-shadowing scene, the smooth 'sky' "
+                    "and sharp 'sun' maps on 6x32x32 cube maps; ground truth, Haar (Ng et al. "
+                    "closed form, all factors Haar) and D6 lighting/transport with Haar "
+                    "visibility (binding tensor) at 16, 64 and 128 lighting coefficients; "
+                    "lighting in Haar / Coif5 / Sym5 with the rest fixed.  Writes figures, "
+                    "metrics.json and the speed-versus-accuracy chart to --out.",
+        epilog="example: wavetensor demo --out wavetensor-demo/")
+    add_scene_arguments(parser)
+    parser.add_argument("--budgets", type=budget_list, default=[16, 64, 128], metavar="K,K,K",
+                        help="lighting budgets, the columns of the figures (default 16,64,128)")
+    parser.add_argument("--v-budget", type=positive_int, default=128, metavar="K",
+                        help="visibility coefficients kept per vertex (default %(default)s)")
+    parser.add_argument("--t-budget", type=positive_int, default=128, metavar="K",
+                        help="transport coefficients kept per vertex (default %(default)s)")
+    parser.add_argument("--mixed-budget", type=positive_int, default=64, metavar="K",
+                        help="lighting budget of the mixed-bases figure (default %(default)s)")
+    parser.add_argument("--frames", type=positive_int, default=3, metavar="F",
+                        help="frames timed per configuration (the lighting turns 20 degrees "
+                             "per frame; the median is reported; default %(default)s)")
+    parser.add_argument("--out", "-o", default="wavetensor-demo", metavar="DIR",
+                        help="output folder (default %(default)s)")
+    add_json_flag(parser)
+    parser.set_defaults(func=run)
+    return parser
+
+
+def run(args):
+    from wavetensor._envmap import sky_envmap, sun_envmap
+    from wavetensor._relight import WaveletRelighter
+    from wavetensor._relight_app import (Imager, evaluate_pixel, evaluate_wavelet,
+                                         crop_box, image_record, lighting_diagnosis,
+                                         lighting_pixels, precompute, rotate_envmap,
+                                         speed_accuracy_chart, transport_importance)
+    from wavetensor._render import comparison_figure
+
+    t_start = time.perf_counter()
+    progress = not args.no_progress
+    if None in args.budgets:
+        raise CommandError("--budgets: give numbers (the figure columns), not 'all'")
+    budgets = sorted(set(args.budgets))
+    n = args.n
+    if n < 8:
+        raise CommandError(f"--n {n}: the demo needs n >= 8 (the reduced-resolution "
+                           f"comparators use n/4)")
+    N = 6 * n * n
+    for name, b in (("--v-budget", args.v_budget), ("--t-budget", args.t_budget),
+                    ("--mixed-budget", args.mixed_budget)):
+        if b > N:
+            raise CommandError(f"{name} {b} exceeds the {N} coefficients of a 6x{n}x{n} "
+                               f"cube map")
+    if max(budgets) > N:
+        raise CommandError(f"--budgets {max(budgets)} exceeds the {N} coefficients of a "
+                           f"6x{n}x{n} cube map")
+    scene = load_scene_arg(args)
+    brdf = make_brdf_arg(args)
+    os.makedirs(args.out, exist_ok=True)
+    img_dir = os.path.join(args.out, "images")
+    os.makedirs(img_dir, exist_ok=True)
+
+    maps = {"sky": sky_envmap(n), "sun": sun_envmap(n)}
+    rotations = {k: [rotate_envmap(L, 20.0 * f) for f in range(args.frames)]
+                 for k, L in maps.items()}
+    # lighting-only truncations (V, T exact), ranked by magnitude and transport-weighted
+    importance = transport_importance(scene, n, brdf, ("haar", "db3"))
+    lo_keys = {}
+    for mp, L in maps.items():
+        for fam in ("haar", "db3"):
+            for rank in RANKINGS:
+                for b in budgets:
+                    w = importance[fam] if rank == "transport_weighted" else None
+                    lo_keys[(mp, fam, rank, b)] = lighting_pixels(L, fam, b, n, weights=w)
+    pre = precompute(scene, n, brdf, ("haar",), ("haar", "db3"), args.v_budget, args.t_budget,
+                     lights=maps, lighting_only=lo_keys, keep_pixels=(1, 2), chunk=args.chunk,
+                     progress=progress)
+    t_pre = time.perf_counter() - t_start
+    imager = Imager(scene, args.image_size)
+    shape = (6, n, n)
+    haar = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["haar"], shape,
+                                              ("haar", "haar", "haar"), args.v_budget,
+                                              args.t_budget)
+    d6 = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3"], shape,
+                                            ("haar", "db3", "db3"), args.v_budget, args.t_budget)
+    mixed = {f: WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3"], shape,
+                                                   ("haar", "db3", f), args.v_budget,
+                                                   args.t_budget) for f in MIXED}
+
+    jobs = []
+    for mp in maps:
+        for b in budgets:
+            jobs.append((mp, "haar", b))
+            jobs.append((mp, "d6", b))
+            jobs.append((mp, "d6_basis", b))
+        jobs += [(mp, "pixel_n2", None), (mp, "pixel_n4", None)]
+    jobs += [("sky", "mixed_" + f, args.mixed_budget) for f in MIXED]
+
+    from tqdm import tqdm
+    results = {mp: {"ground_truth": {}, "methods": {}} for mp in maps}
+    images = {}
+    truth_img = {mp: imager(pre.truth[mp]) for mp in maps}
+    for mp in maps:
+        files = write_view(img_dir, f"{mp}_ground_truth", truth_img[mp], args.out)
+        results[mp]["ground_truth"] = {
+            "route": "pixel", "resolution": n, "relative_l2": 0.0,
+            "time_per_frame_s": pre.timing["pixel_frame_s"] if mp == "sky" else None,
+            "stored_per_vertex": 2 * N, "files": files}
+    for mp, method, b in tqdm(jobs, desc="relight", unit="config", file=sys.stderr,
+                              disable=not progress, leave=False):
+        rot = rotations[mp]
+        if method == "haar":
+            rec, img, _ = evaluate_wavelet(haar, rot, b, "haar", args.frames, imager,
+                                           truth_img[mp], pre.truth[mp])
+            rec["label"] = "Haar (Ng et al. 2004)"
+        elif method == "d6":
+            rec, img, _ = evaluate_wavelet(d6, rot, b, "tensor", args.frames, imager,
+                                           truth_img[mp], pre.truth[mp])
+            rec["label"] = "D6 lighting+transport, Haar visibility (tensor)"
+        elif method == "d6_basis":
+            rec, img, _ = evaluate_wavelet(d6, rot, b, "basis", args.frames, imager,
+                                           truth_img[mp], pre.truth[mp])
+            rec["label"] = "D6 lighting+transport, Haar visibility (factored contraction)"
+        elif method.startswith("mixed_"):
+            f = method.split("_", 1)[1]
+            rec, img, _ = evaluate_wavelet(mixed[f], rot, b, "tensor", args.frames, imager,
+                                           truth_img[mp], pre.truth[mp])
+            rec["label"] = f"{LABELS[f]} lighting, D6 transport, Haar visibility (tensor)"
+        else:
+            k = 1 if method == "pixel_n2" else 2
+            V, T = pre.pixels[k]
+            rec, img, _ = evaluate_pixel(V, T, k, rot, args.frames, imager, truth_img[mp],
+                                         pre.truth[mp])
+            rec["label"] = f"pixel domain at n/{1 << k}"
+        stem = f"{mp}_{method}" + ("" if b is None else f"_l{b}")
+        rec["files"] = write_view(img_dir, stem, img, args.out)
+        images[(mp, method, b)] = img
+        results[mp]["methods"].setdefault(method, {})["all" if b is None else str(b)] = rec
+
+    # lighting-only truncation (V and T exact): the pixel identity, rendered
+    for mp in maps:
+        lo = {rank: {LABELS[f]: {} for f in ("haar", "db3")} for rank in RANKINGS}
+        for (m2, fam, rank, b), B in pre.lighting_only.items():
+            if m2 == mp:
+                lo[rank][LABELS[fam]][str(b)] = image_record(imager(B), truth_img[mp],
+                                                             imager.mask, B, pre.truth[mp])
+        results[mp]["lighting_only"] = lo
+
+    # figures 8-10 (cropped to the object)
+    r0, r1, c0, c1 = crop_box(imager.mask)
+    crop = lambda img: img[r0:r1, c0:c1]  # noqa: E731
+    images = {k: crop(v) for k, v in images.items()}
+    fig_truth = {mp: crop(truth_img[mp]) for mp in maps}
+    figs = {}
+    for mp, fname, desc in (("sky", "fig8_sky.png", "smooth sky map"),
+                            ("sun", "fig9_sun.png", "sharp sun map")):
+        rows = {"Haar (Ng et al.)": [images[(mp, "haar", b)] for b in budgets],
+                "D6 (tensor)": [images[(mp, "d6", b)] for b in budgets]}
+        errs = {"Haar (Ng et al.)": [results[mp]["methods"]["haar"][str(b)]["relative_l2"]
+                                     for b in budgets],
+                "D6 (tensor)": [results[mp]["methods"]["d6"][str(b)]["relative_l2"]
+                                for b in budgets]}
+        path = os.path.join(args.out, fname)
+        comparison_figure(fig_truth[mp], rows, budgets, path=path, errors=errs,
+                          title=f"{scene.name}, {desc}, n = {n}: lighting in Haar (top) and D6 "
+                                f"(bottom); V, T: {args.v_budget}, {args.t_budget} "
+                                f"coefficients per vertex")
+        figs[mp] = path
+    mb = args.mixed_budget
+    mixed_imgs = [images[("sky", "mixed_" + f, mb)] for f in MIXED]
+    mixed_err = [results["sky"]["methods"]["mixed_" + f][str(mb)]["relative_l2"] for f in MIXED]
+    path = os.path.join(args.out, "fig10_mixed.png")
+    comparison_figure(fig_truth["sky"], {"lighting basis": mixed_imgs},
+                      [f"{LABELS[f]} lighting ({mb} coeff.)" for f in MIXED], path=path,
+                      errors={"lighting basis": mixed_err},
+                      title=f"{scene.name}, sky map: Haar visibility, D6 transport, lighting "
+                            f"in Haar / Coif5 / Sym5")
+    figs["mixed"] = path
+
+    # the chart
+    records = []
+    groups = {"haar": ("haar", "Haar (Ng et al.)"), "d6": ("d6", "D6 (tensor)"),
+              "d6_basis": ("d6_basis", "D6 (factored contraction)"),
+              "pixel_n2": ("pixel", "pixel domain"), "pixel_n4": ("pixel", "pixel domain")}
+    for mp in maps:
+        gt = results[mp]["ground_truth"]
+        if gt["time_per_frame_s"] is not None:
+            records.append({"map": mp, "group": "pixel", "label": "pixel domain",
+                            "point": f"n={n}", "relative_l2": 0.0,
+                            "time_per_frame_s": gt["time_per_frame_s"],
+                            "stored_per_vertex": gt["stored_per_vertex"]})
+        for method, per_b in results[mp]["methods"].items():
+            for bl, rec in per_b.items():
+                if method in groups:
+                    g, lab = groups[method]
+                    point = f"n={rec['resolution']}" if g == "pixel" else bl
+                else:
+                    g, lab = "mixed", "mixed bases (tensor)"
+                    point = LABELS[method.split("_", 1)[1]]
+                records.append({"map": mp, "group": g, "label": lab, "point": point,
+                                "relative_l2": rec["relative_l2"],
+                                "time_per_frame_s": rec["time_per_frame_s"],
+                                "stored_per_vertex": rec["stored_per_vertex"]})
+    for mp in maps:       # the full-resolution pixel time was measured on the sky pass only
+        if results[mp]["ground_truth"]["time_per_frame_s"] is None:
+            results[mp]["ground_truth"]["time_per_frame_s"] = pre.timing["pixel_frame_s"]
+            records.append({"map": mp, "group": "pixel", "label": "pixel domain",
+                            "point": f"n={n}", "relative_l2": 0.0,
+                            "time_per_frame_s": pre.timing["pixel_frame_s"],
+                            "stored_per_vertex": 2 * N})
+    chart = os.path.join(args.out, "speed_accuracy.png")
+    fronts = speed_accuracy_chart(records, chart, title=f"{scene.name}, {scene.n_vertices} "
+                                  f"vertices, 6x{n}x{n} cube maps: error vs cost "
+                                  f"(median of {args.frames} frames)")
+
+    claim = _claim(results, budgets)
+    claim["diagnosis"] = lighting_diagnosis(maps, n, budgets)
+    speed = {mp: {str(b): {
+        "haar_s": results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
+        "d6_tensor_s": results[mp]["methods"]["d6"][str(b)]["time_per_frame_s"],
+        "d6_basis_s": results[mp]["methods"]["d6_basis"][str(b)]["time_per_frame_s"],
+        "ratio_d6_over_haar": results[mp]["methods"]["d6"][str(b)]["time_per_frame_s"]
+        / results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
+        "ratio_d6_basis_over_haar":
+            results[mp]["methods"]["d6_basis"][str(b)]["time_per_frame_s"]
+            / results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
+        "nnz_M_haar": results[mp]["methods"]["haar"][str(b)]["nnz_M"],
+        "nnz_M_d6": results[mp]["methods"]["d6"][str(b)]["nnz_M"]} for b in budgets}
+        for mp in maps}
+    summary = {
+        "settings": {"scene": scene.name, "vertices": scene.n_vertices,
+                     "faces": scene.n_faces, "n": n, "brdf": repr(brdf),
+                     "budgets": budgets, "v_budget": args.v_budget, "t_budget": args.t_budget,
+                     "mixed_budget": mb, "frames": args.frames,
+                     "image_size": [imager.width, imager.height],
+                     "error_metric": "relative L2 over the object's pixels of ray-cast images "
+                                     "(float64) against the ground-truth image; PSNR over the "
+                                     "same pixels; SSIM over the whole image",
+                     "time_per_frame": "median over frames (the lighting turned 20 degrees "
+                                       "per frame) of the full relight call: lighting "
+                                       "transform + truncation + contraction + bilinear forms; "
+                                       "the full-resolution pixel time is one frame measured "
+                                       "during precomputation"},
+        "timing": {"precompute_s": t_pre, **pre.timing},
+        "maps": results, "claim": claim, "speed": speed, "pareto": fronts,
+        "figures": {k: os.path.relpath(v, args.out) for k, v in (
+            ("fig8", figs["sky"]), ("fig9", figs["sun"]), ("fig10", figs["mixed"]),
+            ("speed_accuracy", chart))},
+        "paths": "relative to the folder of metrics.json",
+    }
+    summary["wall_s"] = time.perf_counter() - t_start
+    summary["metrics"] = write_json(os.path.join(args.out, "metrics.json"), summary)
+    if args.json:
+        print_json(summary)
+    else:
+        _print_summary(summary, budgets)
+    return 0
+
+
+def _claim(results, budgets):
+    sel = [b for b in CLAIM_BUDGETS if b in budgets] or budgets[-2:]
+
+    def errs(mp, method):
+        return {str(b): results[mp]["methods"][method][str(b)]["relative_l2"] for b in budgets}
+
+    out = {"statement": "on the smooth sky map, D6 lighting (with D6 transport and Haar "
+                        "visibility) has a lower relative L2 image error than Haar (Ng et al.) "
+                        f"at {' and '.join(map(str, sel))} lighting coefficients "
+                        "(Michiels et al., Figures 8-9)",
+           "budgets": sel}
+    for mp in results:
+        h, d = errs(mp, "haar"), errs(mp, "d6")
+        out[mp] = {"haar_relative_l2": h, "d6_relative_l2": d,
+                   "d6_lower": {b: d[b] < h[b] for b in h}}
+        for rank, lo in results[mp]["lighting_only"].items():
+            lo_h = {b: lo["Haar"][b]["relative_l2"] for b in lo["Haar"]}
+            lo_d = {b: lo["D6"][b]["relative_l2"] for b in lo["D6"]}
+            out[mp][f"lighting_only_{rank}"] = {
+                "haar_relative_l2": lo_h, "d6_relative_l2": lo_d,
+                "d6_lower": {b: lo_d[b] < lo_h[b] for b in lo_h}}
+    out["holds"] = bool(all(out["sky"]["d6_lower"][str(b)] for b in sel))
+    out["holds_lighting_only"] = {
+        rank: bool(all(out["sky"][f"lighting_only_{rank}"]["d6_lower"][str(b)] for b in sel))
+        for rank in RANKINGS}
+    out["lighting_only_note"] = ("lighting-only: V and T not truncated, only L (exactly "
+                                 "sum_x V T L~, the wavelet sum with full V, T); "
+                                 "'magnitude' keeps the largest |L_k| (what the relighter "
+                                 "does), 'transport_weighted' ranks |L_k| times the RMS over "
+                                 "vertices of the (V T) coefficient k")
+    return out
+
+
+def _print_summary(s, budgets):
+    st = s["settings"]
+    print(f"{st['scene']}: {st['vertices']} vertices, 6x{st['n']}x{st['n']} cube maps, "
+          f"{st['brdf']}; V/T budgets {st['v_budget']}/{st['t_budget']}")
+    for mp, res in s["maps"].items():
+        print(f"\n{mp} map       budget   rel. L2   PSNR dB    SSIM   s/frame")
+        for method, per_b in res["methods"].items():
+            for b, r in per_b.items():
+                ps = "inf" if r["psnr"] is None else f"{r['psnr']:.2f}"
+                print(f"  {method:<14}{b:>6}  {r['relative_l2']:8.4f}  {ps:>8}  "
+                      f"{r['ssim']:6.4f}  {r['time_per_frame_s']:8.3f}")
+    c = s["claim"]
+    print(f"\nclaim: {c['statement']}: {'HOLDS' if c['holds'] else 'DOES NOT HOLD'} "
+          f"(lighting-only truncation: " + ", ".join(
+              f"{k.replace('_', '-')} ranking {'holds' if v else 'does not hold'}"
+              for k, v in c["holds_lighting_only"].items()) + ")")
+    for mp in s["maps"]:
+        print(f"  {mp}: Haar " + ", ".join(f"{b}: {v:.4f}"
+                                           for b, v in c[mp]["haar_relative_l2"].items())
+              + " | D6 " + ", ".join(f"{b}: {v:.4f}" for b, v in c[mp]["d6_relative_l2"].items()))
+    print(f"\nwrote {', '.join(s['figures'].values())} and metrics.json in "
+          f"{os.path.dirname(s['metrics']) or '.'}/ "
+          f"(wall {s['wall_s']:.0f} s)")
