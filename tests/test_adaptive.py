@@ -1,7 +1,6 @@
 """Scene-adaptive modelling: the chosen model meets its target and is the cheapest candidate."""
 import math
 
-import numpy as np
 import pytest
 
 pytest.importorskip("trimesh")

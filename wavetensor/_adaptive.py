@@ -63,8 +63,12 @@ class Model:
                 f"budgets(V,T,L)=({self.v_budget},{self.t_budget},{self.l_budget})")
 
     def to_json(self):
+        """A strict-JSON dict: quantities never measured (NaN) become None."""
         out = asdict(self)
         out["families"] = list(self.families)
+        for key, value in out.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                out[key] = None
         return out
 
 

@@ -61,6 +61,20 @@ class _UsageError(Exception):
         self.parser = parser
 
 
+def power_of_two(max_n):
+    """An argparse type accepting a power of two between 2 and ``max_n``."""
+    def parse(text):
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if n < 2 or n & (n - 1) or n > max_n:
+            raise argparse.ArgumentTypeError(f"{n} is not a power of two between 2 and {max_n}")
+        return n
+    parse.__name__ = "power_of_two"
+    return parse
+
+
 def add_json_flag(parser):
     """Add the common ``--json`` flag (machine-readable output on stdout)."""
     parser.add_argument("--json", action="store_true",

@@ -1,27 +1,16 @@
 """``wavetensor families``: the supported wavelet families and how orthonormal they are."""
 from __future__ import annotations
 
-import argparse
 
 import numpy as np
 
-from wavetensor._cli import CommandError, add_json_flag, print_json
+from wavetensor._cli import CommandError, add_json_flag, power_of_two, print_json
 from wavetensor._families import canonical, families, get_family
 from wavetensor._transforms import basis_matrix
 
 NAME = "families"
 DEFAULT_N = 64
 MAX_N = 2048
-
-
-def _grid_size(text):
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if n < 2 or n & (n - 1) or n > MAX_N:
-        raise argparse.ArgumentTypeError(f"{n} is not a power of two between 2 and {MAX_N}")
-    return n
 
 
 def register(subparsers):
@@ -33,7 +22,7 @@ def register(subparsers):
                     "and as recorded for PyWavelets' published filter table (n = 64).")
     parser.add_argument("names", nargs="*", metavar="FAMILY",
                         help="families or aliases to show (default: all)")
-    parser.add_argument("--n", type=_grid_size, default=DEFAULT_N, metavar="N",
+    parser.add_argument("--n", type=power_of_two(MAX_N), default=DEFAULT_N, metavar="N",
                         help=f"grid size of the measured defect (power of two, default "
                              f"{DEFAULT_N})")
     add_json_flag(parser)

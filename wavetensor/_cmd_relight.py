@@ -14,7 +14,7 @@ import os
 import sys
 import time
 
-from wavetensor._cli import CommandError, add_json_flag, print_json
+from wavetensor._cli import CommandError, add_json_flag, power_of_two, print_json
 
 NAME = "relight"
 BRDFS = ("lambert", "glossy", "blinn")
@@ -25,15 +25,8 @@ MAX_N = 128
 # ---------------------------------------------------------------------------------------------
 # argument types shared with ``demo`` and ``bench``
 # ---------------------------------------------------------------------------------------------
-def cube_side(text):
-    """A cube-map face side: a power of two between 2 and MAX_N (argparse type)."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if n < 2 or n & (n - 1) or n > MAX_N:
-        raise argparse.ArgumentTypeError(f"{n} is not a power of two between 2 and {MAX_N}")
-    return n
+#: A cube-map face side: a power of two between 2 and MAX_N (argparse type).
+cube_side = power_of_two(MAX_N)
 
 
 def budget(text):
@@ -238,12 +231,70 @@ def register(subparsers):
                              "haar,haar,haar, else tensor")
     parser.add_argument("--out", "-o", default="wavetensor-relight", metavar="DIR",
                         help="output folder (default %(default)s)")
+    parser.add_argument("--target-error", type=float, default=None, metavar="E",
+                        help="scene-adaptive mode: choose the cube-map resolution (up to --n), "
+                             "levels, bases and budgets that reach this relative L2 error of "
+                             "the relit vertex radiance at the least time per frame, verify it "
+                             "on the whole scene and compare it with the fixed model given by "
+                             "the other options (writes adaptive.json)")
     add_json_flag(parser)
     parser.set_defaults(func=run)
     return parser
 
 
+def run_adaptive(args):
+    """`--target-error`: search, verify, and compare with the fixed model of the options."""
+    from wavetensor._adaptive import Model, adapt, evaluate_model
+
+    if not 0 < args.target_error < 1:
+        raise CommandError(f"--target-error {args.target_error}: give a relative error in (0, 1), "
+                           f"e.g. 0.01")
+    progress = not args.no_progress
+    scene = load_scene_arg(args)
+    brdf = make_brdf_arg(args)
+    n = args.n
+
+    def light(m):
+        return load_envmap_arg(args.envmap, m)
+    t0 = time.perf_counter()
+    model, result, reference = adapt(scene, light, args.target_error, brdf=brdf, reference_n=n,
+                                     progress=progress)
+    search_s = time.perf_counter() - t0
+    if model is None:
+        raise CommandError(f"no model reaches {args.target_error:g} at n <= {n}: raise --n or "
+                           f"relax --target-error")
+    J = n.bit_length() - 1
+    fixed = Model(n, J, tuple(args.families), args.v_budget or 6 * n * n,
+                  args.t_budget or 6 * n * n, max(b or 6 * n * n for b in args.l_budget))
+    fixed, _, _ = evaluate_model(fixed, scene, light, brdf=brdf, reference_n=n,
+                                 progress=progress, reference=reference)
+    summary = {"scene": scene.name, "vertices": scene.n_vertices, "envmap": args.envmap,
+               "target_error": args.target_error, "search_s": search_s,
+               "chosen": model.to_json(), "fixed_default": fixed.to_json(),
+               "meets_target": bool(model.error <= args.target_error),
+               "faster_than_default": bool(model.time_per_frame_s < fixed.time_per_frame_s),
+               "less_memory_than_default": bool(model.memory_bytes < fixed.memory_bytes),
+               "tensor_fraction_computed": (model.branches_computed / model.branches_registered
+                                            if model.branches_registered else None),
+               "search": result.to_json()}
+    os.makedirs(args.out, exist_ok=True)
+    write_json(os.path.join(args.out, "adaptive.json"), summary)
+    if args.json:
+        print_json(summary)
+    else:
+        for label, m in (("chosen", model), ("fixed ", fixed)):
+            print(f"{label}: {m.describe()}")
+            print(f"        error {m.error:.4g} (target {args.target_error:g}), "
+                  f"{m.time_per_frame_s * 1e3:.1f} ms/frame, {m.stored_per_vertex:.0f} numbers "
+                  f"per vertex, {m.memory_bytes / 2**20:.1f} MiB, tensor branches computed "
+                  f"{m.branches_computed}/{m.branches_registered}")
+        print(f"wrote {args.out}/adaptive.json")
+    return 0
+
+
 def run(args):
+    if args.target_error is not None:
+        return run_adaptive(args)
     from wavetensor._relight import WaveletRelighter
     from wavetensor._relight_app import Imager, image_record, precompute
 
