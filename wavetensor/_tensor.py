@@ -296,15 +296,6 @@ class BindingTensor:
             raise IndexError(f"index = {index} is out of range 0..{self.shape[0] - 1}")
         return int(index)
 
-    def _partial(self, axis, indices):
-        """COO entries whose coordinate on `axis` lies in `indices` (computed lazily)."""
-        if self._coo is not None:
-            coords, data = self._coo
-        else:
-            coords, data = self._emit(self._blocks_touching(axis, indices), sort=False)
-        mask = np.isin(coords[axis], indices)
-        return coords[:, mask], data[mask]
-
     def slice(self, axis, index):
         """The tensor with one index fixed: a scipy.sparse.csr_array for order 3.
 
