@@ -524,3 +524,45 @@ int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int 
 }
 
 void wt_free(void *p) { free(p); }
+
+/* Order-3 contraction of several weight vectors at once, summed straight into
+ * dense (C x F x F) accumulators for the two remaining axes (one face): no
+ * per-entry storage, no sort, one pass for every channel. */
+int wt_contract_dense(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
+                      const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo,
+                      const int64_t *pair_index, const double *pair_weight, size_t C,
+                      double *dense)
+{
+    const int d = st->d;
+    if (d != 3 || axis < 0 || axis > 2) return WT_ERR_ORDER;
+    const int a0 = axis == 0 ? 1 : 0, a1 = axis == 2 ? 1 : 2;
+    const int s0 = logN * (d - 1 - a0), s1 = logN * (d - 1 - a1);
+    const uint64_t mask = ((uint64_t)1 << logN) - 1;
+    const size_t F = (size_t)1 << logN, FF = F * F;
+    size_t maxr = 1, maxc = 1;
+    for (size_t p = 0; p < npairs; ++p) {
+        size_t r = 0, k = 0;
+        fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &r, &k,
+                    NULL, NULL, NULL, NULL);
+        if (r > maxr) maxr = r;
+        if (k > maxc) maxc = k;
+    }
+    uint64_t *rk = malloc(maxr * sizeof(uint64_t)), *ck = malloc(maxc * sizeof(uint64_t));
+    double *rv = malloc(maxr * sizeof(double)), *cv = malloc(maxc * sizeof(double));
+    if (!rk || !ck || !rv || !cv) { free(rk); free(ck); free(rv); free(cv); return WT_ERR_NOMEM; }
+    for (size_t p = 0; p < npairs; ++p) {
+        size_t nr = 0, nc = 0;
+        fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &nr, &nc,
+                    rk, rv, ck, cv);
+        const double *w = pair_weight + p * C;
+        for (size_t r = 0; r < nr; ++r)
+            for (size_t q = 0; q < nc; ++q) {
+                const uint64_t key = rk[r] + ck[q];
+                const size_t at = (size_t)((key >> s0) & mask) * F + (size_t)((key >> s1) & mask);
+                const double v = rv[r] * cv[q];
+                for (size_t c = 0; c < C; ++c) dense[c * FF + at] += v * w[c];
+            }
+    }
+    free(rk); free(ck); free(rv); free(cv);
+    return WT_OK;
+}

@@ -110,4 +110,12 @@ int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int 
                   double **vals_out, size_t *count_out);
 void wt_free(void *p);
 
+/* Order 3: sum over the pairs (as in wt_emit_fixed) with C weights per pair
+ * (pair_weight is npairs x C), accumulated into dense (C x F x F) arrays over
+ * the two remaining axes, F = 2^logN (one face); dense must be zeroed. */
+int wt_contract_dense(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
+                      const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo,
+                      const int64_t *pair_index, const double *pair_weight, size_t C,
+                      double *dense);
+
 #endif

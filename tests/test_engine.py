@@ -133,3 +133,18 @@ def test_lazy_tensor_computes_only_touched_branches():
     assert np.array_equal(lazy.coords, eager.coords)
     assert np.array_equal(lazy.data, eager.data)
     assert lazy.stats["branches_pending"] == 0 and lazy.stats["nnz"] == eager.nnz
+
+
+def test_contract_channels_equals_per_channel_contractions():
+    rng = np.random.default_rng(7)
+    for shape in [(16,), (8, 8), (6, 4, 4)]:
+        T = wt.binding_tensor(("haar", "db3", "db2"), shape, cache=False)
+        dense = T.todense()
+        vecs = rng.standard_normal((T.shape[0], 3))
+        vecs[rng.random(T.shape[0]) < 0.5] = 0
+        for axis in range(3):
+            for c, M in enumerate(T.contract_channels(vecs, axis=axis)):
+                ref = np.tensordot(dense, vecs[:, c], axes=([axis], [0]))
+                assert np.abs(M.toarray() - ref).max() < 1e-12
+    with pytest.raises(ValueError, match="shape"):
+        T.contract_channels(np.ones(T.shape[0]), axis=2)

@@ -81,6 +81,10 @@ def test_contraction_splits_when_over_the_memory_budget(factors, monkeypatch):
         return real(vector, axis)
 
     monkeypatch.setattr(rl.tensor, "contract", limited)
+    # The all-channels path refuses too (its accumulators "exceed" the budget), so the
+    # relighter falls back to per-channel contractions, which then split.
+    monkeypatch.setattr(rl.tensor, "contract_channels",
+                        lambda v, axis: (_ for _ in ()).throw(wt.MemoryBudgetError("over")))
     got = rl.relight(L, 40)
     assert np.allclose(got, ref, rtol=1e-12, atol=1e-15)
     assert max(calls) == 40 and len(calls) > 3 * 8

@@ -179,3 +179,34 @@ def emit_fixed(int d, int log2n, int logN, int axis, bstart, bcount, bscale, ban
     ck.wt_free(keys)
     ck.wt_free(out)
     return k_arr, v_arr
+
+
+def contract_dense(int d, int log2n, int logN, int axis, bstart, bcount, bscale, banchor, trans,
+                   vals, rbranch, rperm, cbranch, cperm, rstart, mult, cstart, residue_index,
+                   const int64_t[::1] pair_combo, const int64_t[::1] pair_index,
+                   const double[:, ::1] pair_weight, double[:, :, ::1] dense):
+    """Order-3 contraction of C weight vectors into dense (C, F, F) accumulators (one face)."""
+    cdef ck.wt_branch_store store
+    cdef ck.wt_combos cb
+    cdef ck.wt_residue_index rix[4]
+    cdef size_t npairs = pair_combo.shape[0]
+    cdef size_t C = pair_weight.shape[1]
+    cdef int st, c
+    cdef const int64_t[::1] rb
+    cdef const int64_t[::1] rp
+    cdef const int32_t[::1] ro
+    if npairs == 0 or len(rbranch) == 0:
+        return
+    held = []
+    for c in range(d):
+        rb, rp, ro = residue_index[c]
+        held.append((rb, rp, ro))
+        rix[c].rbase = &rb[0]
+        rix[c].rptr = &rp[0]
+        rix[c].rorder = &ro[0] if ro.shape[0] else NULL
+    _fill(&store, &cb, d, log2n, bstart, bcount, bscale, banchor, trans, vals,
+          rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
+    with nogil:
+        st = ck.wt_contract_dense(&store, &cb, logN, axis, rix, npairs, &pair_combo[0],
+                                  &pair_index[0], &pair_weight[0, 0], C, &dense[0, 0, 0])
+    check_status(st, "dense contraction")

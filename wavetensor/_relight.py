@@ -548,6 +548,15 @@ class WaveletRelighter:
         Lc = np.asarray(Lc, dtype=np.float64)
         Lc = Lc[:, None] if Lc.ndim == 1 else Lc
         if method == "tensor":
+            # All channels in one expansion of the tensor when the dense per-face
+            # accumulators fit the memory budget; otherwise channel by channel, splitting
+            # the lighting support as needed (see contract).
+            many = getattr(self.tensor, "contract_channels", None)
+            if many is not None and Lc.shape[1] > 1:
+                try:
+                    return stack_csr(many(Lc, axis=2))
+                except MemoryBudgetError:
+                    pass
             return stack_csr([self.contract(Lc[:, c]) for c in range(Lc.shape[1])])
         if method == "basis":
             return self._basis_matrix(Lc)

@@ -238,6 +238,63 @@ class BindingTensor:
             cache[axis] = (order, bounds)
         return cache[axis]
 
+    def _pairs(self, axis, local):
+        """(combination, index) pairs for face-local indices on `axis`, with the count per
+        index; computes any pending (lazy) branch the pairs use."""
+        order, bounds = self._combos_by_block(axis)
+        ids, _ = self._block_ids(local)
+        counts = bounds[ids + 1] - bounds[ids]
+        pair_index = np.repeat(np.asarray(local, dtype=np.int64), counts)
+        pair_combo = np.concatenate([order[bounds[b]:bounds[b + 1]] for b in ids]) \
+            if ids.size else np.zeros(0, dtype=np.int64)
+        t = self._table
+        if t.pending:
+            allc = self._combos.arrays()
+            t.ensure(np.concatenate([allc[0][pair_combo], allc[2][pair_combo]]))
+        return (np.ascontiguousarray(pair_combo, dtype=np.int64),
+                np.ascontiguousarray(pair_index, dtype=np.int64), counts)
+
+    def contract_channels(self, vectors, axis=-1):
+        """Σ_k C_ijk v_kc for several vectors at once (order 3): a list of csr_arrays.
+
+        ``vectors`` is (N, C), e.g. the colour channels of a lighting.  Every branch
+        entry is expanded once and summed into dense per-face accumulators for all
+        channels (no per-entry storage or sorting), so this costs about one
+        :meth:`contract`.  Refused with MemoryBudgetError when the accumulators (C
+        dense face x face arrays) would exceed the memory budget.
+        """
+        if self.order != 3:
+            raise ValueError("contract_channels needs an order-3 tensor; use contract")
+        axis = self._check_axis(axis)
+        vec = np.asarray(vectors, dtype=np.float64)
+        N = self.shape[0]
+        if vec.ndim != 2 or vec.shape[0] != N:
+            raise ValueError(f"vectors must have shape ({N}, C), got {vec.shape}")
+        check_finite(vec, "vectors")
+        F, C = self._face_size, vec.shape[1]
+        need = 8 * C * F * F
+        if need > get_memory_budget():
+            raise MemoryBudgetError(
+                f"contract_channels needs {need / 2**30:.2f} GiB of dense accumulators, above "
+                f"the memory budget; use contract(vector, axis) per channel")
+        t = self._table
+        face_logN = int(F).bit_length() - 1
+        rows = np.flatnonzero(np.any(vec != 0, axis=1))
+        blocks = [[] for _ in range(C)]
+        for face in range(self._faces):
+            sel = rows[(rows // F) == face]
+            dense = np.zeros((C, F, F))
+            if sel.size:
+                pair_combo, pair_index, counts = self._pairs(axis, sel % F)
+                weights = np.ascontiguousarray(np.repeat(vec[sel], counts, axis=0))
+                _binding_ext.contract_dense(
+                    3, t.J, face_logN, axis, *self._store_args(), *self._combos.arrays(),
+                    t.residue_index(), pair_combo, pair_index, weights, dense)
+            for c in range(C):
+                blocks[c].append(sp.csr_array(dense[c]))
+        return [sp.csr_array(sp.block_diag(b, format="csr")) if self._faces > 1 else b[0]
+                for b in blocks]
+
     def _fixed(self, axis, indices, weights):
         """COO (coords of all axes, data) of Σ over the given indices on `axis`, weighted.
 
@@ -247,7 +304,6 @@ class BindingTensor:
         """
         indices = np.asarray(indices, dtype=np.int64)
         weights = np.asarray(weights, dtype=np.float64)
-        order, bounds = self._combos_by_block(axis)
         d, t = self.order, self._table
         face_logN = int(self._face_size).bit_length() - 1
         mask = np.uint64((1 << face_logN) - 1)
@@ -255,16 +311,8 @@ class BindingTensor:
         coords_all, data_all = [], []
         for face in np.unique(faces):
             sel = faces == face
-            local = indices[sel] % self._face_size
-            ids, _ = self._block_ids(local)
-            counts = bounds[ids + 1] - bounds[ids]
-            pair_index = np.repeat(local, counts)
+            pair_combo, pair_index, counts = self._pairs(axis, indices[sel] % self._face_size)
             pair_weight = np.repeat(weights[sel], counts)
-            pair_combo = np.concatenate([order[bounds[b]:bounds[b + 1]] for b in ids]) \
-                if ids.size else np.zeros(0, dtype=np.int64)
-            if t.pending:
-                allc = self._combos.arrays()
-                t.ensure(np.concatenate([allc[0][pair_combo], allc[2][pair_combo]]))
             budget = get_memory_budget()
             per_entry = 8 * d + 40          # keys + values + decoded coords + sparse assembly
             try:

@@ -1,0 +1,54 @@
+/* See wt_relight.h. */
+#include <stdlib.h>
+#include "wt_relight.h"
+#include "wt_status.h"
+
+int wt_bilinear(size_t P, size_t C, size_t N, const int64_t *vp, const int64_t *vi,
+                const double *vd, const int64_t *tp, const int64_t *ti, const double *td,
+                const int64_t *mp, const int32_t *mi, const double *md, double *out,
+                int num_threads, int64_t *scanned)
+{
+    int status = WT_OK;
+    int64_t total = 0;
+    if (num_threads < 1) num_threads = 1;
+    #pragma omp parallel num_threads(num_threads) reduction(+:total)
+    {
+        double *buf = calloc(N + 1, sizeof(double));
+        double *acc = calloc(C + 1, sizeof(double));
+        unsigned char *hit = calloc(N + 1, 1);   /* a byte map stays in L1 for large N */
+        if (!buf || !acc || !hit) {
+            #pragma omp atomic write
+            status = WT_ERR_NOMEM;
+        } else {
+            #pragma omp for schedule(dynamic, 16)
+            for (size_t p = 0; p < P; ++p) {
+                for (int64_t q = tp[p]; q < tp[p + 1]; ++q) {
+                    buf[ti[q]] = td[q];
+                    hit[ti[q]] = 1;
+                }
+                for (size_t c = 0; c < C; ++c) acc[c] = 0.0;
+                for (int64_t a = vp[p]; a < vp[p + 1]; ++a) {
+                    const double x = vd[a];
+                    const int64_t row = vi[a];
+                    total += mp[row + 1] - mp[row];
+                    for (int64_t e = mp[row]; e < mp[row + 1]; ++e) {
+                        if (!hit[mi[e]]) continue;
+                        const double w = buf[mi[e]] * x;
+                        const double *m = md + (size_t)e * C;
+                        for (size_t c = 0; c < C; ++c) acc[c] += w * m[c];
+                    }
+                }
+                for (int64_t q = tp[p]; q < tp[p + 1]; ++q) {
+                    buf[ti[q]] = 0.0;
+                    hit[ti[q]] = 0;
+                }
+                for (size_t c = 0; c < C; ++c) out[p * C + c] = acc[c];
+            }
+        }
+        free(buf);
+        free(acc);
+        free(hit);
+    }
+    *scanned = total;
+    return status;
+}
