@@ -54,3 +54,21 @@ def test_meson_installs_every_module():
             assert name in listed, f"{name} is missing from py.install_sources in wavetensor/meson.build"
         if name.endswith(".pyx"):
             assert name[:-4] in pyx, f"{name} is not built by wavetensor/meson.build"
+
+
+def test_readme_example_runs():
+    code = re.findall(r"```python\n(.*?)```", _read("README.md"), flags=re.S)
+    assert code, "README has a python example"
+    exec(compile(code[0], "README.md", "exec"), {})
+
+
+@pytest.mark.parametrize("module", ["wavetensor._families", "wavetensor._transforms",
+                                    "wavetensor._tensor", "wavetensor._connection",
+                                    "wavetensor._quadrature"])
+def test_docstring_examples(module):
+    """The numpydoc Examples sections run (against the installed package)."""
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0
