@@ -21,7 +21,7 @@ def scene():
 @pytest.mark.parametrize("envmap", ["sky", "sun"])
 def test_adaptive_model_meets_the_target_on_the_whole_scene(scene, envmap):
     target = 0.05
-    model, result, reference = adapt(scene, envmap, target, **SEARCH)
+    model, result, reference, _ = adapt(scene, envmap, target, **SEARCH)
     assert model is not None, "some candidate must reach 5% at n = 16"
     assert model.error <= target
     assert model.sample_error <= target

@@ -274,30 +274,71 @@ def _time_on_sample(model, scene, idx, V_ref, T_ref, L_ref, Jref, P, frames=2):
     model.branches_registered = st["branches_registered"]
 
 
-def evaluate_model(model, scene, envmap, brdf="lambert", reference_n=32, frames=3,
-                   progress=True, reference=None):
-    """Build ``model`` on the whole scene, relight, and measure its error and time per frame.
+def precompute_models(models, scene, envmap, brdf="lambert", reference_n=32, chunk=1024,
+                      progress=True):
+    """Visibility and transport ray-cast once at ``reference_n`` for every vertex, then, per
+    model, block-averaged to its resolution (as in the search), encoded and truncated.
 
-    ``reference`` may pass a precomputed ground truth (P, 3) at ``reference_n``.
-    Returns (model, ground_truth, estimate); the model's fields are filled in.
+    Returns (ground truth (P, 3) at ``reference_n``, {id(model): (Vc, Tc)}).  Precomputing
+    at the reference resolution and downsampling supersamples V and T, and it is exactly what
+    the search measured, so the verified error is the deployed model's error.
     """
-    import wavetensor as wt
+    import scipy.sparse as sp
+    from tqdm.auto import tqdm
+
     from wavetensor._brdf import transport
     from wavetensor._envmap import load_envmap
     from wavetensor._visibility import visibility
 
     light = envmap if callable(envmap) else (lambda n: load_envmap(envmap, n))
-    if reference is None:
-        V = visibility(scene, reference_n, progress=progress)
-        T = transport(brdf, scene.normals, scene.view_directions(), reference_n)
-        reference = ground_truth(V, T, light(reference_n))
-        del V, T
+    Jref = log2_exact(reference_n, "reference_n")
+    L_ref = np.asarray(light(reference_n), dtype=np.float64)
+    view = scene.view_directions()
+    truth, parts = [], {id(m): ([], []) for m in models}
+    for s in tqdm(range(0, scene.n_vertices, chunk), desc="precompute", disable=not progress,
+                  leave=False):
+        idx = np.arange(s, min(scene.n_vertices, s + chunk))
+        V = visibility(scene, reference_n, vertices=idx, progress=False).astype(np.float64)
+        T = transport(brdf, scene.normals, view, reference_n, vertices=idx)
+        truth.append(ground_truth(V, T, L_ref))
+        for m in models:
+            k = Jref - (m.n.bit_length() - 1)
+            Vn = downsample(V, k, "density") if k else V
+            Tn = downsample(T, k, "measure") if k else T
+            grid = (6, m.n, m.n)
+            vc = forward(Vn, m.families[0], grid=grid, levels=m.levels)
+            tc = forward(Tn, m.families[1], grid=grid, levels=m.levels)
+            parts[id(m)][0].append(truncate_rows(vc, m.v_budget))
+            parts[id(m)][1].append(truncate_rows(tc, m.t_budget))
+    coeffs = {key: (sp.csr_array(sp.vstack(v, format="csr")), sp.csr_array(sp.vstack(t, format="csr")))
+              for key, (v, t) in parts.items()}
+    return np.concatenate(truth), coeffs
+
+
+def evaluate_model(model, scene, envmap, brdf="lambert", reference_n=32, frames=3,
+                   progress=True, reference=None, coefficients=None):
+    """Build ``model`` on the whole scene, relight, and measure its error and time per frame.
+
+    ``reference`` and ``coefficients`` (from :func:`precompute_models`) are computed when not
+    given.  Returns (model, ground_truth, estimate); the model's fields are filled in.
+    """
+    import wavetensor as wt
+    from wavetensor._envmap import load_envmap
+
+    light = envmap if callable(envmap) else (lambda n: load_envmap(envmap, n))
+    if reference is None or coefficients is None:
+        reference, coeffs = precompute_models([model], scene, light, brdf=brdf,
+                                              reference_n=reference_n, progress=progress)
+        coefficients = coeffs[id(model)]
+    Vc, Tc = coefficients
     tensor = wt.binding_tensor(model.families, (6, model.n, model.n), levels=model.levels,
                                lazy=True)
-    rl = WaveletRelighter.from_scene(scene, model.n, brdf=brdf, families=model.families,
-                                     v_budget=model.v_budget, t_budget=model.t_budget,
-                                     levels=model.levels, tensor=tensor, progress=progress)
-    L = light(model.n)
+    rl = WaveletRelighter.from_coefficients(Vc, Tc, (6, model.n, model.n), model.families,
+                                            model.v_budget, model.t_budget, levels=model.levels,
+                                            tensor=tensor)
+    k = log2_exact(reference_n, "reference_n") - (model.n.bit_length() - 1)
+    L_ref = np.asarray(light(reference_n), dtype=np.float64)
+    L = downsample(L_ref, k, "density", channels_last=True) if k else L_ref
     times, est = [], None
     rl.relight(L, l_budget=model.l_budget)         # warm-up: computes the touched branches
     for _ in range(frames):
@@ -314,16 +355,16 @@ def evaluate_model(model, scene, envmap, brdf="lambert", reference_n=32, frames=
     return model, reference, est
 
 
-
-
 def adapt(scene, envmap, target_error, brdf="lambert", reference_n=32, rounds=3, progress=True,
-          **search):
+          fixed=None, **search):
     """Choose a model (:func:`choose_model`), verify it on the whole scene, and tighten.
 
     The search measures errors on a vertex sample; if the chosen model misses the target on
     the whole scene, the search is repeated with a target scaled by the observed overshoot
-    (at most ``rounds`` times).  Returns (model, result, reference ground truth); ``model.error``
-    is the whole-scene error, which meets ``target_error`` unless no candidate could.
+    (at most ``rounds`` times).  ``fixed`` (a :class:`Model`) is evaluated on the same
+    precomputation for comparison.  Returns (model, result, reference ground truth, fixed);
+    ``model.error`` is the whole-scene error, which meets ``target_error`` unless no candidate
+    could.
     """
     goal = target_error
     reference = None
@@ -333,15 +374,21 @@ def adapt(scene, envmap, target_error, brdf="lambert", reference_n=32, rounds=3,
                               progress=progress, **search)
         if result.chosen is None:
             break
-        model, reference, _ = evaluate_model(result.chosen, scene, envmap, brdf=brdf,
-                                             reference_n=reference_n, progress=progress,
-                                             reference=reference)
+        todo = [result.chosen] + ([fixed] if fixed is not None and reference is None else [])
+        reference, coeffs = precompute_models(todo, scene, envmap, brdf=brdf,
+                                              reference_n=reference_n, progress=progress)
+        if fixed is not None and id(fixed) in coeffs:
+            evaluate_model(fixed, scene, envmap, brdf=brdf, reference_n=reference_n,
+                           progress=progress, reference=reference, coefficients=coeffs[id(fixed)])
+        model, _, _ = evaluate_model(result.chosen, scene, envmap, brdf=brdf,
+                                     reference_n=reference_n, progress=progress,
+                                     reference=reference, coefficients=coeffs[id(result.chosen)])
         if model.error <= target_error:
             break
         model.notes.append(f"missed {target_error:g} on the whole scene ({model.error:.4g}); "
                            f"searching again")
         goal *= 0.9 * target_error / model.error
-    return model, result, reference
+    return model, result, reference, fixed
 
 
-__all__ += ["evaluate_model", "adapt"]
+__all__ += ["evaluate_model", "adapt", "precompute_models"]

@@ -244,7 +244,7 @@ def register(subparsers):
 
 def run_adaptive(args):
     """`--target-error`: search, verify, and compare with the fixed model of the options."""
-    from wavetensor._adaptive import Model, adapt, evaluate_model
+    from wavetensor._adaptive import Model, adapt
 
     if not 0 < args.target_error < 1:
         raise CommandError(f"--target-error {args.target_error}: give a relative error in (0, 1), "
@@ -256,18 +256,16 @@ def run_adaptive(args):
 
     def light(m):
         return load_envmap_arg(args.envmap, m)
+    J = n.bit_length() - 1
+    fixed = Model(n, J, tuple(args.families), args.v_budget or 6 * n * n,
+                  args.t_budget or 6 * n * n, max(b or 6 * n * n for b in args.l_budget))
     t0 = time.perf_counter()
-    model, result, reference = adapt(scene, light, args.target_error, brdf=brdf, reference_n=n,
-                                     progress=progress)
+    model, result, reference, fixed = adapt(scene, light, args.target_error, brdf=brdf,
+                                            reference_n=n, progress=progress, fixed=fixed)
     search_s = time.perf_counter() - t0
     if model is None:
         raise CommandError(f"no model reaches {args.target_error:g} at n <= {n}: raise --n or "
                            f"relax --target-error")
-    J = n.bit_length() - 1
-    fixed = Model(n, J, tuple(args.families), args.v_budget or 6 * n * n,
-                  args.t_budget or 6 * n * n, max(b or 6 * n * n for b in args.l_budget))
-    fixed, _, _ = evaluate_model(fixed, scene, light, brdf=brdf, reference_n=n,
-                                 progress=progress, reference=reference)
     summary = {"scene": scene.name, "vertices": scene.n_vertices, "envmap": args.envmap,
                "target_error": args.target_error, "search_s": search_s,
                "chosen": model.to_json(), "fixed_default": fixed.to_json(),
