@@ -130,6 +130,25 @@ def count_entries(int d, int log2n, bstart, bcount, bscale, banchor, trans, vals
     return int(total)
 
 
+cdef int _fill_residues(ck.wt_residue_index *rix, residue_index, int d) except -1:
+    """Point rix[0..d) at the (rbase, rptr, rorder) arrays of each canonical position.
+
+    The arrays stay owned by ``residue_index``, which the caller keeps alive for the call.
+    """
+    cdef const int64_t[::1] rb
+    cdef const int64_t[::1] rp
+    cdef const int32_t[::1] ro
+    cdef int c
+    if len(residue_index) != d or d > 4:
+        raise ValueError("residue_index needs one entry per canonical position")
+    for c in range(d):
+        rb, rp, ro = residue_index[c]
+        rix[c].rbase = &rb[0]
+        rix[c].rptr = &rp[0]
+        rix[c].rorder = &ro[0] if ro.shape[0] else NULL
+    return 0
+
+
 def emit_fixed(int d, int log2n, int logN, int axis, bstart, bcount, bscale, banchor, trans, vals,
                rbranch, rperm, cbranch, cperm, rstart, mult, cstart, residue_index,
                const int64_t[::1] pair_combo, const int64_t[::1] pair_index,
@@ -148,21 +167,10 @@ def emit_fixed(int d, int log2n, int logN, int axis, bstart, bcount, bscale, ban
     cdef double *out = NULL
     cdef size_t count = 0
     cdef size_t npairs = pair_combo.shape[0]
-    cdef int st, c
-    cdef const int64_t[::1] rb
-    cdef const int64_t[::1] rp
-    cdef const int32_t[::1] ro
+    cdef int st
     if npairs == 0 or len(rbranch) == 0:
         return np.empty(0, dtype=np.uint64), np.empty(0, dtype=np.float64)
-    if len(residue_index) != d or d > 4:
-        raise ValueError("residue_index needs one entry per canonical position")
-    held = []
-    for c in range(d):
-        rb, rp, ro = residue_index[c]
-        held.append((rb, rp, ro))
-        rix[c].rbase = &rb[0]
-        rix[c].rptr = &rp[0]
-        rix[c].rorder = &ro[0] if ro.shape[0] else NULL
+    _fill_residues(rix, residue_index, d)
     _fill(&store, &cb, d, log2n, bstart, bcount, bscale, banchor, trans, vals,
           rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
     with nogil:
@@ -191,19 +199,10 @@ def contract_dense(int d, int log2n, int logN, int axis, bstart, bcount, bscale,
     cdef ck.wt_residue_index rix[4]
     cdef size_t npairs = pair_combo.shape[0]
     cdef size_t C = pair_weight.shape[1]
-    cdef int st, c
-    cdef const int64_t[::1] rb
-    cdef const int64_t[::1] rp
-    cdef const int32_t[::1] ro
+    cdef int st
     if npairs == 0 or len(rbranch) == 0:
         return
-    held = []
-    for c in range(d):
-        rb, rp, ro = residue_index[c]
-        held.append((rb, rp, ro))
-        rix[c].rbase = &rb[0]
-        rix[c].rptr = &rp[0]
-        rix[c].rorder = &ro[0] if ro.shape[0] else NULL
+    _fill_residues(rix, residue_index, d)
     _fill(&store, &cb, d, log2n, bstart, bcount, bscale, banchor, trans, vals,
           rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
     with nogil:
