@@ -53,7 +53,7 @@ import os
 
 import numpy as np
 
-from wavetensor._validation import log2_exact
+from wavetensor._validation import check_input_file, log2_exact
 
 __all__ = [
     "FACE_NAMES",
@@ -353,13 +353,7 @@ def read_image(path, linear=None):
         Whether the stored values are linear.  Default: float formats (EXR, HDR) are linear,
         integer formats (PNG, JPEG) are sRGB and are decoded.
     """
-    path = os.fspath(path)
-    ext = os.path.splitext(path)[1].lower()
-    if ext not in _READ_EXT:
-        raise ValueError(f"{path!r}: unsupported image type {ext or '(none)'}; "
-                         f"use one of {', '.join(_READ_EXT)}")
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"environment map {path!r} does not exist")
+    path, ext = check_input_file(path, _READ_EXT, "image", "environment map")
     oiio = _oiio()
     inp = oiio.ImageInput.open(path)
     if inp is None:

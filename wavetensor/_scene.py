@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wavetensor._validation import check_input_file
+
 __all__ = ["Camera", "Scene", "PYVISTA_MESHES", "load_scene", "procedural_scene",
            "default_camera"]
 
@@ -254,13 +256,7 @@ class Scene:
     @classmethod
     def from_file(cls, path, normalize=True, up="y"):
         """Load a mesh file through trimesh (.obj, .ply, .stl, .off, .glb/.gltf)."""
-        path = os.fspath(path)
-        ext = os.path.splitext(path)[1].lower()
-        if ext not in _MESH_EXT:
-            raise ValueError(f"{path!r}: unsupported mesh type {ext or '(none)'}; "
-                             f"use one of {', '.join(_MESH_EXT)}")
-        if not os.path.isfile(path):
-            raise FileNotFoundError(f"mesh file {path!r} does not exist")
+        path, ext = check_input_file(path, _MESH_EXT, "mesh", "mesh file")
         import trimesh
         try:
             mesh = trimesh.load_mesh(path)

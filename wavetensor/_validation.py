@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["check_grid", "check_levels", "check_layout", "check_finite", "log2_exact"]
+__all__ = ["check_grid", "check_levels", "check_layout", "check_finite", "check_input_file",
+           "log2_exact"]
 
 LAYOUTS = ("nonstandard", "standard")
 
@@ -72,3 +73,21 @@ def check_finite(x, what="x"):
         bad = int(np.count_nonzero(~np.isfinite(x)))
         raise ValueError(f"{what} contains {bad} NaN or Inf value(s); replace them "
                          f"(e.g. numpy.nan_to_num) before transforming")
+
+
+def check_input_file(path, extensions, kind, what):
+    """An existing file with one of ``extensions``: returns (path, lower-case extension).
+
+    ``kind`` names the file type in the error ("image", "mesh"), ``what`` the file itself
+    ("environment map", "mesh file").
+    """
+    import os
+
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in extensions:
+        raise ValueError(f"{path!r}: unsupported {kind} type {ext or '(none)'}; "
+                         f"use one of {', '.join(extensions)}")
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{what} {path!r} does not exist")
+    return path, ext
