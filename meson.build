@@ -11,7 +11,8 @@ omp_dep = dependency('openmp', required: false)
 
 # The C kernels are compiled once into a static library that each extension links.
 wtcore = static_library('wtcore',
-  ['csrc/wt_dwt.c', 'csrc/wt_binding.c', 'csrc/wt_sort.c', 'csrc/wt_relight.c'],
+  ['csrc/wt_dwt.c', 'csrc/wt_interval.c', 'csrc/wt_binding.c', 'csrc/wt_sort.c',
+   'csrc/wt_relight.c'],
   include_directories: include_directories('csrc'),
   c_args: ['-O3', '-fno-math-errno'],
   dependencies: [m_dep, omp_dep],

@@ -31,6 +31,12 @@ cdef extern from "wt_dwt.h" nogil:
 
 from libc.stdint cimport int32_t, int64_t, uint64_t
 
+cdef extern from "wt_interval.h" nogil:
+    int wt_istep1_d(double *a, size_t batch, size_t n, size_t m, const int64_t *indptr, const int64_t *indices, const double *vals, int inverse) noexcept
+    int wt_istep2_d(double *a, size_t batch, size_t n, size_t m, const int64_t *indptr, const int64_t *indices, const double *vals, int inverse) noexcept
+    int wt_istep1_f(float *a, size_t batch, size_t n, size_t m, const int64_t *indptr, const int64_t *indices, const double *vals, int inverse) noexcept
+    int wt_istep2_f(float *a, size_t batch, size_t n, size_t m, const int64_t *indptr, const int64_t *indices, const double *vals, int inverse) noexcept
+
 cdef extern from "wt_binding.h" nogil:
     int WT_MAX_ORDER
     ctypedef struct wt_branch_spec:

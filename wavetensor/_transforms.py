@@ -1,4 +1,9 @@
-"""Periodized orthonormal wavelet transforms in the canonical coefficient order (SPEC §2.1)."""
+"""Orthonormal wavelet transforms in the canonical coefficient order (SPEC §2.1).
+
+``boundary="periodic"`` (the default, SPEC §2.1) is the periodized DWT; ``boundary="interval"``
+uses the boundary-adapted bases of :mod:`wavetensor._interval` (no wrap at the grid edges),
+in the same canonical order.
+"""
 from __future__ import annotations
 
 import math
@@ -6,7 +11,10 @@ import math
 import numpy as np
 
 from wavetensor import _transform_ext
-from wavetensor._families import get_family
+from functools import lru_cache
+
+from wavetensor._families import canonical, get_family
+from wavetensor._interval import check_boundary, interval_steps
 from wavetensor._validation import check_finite, check_grid, check_layout, check_levels
 
 __all__ = ["forward", "inverse", "basis_matrix"]
@@ -26,11 +34,13 @@ def _as_real(x, what):
     return np.ascontiguousarray(x, dtype=dtype)
 
 
-def _run(x, family, shape, levels, layout, inverse):
+def _run(x, family, shape, levels, layout, inverse, boundary="periodic"):
     fam = get_family(family)
     shape, n, J = check_grid(shape)
     levels = check_levels(levels, J)
     layout = check_layout(layout)
+    if check_boundary(boundary) == "interval":
+        return _run_interval(x, fam.name, shape, n, levels, layout, inverse)
     lo, hi = fam.dec_lo, fam.dec_hi
     size = math.prod(shape)
     if inverse:
@@ -50,8 +60,68 @@ def _run(x, family, shape, levels, layout, inverse):
     return out.reshape(batch + (shape if inverse else (size,)))
 
 
-def forward(x, family, grid=None, levels=None, layout="nonstandard"):
-    """Forward periodized orthonormal DWT in the canonical coefficient order.
+@lru_cache(maxsize=32)
+def _mallat_order(n, levels):
+    """Flat indices into an n x n Mallat (in-place nonstandard) array, in canonical order:
+    ``canonical = mallat.ravel()[order]``."""
+    grid = np.arange(n * n).reshape(n, n)
+    m = n >> levels
+    parts = [grid[:m, :m].ravel()]
+    while m < n:
+        # pywt's cH is detail along axis 0 (rows), cV detail along axis 1, cD both
+        parts += [grid[m:2 * m, :m].ravel(), grid[:m, m:2 * m].ravel(),
+                  grid[m:2 * m, m:2 * m].ravel()]
+        m *= 2
+    order = np.concatenate(parts)
+    order.setflags(write=False)
+    return order
+
+
+def _istep(buf, step, two_d, inverse):
+    _transform_ext.interval_step(buf, step.m, step.indptr, step.indices, step.vals,
+                                 two_d, inverse)
+
+
+def _interval_1d(buf, steps, inverse):
+    for step in (reversed(steps) if inverse else steps):
+        _istep(buf, step, False, inverse)
+
+
+def _run_interval(x, family, shape, n, levels, layout, inverse):
+    """The boundary-adapted transform: the C kernels apply each level's sparse orthogonal
+    step in place (Mallat layout), then the coefficients are gathered into canonical order."""
+    steps = interval_steps(canonical(family), n, levels)
+    size = math.prod(shape)
+    batch = x.shape[:-1] if inverse else x.shape[: x.ndim - len(shape)]
+    nb = math.prod(batch)
+    if len(shape) == 1:
+        buf = np.array(x.reshape(nb, n), dtype=x.dtype, order="C", copy=True)
+        _interval_1d(buf, steps, inverse)
+        return buf.reshape(batch + (shape if inverse else (size,)))
+    faces = nb * (6 if len(shape) == 3 else 1)
+    if layout == "standard":
+        buf = np.array(x.reshape(faces, n, n), dtype=x.dtype, copy=True)
+        rows = buf.reshape(faces * n, n)
+        _interval_1d(rows, steps, inverse)                       # along axis 1
+        cols = np.ascontiguousarray(buf.transpose(0, 2, 1)).reshape(faces * n, n)
+        _interval_1d(cols, steps, inverse)                       # along axis 0
+        out = cols.reshape(faces, n, n).transpose(0, 2, 1)
+        return np.ascontiguousarray(out).reshape(batch + (shape if inverse else (size,)))
+    order = _mallat_order(n, levels)
+    if inverse:
+        buf = np.empty((faces, n * n), dtype=x.dtype)
+        buf[:, order] = x.reshape(faces, n * n)
+        for step in reversed(steps):
+            _istep(buf, step, True, True)
+        return buf.reshape(batch + shape)
+    buf = np.array(x.reshape(faces, n * n), dtype=x.dtype, copy=True)
+    for step in steps:
+        _istep(buf, step, True, False)
+    return np.ascontiguousarray(buf[:, order]).reshape(batch + (size,))
+
+
+def forward(x, family, grid=None, levels=None, layout="nonstandard", boundary="periodic"):
+    """Forward orthonormal DWT in the canonical coefficient order.
 
     Parameters
     ----------
@@ -65,6 +135,10 @@ def forward(x, family, grid=None, levels=None, layout="nonstandard"):
         Decomposition steps, ``0 <= levels <= log2(n)``; default ``log2(n)``.
     layout : {"nonstandard", "standard"}
         2-D (and cube-face) decomposition.
+    boundary : {"periodic", "interval"}
+        ``"periodic"`` (SPEC §2.1): the periodized DWT, PyWavelets' ``mode="periodization"``.
+        ``"interval"``: boundary-adapted wavelets that do not wrap at the grid (or cube-face)
+        edges, see :mod:`wavetensor._interval`; Haar is the same in both.
 
     Returns
     -------
@@ -86,10 +160,10 @@ def forward(x, family, grid=None, levels=None, layout="nonstandard"):
     if x.shape[x.ndim - len(shape):] != shape or x.ndim < len(shape):
         raise ValueError(f"x has shape {x.shape}, whose trailing axes do not match grid {shape}")
     check_finite(x, "x")
-    return _run(x, family, shape, levels, layout, inverse=False)
+    return _run(x, family, shape, levels, layout, inverse=False, boundary=boundary)
 
 
-def inverse(c, family, shape, levels=None, layout="nonstandard"):
+def inverse(c, family, shape, levels=None, layout="nonstandard", boundary="periodic"):
     """Inverse of :func:`forward`: coefficients ``batch + (N,)`` to signals ``batch + shape``.
 
     Examples
@@ -107,10 +181,11 @@ def inverse(c, family, shape, levels=None, layout="nonstandard"):
         raise ValueError(f"c has shape {c.shape}; its last axis must hold {size} coefficients "
                          f"for shape {shape}")
     check_finite(c, "c")
-    return _run(c, family, shape, levels, layout, inverse=True)
+    return _run(c, family, shape, levels, layout, inverse=True, boundary=boundary)
 
 
-def basis_matrix(family, shape, levels=None, layout="nonstandard", dtype=np.float64):
+def basis_matrix(family, shape, levels=None, layout="nonstandard", dtype=np.float64,
+                 boundary="periodic"):
     """Orthogonal matrix W whose row i is the basis function Ψ_i sampled on the grid.
 
     ``forward(x) == W @ x.ravel()`` and ``W @ W.T == I`` to round-off.
@@ -126,4 +201,5 @@ def basis_matrix(family, shape, levels=None, layout="nonstandard", dtype=np.floa
     size = math.prod(shape)
     eye = np.eye(size, dtype=dtype)
     # Row i of W is the synthesis of the i-th unit coefficient vector.
-    return inverse(eye, family, shape, levels=levels, layout=layout).reshape(size, size)
+    return inverse(eye, family, shape, levels=levels, layout=layout,
+                   boundary=boundary).reshape(size, size)

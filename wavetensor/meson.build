@@ -16,7 +16,7 @@ py.install_sources(
    '_validation.py', '_transforms.py', '_cli.py', '_cmd_families.py',
    '_connection.py', '_blocks.py', '_engine.py', '_tensor.py', '_quadrature.py', '_config.py',
    '_envmap.py', '_scene.py', '_visibility.py', '_brdf.py', '_relight_pixel.py', '_metrics.py',
-   '_render.py', '_relight.py', '_adaptive.py',
+   '_render.py', '_relight.py', '_adaptive.py', '_interval.py',
    '_cache.py', '_cmd_build.py', '_cmd_cache.py', '_cmd_slice.py', '_slice_plot.py',
    '_haar_triple.py', '_relight_app.py', '_cmd_relight.py', '_cmd_demo.py', '_cmd_bench.py',
    '_ckernels.pxd', '_status.pxd'],
