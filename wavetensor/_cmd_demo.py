@@ -21,7 +21,10 @@ from wavetensor._cmd_relight import (add_scene_arguments, budget_list, load_scen
 
 NAME = "demo"
 MIXED = ("haar", "coif5", "sym5")
-LABELS = {"haar": "Haar", "db3": "D6", "coif5": "Coif5", "sym5": "Sym5"}
+LABELS = {"haar": "Haar", "db3": "D6", "db3:interval": "D6 interval", "coif5": "Coif5",
+          "sym5": "Sym5"}
+#: Bases of the lighting-only comparison and of the precomputed transport.
+LO_BASES = ("haar", "db3", "db3:interval")
 CLAIM_BUDGETS = (64, 128)
 RANKINGS = ("magnitude", "transport_weighted")
 
@@ -93,15 +96,15 @@ def run(args):
     rotations = {k: [rotate_envmap(L, 20.0 * f) for f in range(args.frames)]
                  for k, L in maps.items()}
     # lighting-only truncations (V, T exact), ranked by magnitude and transport-weighted
-    importance = transport_importance(scene, n, brdf, ("haar", "db3"))
+    importance = transport_importance(scene, n, brdf, LO_BASES)
     lo_keys = {}
     for mp, L in maps.items():
-        for fam in ("haar", "db3"):
+        for fam in LO_BASES:
             for rank in RANKINGS:
                 for b in budgets:
                     w = importance[fam] if rank == "transport_weighted" else None
                     lo_keys[(mp, fam, rank, b)] = lighting_pixels(L, fam, b, n, weights=w)
-    pre = precompute(scene, n, brdf, ("haar",), ("haar", "db3"), args.v_budget, args.t_budget,
+    pre = precompute(scene, n, brdf, ("haar",), LO_BASES, args.v_budget, args.t_budget,
                      lights=maps, lighting_only=lo_keys, keep_pixels=(1, 2), chunk=args.chunk,
                      progress=progress)
     t_pre = time.perf_counter() - t_start
@@ -112,6 +115,10 @@ def run(args):
                                               args.t_budget)
     d6 = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3"], shape,
                                             ("haar", "db3", "db3"), args.v_budget, args.t_budget)
+    # D6 on boundary-adapted faces (no wrap at the face edges): factored contraction
+    d6i = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3:interval"], shape,
+                                             ("haar", "db3", "db3"), args.v_budget,
+                                             args.t_budget, boundary="interval")
     mixed = {f: WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3"], shape,
                                                    ("haar", "db3", f), args.v_budget,
                                                    args.t_budget) for f in MIXED}
@@ -122,6 +129,7 @@ def run(args):
             jobs.append((mp, "haar", b))
             jobs.append((mp, "d6", b))
             jobs.append((mp, "d6_basis", b))
+            jobs.append((mp, "d6_interval", b))
         jobs += [(mp, "pixel_n2", None), (mp, "pixel_n4", None)]
     jobs += [("sky", "mixed_" + f, args.mixed_budget) for f in MIXED]
 
@@ -150,6 +158,11 @@ def run(args):
             rec, img, _ = evaluate_wavelet(d6, rot, b, "basis", args.frames, imager,
                                            truth_img[mp], pre.truth[mp])
             rec["label"] = "D6 lighting+transport, Haar visibility (factored contraction)"
+        elif method == "d6_interval":
+            rec, img, _ = evaluate_wavelet(d6i, rot, b, "basis", args.frames, imager,
+                                           truth_img[mp], pre.truth[mp])
+            rec["label"] = ("D6 interval (boundary-adapted faces) lighting+transport, Haar "
+                            "visibility (factored contraction)")
         elif method.startswith("mixed_"):
             f = method.split("_", 1)[1]
             rec, img, _ = evaluate_wavelet(mixed[f], rot, b, "tensor", args.frames, imager,
@@ -168,7 +181,7 @@ def run(args):
 
     # lighting-only truncation (V and T exact): the pixel identity, rendered
     for mp in maps:
-        lo = {rank: {LABELS[f]: {} for f in ("haar", "db3")} for rank in RANKINGS}
+        lo = {rank: {LABELS[f]: {} for f in LO_BASES} for rank in RANKINGS}
         for (m2, fam, rank, b), B in pre.lighting_only.items():
             if m2 == mp:
                 lo[rank][LABELS[fam]][str(b)] = image_record(imager(B), truth_img[mp],
@@ -183,17 +196,15 @@ def run(args):
     figs = {}
     for mp, fname, desc in (("sky", "fig8_sky.png", "smooth sky map"),
                             ("sun", "fig9_sun.png", "sharp sun map")):
-        rows = {"Haar (Ng et al.)": [images[(mp, "haar", b)] for b in budgets],
-                "D6 (tensor)": [images[(mp, "d6", b)] for b in budgets]}
-        errs = {"Haar (Ng et al.)": [results[mp]["methods"]["haar"][str(b)]["relative_l2"]
-                                     for b in budgets],
-                "D6 (tensor)": [results[mp]["methods"]["d6"][str(b)]["relative_l2"]
-                                for b in budgets]}
+        fig_rows = (("Haar (Ng et al.)", "haar"), ("D6 periodized (tensor)", "d6"),
+                    ("D6 interval (factored)", "d6_interval"))
+        rows = {lab: [images[(mp, key, b)] for b in budgets] for lab, key in fig_rows}
+        errs = {lab: [results[mp]["methods"][key][str(b)]["relative_l2"] for b in budgets]
+                for lab, key in fig_rows}
         path = os.path.join(args.out, fname)
         comparison_figure(fig_truth[mp], rows, budgets, path=path, errors=errs,
-                          title=f"{scene.name}, {desc}, n = {n}: lighting in Haar (top) and D6 "
-                                f"(bottom); V, T: {args.v_budget}, {args.t_budget} "
-                                f"coefficients per vertex")
+                          title=f"{scene.name}, {desc}, n = {n}; V, T: {args.v_budget}, "
+                                f"{args.t_budget} coefficients per vertex")
         figs[mp] = path
     mb = args.mixed_budget
     mixed_imgs = [images[("sky", "mixed_" + f, mb)] for f in MIXED]
@@ -210,6 +221,7 @@ def run(args):
     records = []
     groups = {"haar": ("haar", "Haar (Ng et al.)"), "d6": ("d6", "D6 (tensor)"),
               "d6_basis": ("d6_basis", "D6 (factored contraction)"),
+              "d6_interval": ("d6_interval", "D6 interval (factored)"),
               "pixel_n2": ("pixel", "pixel domain"), "pixel_n4": ("pixel", "pixel domain")}
     for mp in maps:
         gt = results[mp]["ground_truth"]
@@ -243,11 +255,16 @@ def run(args):
                                   f"(median of {args.frames} frames)")
 
     claim = _claim(results, budgets)
-    claim["diagnosis"] = lighting_diagnosis(maps, n, budgets)
+    claim["diagnosis"] = lighting_diagnosis(maps, n, budgets, families=LO_BASES)
     speed = {mp: {str(b): {
         "haar_s": results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
         "d6_tensor_s": results[mp]["methods"]["d6"][str(b)]["time_per_frame_s"],
         "d6_basis_s": results[mp]["methods"]["d6_basis"][str(b)]["time_per_frame_s"],
+        "d6_interval_s": results[mp]["methods"]["d6_interval"][str(b)]["time_per_frame_s"],
+        "ratio_d6_interval_over_haar":
+            results[mp]["methods"]["d6_interval"][str(b)]["time_per_frame_s"]
+            / results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
+        "nnz_M_d6_interval": results[mp]["methods"]["d6_interval"][str(b)]["nnz_M"],
         "ratio_d6_over_haar": results[mp]["methods"]["d6"][str(b)]["time_per_frame_s"]
         / results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
         "ratio_d6_basis_over_haar":
@@ -287,6 +304,9 @@ def run(args):
 
 
 def _claim(results, budgets):
+    """The paper's claim, tested with D6 on boundary-adapted faces (``d6_interval``, the
+    basis that does not wrap at the cube-face edges) and, for the record, with the
+    periodized D6 of SPEC §2.1 (``d6``)."""
     sel = [b for b in CLAIM_BUDGETS if b in budgets] or budgets[-2:]
 
     def errs(mp, method):
@@ -296,18 +316,25 @@ def _claim(results, budgets):
                         "visibility) has a lower relative L2 image error than Haar (Ng et al.) "
                         f"at {' and '.join(map(str, sel))} lighting coefficients "
                         "(Michiels et al., Figures 8-9)",
+           "d6_basis": "D6 on the interval per cube face (boundary-adapted, no wrap)",
            "budgets": sel}
     for mp in results:
-        h, d = errs(mp, "haar"), errs(mp, "d6")
+        h, d, dp = errs(mp, "haar"), errs(mp, "d6_interval"), errs(mp, "d6")
         out[mp] = {"haar_relative_l2": h, "d6_relative_l2": d,
-                   "d6_lower": {b: d[b] < h[b] for b in h}}
+                   "d6_lower": {b: d[b] < h[b] for b in h},
+                   "d6_periodized_relative_l2": dp,
+                   "d6_periodized_lower": {b: dp[b] < h[b] for b in h}}
         for rank, lo in results[mp]["lighting_only"].items():
             lo_h = {b: lo["Haar"][b]["relative_l2"] for b in lo["Haar"]}
-            lo_d = {b: lo["D6"][b]["relative_l2"] for b in lo["D6"]}
+            lo_d = {b: lo["D6 interval"][b]["relative_l2"] for b in lo["D6 interval"]}
+            lo_p = {b: lo["D6"][b]["relative_l2"] for b in lo["D6"]}
             out[mp][f"lighting_only_{rank}"] = {
                 "haar_relative_l2": lo_h, "d6_relative_l2": lo_d,
-                "d6_lower": {b: lo_d[b] < lo_h[b] for b in lo_h}}
+                "d6_lower": {b: lo_d[b] < lo_h[b] for b in lo_h},
+                "d6_periodized_relative_l2": lo_p,
+                "d6_periodized_lower": {b: lo_p[b] < lo_h[b] for b in lo_h}}
     out["holds"] = bool(all(out["sky"]["d6_lower"][str(b)] for b in sel))
+    out["holds_periodized"] = bool(all(out["sky"]["d6_periodized_lower"][str(b)] for b in sel))
     out["holds_lighting_only"] = {
         rank: bool(all(out["sky"][f"lighting_only_{rank}"]["d6_lower"][str(b)] for b in sel))
         for rank in RANKINGS}
@@ -335,10 +362,15 @@ def _print_summary(s, budgets):
           f"(lighting-only truncation: " + ", ".join(
               f"{k.replace('_', '-')} ranking {'holds' if v else 'does not hold'}"
               for k, v in c["holds_lighting_only"].items()) + ")")
+    print(f"  (D6 on the interval per face; periodized D6: "
+          f"{'holds' if c['holds_periodized'] else 'does not hold'})")
     for mp in s["maps"]:
         print(f"  {mp}: Haar " + ", ".join(f"{b}: {v:.4f}"
                                            for b, v in c[mp]["haar_relative_l2"].items())
-              + " | D6 " + ", ".join(f"{b}: {v:.4f}" for b, v in c[mp]["d6_relative_l2"].items()))
+              + " | D6 interval " + ", ".join(f"{b}: {v:.4f}"
+                                             for b, v in c[mp]["d6_relative_l2"].items())
+              + " | D6 periodized " + ", ".join(
+                  f"{b}: {v:.4f}" for b, v in c[mp]["d6_periodized_relative_l2"].items()))
     print(f"\nwrote {', '.join(s['figures'].values())} and metrics.json in "
           f"{os.path.dirname(s['metrics']) or '.'}/ "
           f"(wall {s['wall_s']:.0f} s)")

@@ -46,6 +46,7 @@ import scipy.sparse as sp
 
 from wavetensor._config import MemoryBudgetError
 from wavetensor._families import canonical
+from wavetensor._interval import check_boundary
 from wavetensor._transforms import forward, inverse
 from wavetensor._validation import check_finite, check_grid
 
@@ -333,6 +334,12 @@ class WaveletRelighter:
     layout : {"nonstandard", "standard"}
     tensor : BindingTensor, optional
         A precomputed ``wt.binding_tensor(families, shape=(6, n, n), ...)``.
+    boundary : {"periodic", "interval"}
+        Basis on each cube face (all three factors): the periodized bases of SPEC §2.1, or
+        the boundary-adapted bases of :mod:`wavetensor._interval` that do not wrap at the
+        face edges.  Binding tensors exist for the periodized bases, so with ``"interval"``
+        M is formed by the factored contraction (``method="basis"``, the same numbers) or,
+        for Haar (which is the same in both), by the closed form.
 
     Attributes
     ----------
@@ -344,20 +351,20 @@ class WaveletRelighter:
     """
 
     def __init__(self, V, T, families=DEFAULT_FAMILIES, v_budget=None, t_budget=None,
-                 levels=None, layout="nonstandard", tensor=None):
+                 levels=None, layout="nonstandard", tensor=None, boundary="periodic"):
         V = np.asarray(V)
         T = np.asarray(T)
         if V.shape != T.shape or V.ndim != 4:
             raise ValueError(f"V {V.shape} and T {T.shape} must both be (P, 6, n, n)")
         check_finite(V, "V")
         check_finite(T, "T")
-        self._setup(V.shape[1:], families, levels, layout, tensor)
+        self._setup(V.shape[1:], families, levels, layout, tensor, boundary)
         self.Vc = self._encode(V, self.families[0], v_budget, "v_budget")
         self.Tc = self._encode(T, self.families[1], t_budget, "t_budget")
         self.v_budget, self.t_budget = v_budget, t_budget
 
     # -- construction --------------------------------------------------------------------------
-    def _setup(self, shape, families, levels, layout, tensor):
+    def _setup(self, shape, families, levels, layout, tensor, boundary="periodic"):
         if len(families) != 3:
             raise ValueError(f"families must name three bases (V, T, L), got {families!r}")
         self.shape, self.n, _ = check_grid(tuple(shape), "cube map")
@@ -366,6 +373,10 @@ class WaveletRelighter:
         self.N = 6 * self.n * self.n
         self.families = tuple(canonical(f) for f in families)
         self.levels, self.layout = levels, layout
+        self.boundary = check_boundary(boundary)
+        if tensor is not None and self.boundary != "periodic":
+            raise ValueError("tensor: binding tensors are built for the periodized bases; "
+                             "with boundary='interval' use method='basis' (no tensor needed)")
         if tensor is not None:
             if tuple(tensor.shape) != (self.N,) * 3:
                 raise ValueError(f"tensor shape {tensor.shape} does not match the cube map "
@@ -393,7 +404,7 @@ class WaveletRelighter:
         parts = []
         for s in range(0, P, step):
             c = forward(np.asarray(X[s:s + step], dtype=np.float64), family, grid=self.shape,
-                        levels=self.levels, layout=self.layout)
+                        levels=self.levels, layout=self.layout, boundary=self.boundary)
             parts.append(truncate_rows(c, budget))
         if not parts:
             return sp.csr_array((0, self.N))
@@ -402,14 +413,14 @@ class WaveletRelighter:
     @classmethod
     def from_scene(cls, scene, n, brdf="lambert", families=DEFAULT_FAMILIES, v_budget=None,
                    t_budget=None, levels=None, layout="nonstandard", tensor=None,
-                   progress=True, chunk=2048, **visibility_kw):
+                   progress=True, chunk=2048, boundary="periodic", **visibility_kw):
         """Ray-cast V and evaluate T for every vertex of ``scene`` in chunks of vertices,
         keeping only the truncated coefficients (the pixel-domain arrays are never all held)."""
         from wavetensor._brdf import transport
         from wavetensor._visibility import visibility
 
         self = cls.__new__(cls)
-        self._setup((6, n, n), families, levels, layout, tensor)
+        self._setup((6, n, n), families, levels, layout, tensor, boundary)
         self.v_budget, self.t_budget = v_budget, t_budget
         view = scene.view_directions()
         vparts, tparts = [], []
@@ -427,11 +438,12 @@ class WaveletRelighter:
 
     @classmethod
     def from_coefficients(cls, Vc, Tc, shape, families=DEFAULT_FAMILIES, v_budget=None,
-                          t_budget=None, levels=None, layout="nonstandard", tensor=None):
+                          t_budget=None, levels=None, layout="nonstandard", tensor=None,
+                          boundary="periodic"):
         """Wrap already-encoded (and truncated) coefficient rows ``Vc``, ``Tc`` (P, N) in the
         bases ``families[0]`` and ``families[1]``; the budgets are recorded, not applied."""
         self = cls.__new__(cls)
-        self._setup(tuple(shape), families, levels, layout, tensor)
+        self._setup(tuple(shape), families, levels, layout, tensor, boundary)
         Vc, Tc = sp.csr_array(Vc), sp.csr_array(Tc)
         if Vc.shape != Tc.shape or Vc.shape[1] != self.N:
             raise ValueError(f"Vc {Vc.shape} and Tc {Tc.shape} must both be (P, {self.N})")
@@ -451,7 +463,8 @@ class WaveletRelighter:
         return (self.Vc.nnz + self.Tc.nnz) / P
 
     def __repr__(self):
-        return (f"WaveletRelighter(families={self.families}, n={self.n}, "
+        return (f"WaveletRelighter(families={self.families}, boundary={self.boundary!r}, "
+                f"n={self.n}, "
                 f"vertices={self.n_vertices}, v_budget={self.v_budget}, "
                 f"t_budget={self.t_budget})")
 
@@ -466,10 +479,10 @@ class WaveletRelighter:
         check_finite(L, "lighting L")
         if L.ndim == 3:
             c = forward(L, self.families[2], grid=self.shape, levels=self.levels,
-                        layout=self.layout)
+                        layout=self.layout, boundary=self.boundary)
         else:
             c = forward(np.moveaxis(L, -1, 0), self.families[2], grid=self.shape,
-                        levels=self.levels, layout=self.layout).T
+                        levels=self.levels, layout=self.layout, boundary=self.boundary).T
         return truncate_global(c, budget)
 
     def relight(self, L, l_budget=None, chunk=None, method="tensor"):
@@ -498,6 +511,8 @@ class WaveletRelighter:
                              f"(factored contraction) or 'haar' (Ng et al. closed form)")
         if method == "haar":
             self._check_haar()
+        if method == "tensor":
+            self._check_tensor_route()
         t0 = time.perf_counter()
         Lc = self.lighting_coefficients(L, l_budget)
         scalar = Lc.ndim == 1
@@ -536,6 +551,12 @@ class WaveletRelighter:
             cache["counts_key"] = key
         return cache["counts"]
 
+    def _check_tensor_route(self):
+        if self.boundary != "periodic" and self.families != ("haar", "haar", "haar"):
+            raise ValueError(f"method='tensor': binding tensors are built for the periodized "
+                             f"bases, not boundary={self.boundary!r}; use method='basis' (the "
+                             f"factored contraction, the same numbers)")
+
     def _check_haar(self):
         if self.families != ("haar", "haar", "haar") or self.layout != "nonstandard":
             raise ValueError(f"method='haar' (Ng et al.'s closed form) needs all three factors "
@@ -548,6 +569,7 @@ class WaveletRelighter:
         Lc = np.asarray(Lc, dtype=np.float64)
         Lc = Lc[:, None] if Lc.ndim == 1 else Lc
         if method == "tensor":
+            self._check_tensor_route()
             # All channels in one expansion of the tensor when the dense per-face
             # accumulators fit the memory budget; otherwise channel by channel, splitting
             # the lighting support as needed (see contract).
@@ -601,7 +623,7 @@ class WaveletRelighter:
                 eye = np.zeros((e - s, m))
                 eye[np.arange(e - s), np.arange(s, e)] = 1.0
                 rows = inverse(eye, family, shape=(n, n), levels=self.levels,
-                               layout=self.layout).reshape(e - s, m)
+                               layout=self.layout, boundary=self.boundary).reshape(e - s, m)
                 rows[np.abs(rows) <= _ROUNDOFF] = 0.0
                 parts.append(sp.csr_array(rows))
             cache[family] = sp.csr_array(sp.vstack(parts, format="csr"))
@@ -649,7 +671,7 @@ class WaveletRelighter:
         Q, indptr, indices = self._basis_products()
         C = Lc.shape[1]
         Lpix = inverse(Lc.T, self.families[2], shape=self.shape, levels=self.levels,
-                       layout=self.layout).reshape(C * 6, m)
+                       layout=self.layout, boundary=self.boundary).reshape(C * 6, m)
         vals = Q @ Lpix.T                                    # (entries, C * 6): [c, f]
         k = vals.shape[0]
         data = vals.reshape(k, C, 6).transpose(2, 0, 1).reshape(6 * k, C)

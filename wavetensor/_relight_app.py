@@ -29,14 +29,33 @@ import numpy as np
 import scipy.sparse as sp
 
 from wavetensor._families import canonical
+from wavetensor._interval import check_boundary
 from wavetensor._relight import truncate_global, truncate_rows
 from wavetensor._transforms import forward, inverse
 
-__all__ = ["Precomputed", "precompute", "Imager", "rotate_envmap", "image_record",
+__all__ = ["basis_spec", "Precomputed", "precompute", "Imager", "rotate_envmap", "image_record",
            "speed_accuracy_chart", "pareto_front", "lighting_pixels", "transport_importance",
            "lighting_diagnosis", "evaluate_wavelet", "evaluate_pixel", "crop_box"]
 
 _CHUNK = 1024
+
+
+def basis_spec(spec):
+    """``"db3"`` -> ("db3", "periodic"); ``"D6:interval"`` -> ("db3", "interval").
+
+    How :func:`precompute` and :func:`lighting_pixels` name a basis: a family, optionally
+    followed by ``:interval`` for the boundary-adapted version on each cube face.  Returns
+    the canonical family and the boundary; :func:`basis_key` spells it back canonically.
+    """
+    name, _, boundary = str(spec).partition(":")
+    return canonical(name), check_boundary(boundary or "periodic")
+
+
+def basis_key(spec):
+    """The canonical spelling of a basis spec (``"db3"``, ``"db3:interval"``); Haar is the
+    same basis either way and is always ``"haar"``."""
+    fam, boundary = basis_spec(spec)
+    return fam if boundary == "periodic" or fam == "haar" else f"{fam}:{boundary}"
 
 
 def _bar(progress, **kw):
@@ -52,8 +71,9 @@ def lighting_pixels(L, family, budget, n, weights=None, levels=None):
     ``weights`` (N,), by that norm times the weight (e.g. the transport-weighted ranking of
     :func:`transport_importance`).
     """
-    c = forward(np.moveaxis(np.asarray(L, np.float64), -1, 0), family, grid=(6, n, n),
-                levels=levels).T
+    fam, boundary = basis_spec(family)
+    c = forward(np.moveaxis(np.asarray(L, np.float64), -1, 0), fam, grid=(6, n, n),
+                levels=levels, boundary=boundary).T
     if weights is None:
         lt = truncate_global(c, budget)
     else:
@@ -61,7 +81,8 @@ def lighting_pixels(L, family, budget, n, weights=None, levels=None):
         keep = np.argsort(-score, kind="stable")[:budget]
         lt = np.zeros_like(c)
         lt[keep] = c[keep]
-    return np.moveaxis(inverse(lt.T, family, shape=(6, n, n), levels=levels), 0, -1)
+    return np.moveaxis(inverse(lt.T, fam, shape=(6, n, n), levels=levels, boundary=boundary),
+                       0, -1)
 
 
 def transport_importance(scene, n, brdf, families, sample=512):
@@ -75,8 +96,12 @@ def transport_importance(scene, n, brdf, families, sample=512):
     V = visibility(scene, n, vertices=idx, progress=False).astype(np.float64)
     T = transport(brdf, scene.normals, scene.view_directions(), n, vertices=idx)
     VT = V * T
-    return {canonical(f): np.sqrt(np.mean(forward(VT, f, grid=(6, n, n)) ** 2, axis=0))
-            for f in families}
+    out = {}
+    for f in families:
+        fam, boundary = basis_spec(f)
+        c = forward(VT, fam, grid=(6, n, n), boundary=boundary)
+        out[basis_key(f)] = np.sqrt(np.mean(c ** 2, axis=0))
+    return out
 
 
 @dataclass
@@ -130,7 +155,9 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
         Cube-map face side.
     brdf : str or BRDF object
     v_families, t_families : sequences of str
-        Bases in which V and T are encoded (each truncated to its budget per vertex).
+        Bases in which V and T are encoded (each truncated to its budget per vertex); a
+        name, or ``"name:interval"`` for the boundary-adapted basis (:func:`basis_spec`).
+        The dictionaries of the result are keyed by :func:`basis_key`.
     v_budget, t_budget : int or None
     lights : dict name -> (6, n, n, C) array
         Environment maps whose ground truth is accumulated.
@@ -155,8 +182,8 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
     lights = dict(lights or {})
     N = 6 * n * n
     P = scene.n_vertices
-    v_families = tuple(dict.fromkeys(canonical(f) for f in v_families))
-    t_families = tuple(dict.fromkeys(canonical(f) for f in t_families))
+    v_families = tuple(dict.fromkeys(basis_key(f) for f in v_families))
+    t_families = tuple(dict.fromkeys(basis_key(f) for f in t_families))
     out = Precomputed(n=n, n_vertices=P, v_budget=v_budget, t_budget=t_budget)
     Lflat = {k: np.asarray(L, np.float64).reshape(N, -1) for k, L in lights.items()}
     out.truth = {k: np.zeros((P, L.shape[1])) for k, L in Lflat.items()}
@@ -181,9 +208,13 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
             t2 = time.perf_counter()
             Vf = V.astype(np.float64)
             for f in v_families:
-                vparts[f].append(truncate_rows(forward(Vf, f, grid=(6, n, n)), v_budget))
+                fam, bd = basis_spec(f)
+                vparts[f].append(truncate_rows(forward(Vf, fam, grid=(6, n, n), boundary=bd),
+                                               v_budget))
             for f in t_families:
-                tparts[f].append(truncate_rows(forward(T, f, grid=(6, n, n)), t_budget))
+                fam, bd = basis_spec(f)
+                tparts[f].append(truncate_rows(forward(T, fam, grid=(6, n, n), boundary=bd),
+                                               t_budget))
             t3 = time.perf_counter()
             VT = (Vf * T).reshape(len(idx), N)
             for name, L in Lflat.items():
@@ -305,11 +336,12 @@ def _face_periodic_controls(n, budgets, families):
     out = {}
     for name, X in (("face_periodic", per), ("not_periodic", nonper)):
         out[name] = {}
-        for fam in families:
-            c = forward(X, fam, grid=(6, n, n))
-            out[name][fam] = {str(b): float(np.linalg.norm(
-                inverse(truncate_global(c, b), fam, shape=(6, n, n)) - X) / np.linalg.norm(X))
-                for b in budgets}
+        for spec in families:
+            fam, bd = basis_spec(spec)
+            c = forward(X, fam, grid=(6, n, n), boundary=bd)
+            out[name][basis_key(spec)] = {str(b): float(np.linalg.norm(
+                inverse(truncate_global(c, b), fam, shape=(6, n, n), boundary=bd) - X)
+                / np.linalg.norm(X)) for b in budgets}
     return out
 
 
@@ -323,8 +355,10 @@ def lighting_diagnosis(lights, n, budgets, families=("haar", "db3"), band=3):
     edge[:, :band] = edge[:, -band:] = True
     res = {"edge_band_pixels": band, "edge_band_pixel_share": float(edge.mean()), "maps": {}}
     J = int(n).bit_length() - 1
+    families = [basis_key(f) for f in families]
     variants = [(f, f, None) for f in families] + \
-        [(f"{f}_levels{J - 2}", f, J - 2) for f in families if f != "haar" and J > 2]
+        [(f"{f}_levels{J - 2}", f, J - 2) for f in families
+         if f != "haar" and ":" not in f and J > 2]
     for name, L in lights.items():
         res["maps"][name] = {}
         for key, fam, lev in variants:
@@ -486,7 +520,7 @@ def evaluate_wavelet(rl, rotations, l_budget, method, frames, imager, truth_img,
                bilinear_s=tim0["bilinear_s"], nnz_M=tim0["nnz_M"],
                scanned_per_vertex=tim0["scanned_per_vertex"],
                stored_per_vertex=rl.stored_per_vertex, families=list(rl.families),
-               route=method, l_budget=l_budget)
+               boundary=rl.boundary, route=method, l_budget=l_budget)
     return rec, img, B0
 
 
