@@ -9,6 +9,7 @@ frame; medians reported):
 * D6 triple product (D6 lighting and transport, Haar visibility) through the binding tensor,
   and the same numbers through the factored contraction (tensor-free, see
   :mod:`wavetensor._relight`);
+* D6 on the interval per cube face (boundary-adapted, no wrap; factored contraction);
 * mixed bases (Haar visibility, D6 transport, Coif5 lighting; factored contraction).
 
 The wavelet budgets are equal for the three factors (V and T per vertex, L global).  Writes
@@ -141,7 +142,8 @@ def run_bench(args):
     brdf = make_brdf_arg(args)
     lights = {m: load_envmap(m, n) for m in maps}
     bmax = max(budgets)
-    pre = precompute(scene, n, brdf, ("haar",), ("haar", "db3"), bmax, bmax, lights=lights,
+    pre = precompute(scene, n, brdf, ("haar",), ("haar", "db3", "db3:interval"), bmax, bmax,
+                     lights=lights,
                      keep_pixels=(0, 1, 2), chunk=args.chunk, progress=progress)
     t_pre = time.perf_counter() - t_start
     imager = Imager(scene, args.image_size)
@@ -152,9 +154,10 @@ def run_bench(args):
            for m in maps}
     truth_img = {m: imager(pre.truth[m]) for m in maps}
     Vb = {b: retruncate(pre.Vc["haar"], b) for b in budgets}
-    Tb = {(f, b): retruncate(pre.Tc[f], b) for f in ("haar", "db3") for b in budgets}
+    Tb = {(f, b): retruncate(pre.Tc[f], b) for f in ("haar", "db3", "db3:interval")
+          for b in budgets}
 
-    methods = [  # key, group, label, families, T family, route, budgets, frames
+    methods = [  # key, group, label, families, T basis, route, budgets, frames
         ("haar", "haar", "Haar triple product (Ng et al. 2004)", ("haar", "haar", "haar"),
          "haar", "haar", budgets, frames),
         ("d6_tensor", "d6", "D6 triple product, binding tensor", ("haar", "db3", "db3"),
@@ -162,6 +165,8 @@ def run_bench(args):
          args.tensor_frames),
         ("d6_basis", "d6_basis", "D6 triple product, factored contraction",
          ("haar", "db3", "db3"), "db3", "basis", budgets, frames),
+        ("d6_interval", "d6_interval", "D6 on the interval per face, factored contraction",
+         ("haar", "db3", "db3"), "db3:interval", "basis", budgets, frames),
         ("mixed", "mixed", "mixed: Haar V, D6 T, Coif5 L (factored)", ("haar", "db3", "coif5"),
          "db3", "basis", budgets, frames),
     ]
@@ -182,10 +187,11 @@ def run_bench(args):
                        point=f"n={n >> b}", budget=None)
         else:
             _, group, label, fams, tf, route, _b, fr = next(x for x in methods if x[0] == key)
-            rk = (fams, b)
+            rk = (fams, tf, b)
             if rk not in relighters:
                 relighters[rk] = WaveletRelighter.from_coefficients(
-                    Vb[b], Tb[(tf, b)], shape, fams, b, b)
+                    Vb[b], Tb[(tf, b)], shape, fams, b, b,
+                    boundary="interval" if tf.endswith(":interval") else "periodic")
             rl = relighters[rk]
             rec, _, _ = evaluate_wavelet(rl, rot[mp], b, route, fr, imager, truth_img[mp],
                                          pre.truth[mp])
@@ -237,6 +243,7 @@ def _d6_vs_haar(records, maps, budgets):
             h = get.get((mp, "haar", b))
             dt = get.get((mp, "d6_tensor", b))
             db = get.get((mp, "d6_basis", b))
+            di = get.get((mp, "d6_interval", b))
             if h is None or db is None:
                 continue
             row = {"haar_s": h["time_per_frame_s"], "d6_basis_s": db["time_per_frame_s"],
@@ -247,6 +254,10 @@ def _d6_vs_haar(records, maps, budgets):
                    "bilinear_s_haar": h["bilinear_s"], "bilinear_s_d6": db["bilinear_s"],
                    "contract_s_haar": h["contract_s"], "contract_s_d6_basis": db["contract_s"],
                    "l2_haar": h["relative_l2"], "l2_d6": db["relative_l2"]}
+            if di is not None:
+                row.update(d6_interval_s=di["time_per_frame_s"],
+                           ratio_interval=di["time_per_frame_s"] / h["time_per_frame_s"],
+                           nnz_M_d6_interval=di["nnz_M"], l2_d6_interval=di["relative_l2"])
             if dt is not None:
                 row.update(d6_tensor_s=dt["time_per_frame_s"],
                            ratio_tensor=dt["time_per_frame_s"] / h["time_per_frame_s"],
@@ -259,6 +270,9 @@ def _d6_vs_haar(records, maps, budgets):
     out["within_3x_tensor"] = bool(rt) and all(r <= 3 for r in rt)
     out["ratio_range_basis"] = [min(ratios), max(ratios)] if ratios else None
     out["ratio_range_tensor"] = [min(rt), max(rt)] if rt else None
+    ri = [r["ratio_interval"] for m in rows.values() for r in m.values() if "ratio_interval" in r]
+    out["within_3x_interval"] = bool(ri) and all(r <= 3 for r in ri)
+    out["ratio_range_interval"] = [min(ri), max(ri)] if ri else None
     return out
 
 
@@ -266,11 +280,11 @@ def _print(doc):
     st = doc["settings"]
     print(f"{st['scene']}: {st['vertices']} vertices, n = {st['n']}, {st['brdf']}, "
           f"{st['threads']} thread(s); precompute {doc['precompute']['seconds']:.0f} s")
-    print(f"{'map':<5}{'method':<11}{'budget':>7}{'rel. L2':>10}{'s/frame':>10}"
+    print(f"{'map':<5}{'method':<13}{'budget':>7}{'rel. L2':>10}{'s/frame':>10}"
           f"{'stored/vtx':>11}{'nnz(M)':>10}")
     for r in doc["records"]:
         b = r["point"]
-        print(f"{r['map']:<5}{r['method']:<11}{b:>7}{r['relative_l2']:10.4g}"
+        print(f"{r['map']:<5}{r['method']:<13}{b:>7}{r['relative_l2']:10.4g}"
               f"{r['time_per_frame_s']:10.4f}{r['stored_per_vertex']:11.0f}"
               f"{r.get('nnz_M', 0):>10}")
     c = doc["d6_vs_haar"]
@@ -278,5 +292,7 @@ def _print(doc):
           f"{c['ratio_range_basis'][0]:.1f}-{c['ratio_range_basis'][1]:.1f}x); tensor: "
           f"{'yes' if c['within_3x_tensor'] else 'no'}"
           + (f" ({c['ratio_range_tensor'][0]:.1f}-{c['ratio_range_tensor'][1]:.1f}x)"
-             if c["ratio_range_tensor"] else ""))
+             if c["ratio_range_tensor"] else "")
+          + (f"; interval (factored): {c['ratio_range_interval'][0]:.1f}-"
+             f"{c['ratio_range_interval'][1]:.1f}x" if c["ratio_range_interval"] else ""))
     print(f"wrote {doc['json']} and {doc['figure']} (wall {doc['wall_s']:.0f} s)")

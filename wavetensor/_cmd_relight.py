@@ -144,13 +144,19 @@ def load_envmap_arg(spec, n):
                            f"'skimage:<name>') and no such file") from None
 
 
-def route_for(families, route):
+def route_for(families, route, boundary="periodic"):
+    all_haar = tuple(families) == ("haar", "haar", "haar")
     if route != "auto":
-        if route == "haar" and tuple(families) != ("haar", "haar", "haar"):
+        if route == "haar" and not all_haar:
             raise CommandError(f"--method haar (Ng et al.'s closed form) needs "
                                f"--families haar,haar,haar, got {','.join(families)}")
+        if route == "tensor" and boundary != "periodic" and not all_haar:
+            raise CommandError("--method tensor: binding tensors are built for the periodized "
+                               "bases; with --boundary interval use --method basis (or auto)")
         return route
-    return "haar" if tuple(families) == ("haar", "haar", "haar") else "tensor"
+    if all_haar:
+        return "haar"
+    return "tensor" if boundary == "periodic" else "basis"
 
 
 def check_memory(P, N, v_budget, t_budget):
@@ -225,10 +231,14 @@ def register(subparsers):
                         metavar="K[,K...]",
                         help="lighting coefficients kept (one image per value; default "
                              "16,64,128)")
+    parser.add_argument("--boundary", choices=("periodic", "interval"), default="periodic",
+                        help="wavelets on each cube face: periodic (SPEC, wrap at the face "
+                             "edges) or interval (boundary-adapted, no wrap: what smooth maps "
+                             "need; Haar is the same either way) (default %(default)s)")
     parser.add_argument("--method", choices=ROUTES, default="auto",
                         help="contraction: tensor (binding tensor), basis (factored, "
                              "tensor-free), haar (Ng et al. closed form); auto: haar for "
-                             "haar,haar,haar, else tensor")
+                             "haar,haar,haar, else tensor (basis with --boundary interval)")
     parser.add_argument("--out", "-o", default="wavetensor-relight", metavar="DIR",
                         help="output folder (default %(default)s)")
     parser.add_argument("--target-error", type=float, default=None, metavar="E",
@@ -298,7 +308,8 @@ def run(args):
 
     t_start = time.perf_counter()
     progress = not args.no_progress
-    route = route_for(args.families, args.method)
+    route = route_for(args.families, args.method, args.boundary)
+    spec = (lambda f: f) if args.boundary == "periodic" else (lambda f: f"{f}:interval")
     fv, ft, fl = args.families
     scene = load_scene_arg(args)
     brdf = make_brdf_arg(args)
@@ -307,13 +318,16 @@ def run(args):
     check_memory(scene.n_vertices, N, args.v_budget, args.t_budget)
     L = load_envmap_arg(args.envmap, n)
     os.makedirs(args.out, exist_ok=True)
-    pre = precompute(scene, n, brdf, (fv,), (ft,), args.v_budget, args.t_budget,
+    from wavetensor._relight_app import basis_key
+    kv, kt = basis_key(spec(fv)), basis_key(spec(ft))
+    pre = precompute(scene, n, brdf, (kv,), (kt,), args.v_budget, args.t_budget,
                      lights={"env": L}, chunk=args.chunk, progress=progress)
     imager = Imager(scene, args.image_size)
     truth_img = imager(pre.truth["env"])
     views = {"ground_truth": write_view(args.out, "ground_truth", truth_img, args.out)}
-    rl = WaveletRelighter.from_coefficients(pre.Vc[fv], pre.Tc[ft], (6, n, n), args.families,
-                                            args.v_budget, args.t_budget)
+    rl = WaveletRelighter.from_coefficients(pre.Vc[kv], pre.Tc[kt], (6, n, n), args.families,
+                                            args.v_budget, args.t_budget,
+                                            boundary=args.boundary)
     results = []
     from tqdm import tqdm
     for b in tqdm(args.l_budget, desc="relight", unit="frame", file=sys.stderr,
@@ -331,8 +345,8 @@ def run(args):
     summary = {
         "scene": scene.name, "vertices": scene.n_vertices, "n": n,
         "envmap": args.envmap, "brdf": repr(brdf), "families": list(args.families),
-        "method": route, "v_budget": args.v_budget, "t_budget": args.t_budget,
-        "stored_per_vertex": rl.stored_per_vertex,
+        "method": route, "boundary": args.boundary, "v_budget": args.v_budget,
+        "t_budget": args.t_budget, "stored_per_vertex": rl.stored_per_vertex,
         "precompute_s": sum(pre.timing[k] for k in ("visibility_s", "transport_s", "encode_s",
                                                      "truth_s")),
         "ground_truth_frame_s": pre.timing["pixel_frame_s"],
@@ -346,7 +360,7 @@ def run(args):
         print_json(summary)
     else:
         print(f"{scene.name}: {scene.n_vertices} vertices, n = {n}, {args.envmap} map, "
-              f"families {','.join(args.families)} ({route}), "
+              f"families {','.join(args.families)} ({route}, {args.boundary}), "
               f"{rl.stored_per_vertex:.0f} numbers stored per vertex")
         print(f"{'l-budget':>9}  {'rel. L2':>9}  {'PSNR dB':>8}  {'SSIM':>6}  {'s/frame':>8}")
         for r in results:

@@ -147,29 +147,34 @@ def _projection_residual(cols, filt, ks):
     return res
 
 
-def _boundary_rows(res, m, split, lo_r, inner):
-    """Orthonormal sparse rows whose span contains the columns of ``res``: with ``split``, one
-    set localised at each end (the left and right parts of the residuals, spanned
-    separately); else one joint set.  Returns (left, right) or None when a split is asked
-    for but the two ends overlap."""
-    def basis(cols, tol=_TOL):
-        # the residual is small next to the polynomials, so one projection leaves it only
-        # approximately orthogonal to the interior rows: project again, then orthonormalise
-        b = _orthonormal_columns(cols, tol)
-        return _orthonormal_columns(_projection_residual(b, lo_r, inner), tol) if b.size else b
+def _local_monomials(m, q, width, right=False):
+    """Monomials of degree < q in the distance (in units of ``width`` samples) from the left
+    end, or from the right end: near that end they are as well conditioned as monomials on
+    a few samples, whatever m is (global Legendre polynomials are not, near the ends)."""
+    t = (np.arange(m) + 0.5) / width
+    if right:
+        t = t[::-1]
+    return np.vander(t, q, increasing=True)
 
-    if not split:
-        return [_Row(0, v) for v in basis(res).T], []
-    half = m // 2
-    support = np.nonzero(np.abs(res).max(axis=1) > 1e-13)[0]
-    left, right = res.copy(), res.copy()
-    left[half:] = 0.0
-    right[:half] = 0.0
-    if support.size and not (np.abs(res[half - 1]).max() < 1e-13
-                             and np.abs(res[half]).max() < 1e-13):
-        return None          # the residual reaches the middle: the ends do not separate
-    bl, br = basis(left, _SPLIT_TOL), basis(right, _SPLIT_TOL)
-    return [_Row(0, v) for v in bl.T], [_Row(0, v) for v in br.T]
+
+def _scale_local(cols, right, width):
+    """Columns scaled to unit maximum over the ``width`` samples at their end."""
+    if cols.size == 0:
+        return cols
+    win = cols[-width:] if right else cols[:width]
+    scale = np.abs(win).max(axis=0)
+    scale[scale == 0] = 1.0
+    return cols / scale
+
+
+def _basis_rows(cols, lo_r, inner, tol=_TOL):
+    """Orthonormal rows spanning ``cols`` (residuals, orthogonal to the interior rows).
+    The residual is small next to the polynomials, so one projection leaves it only
+    approximately orthogonal to the interior rows: project again, then orthonormalise."""
+    b = _orthonormal_columns(cols, tol)
+    if b.size:
+        b = _orthonormal_columns(_projection_residual(b, lo_r, inner), tol)
+    return [_Row(0, v) for v in b.T]
 
 
 def _centered(ks, count):
@@ -180,37 +185,70 @@ def _centered(ks, count):
 
 def _scaling_rows(m, lo_r, polys):
     """Left boundary, interior and right boundary scaling rows (m/2 in all) whose span
-    contains the columns of ``polys`` (or as many low degrees of them as fit)."""
+    contains the polynomials ``polys = (P_left, P_right)`` (the same space, each basis well
+    conditioned at its end), or as many low degrees of them as fit."""
     half = m // 2
-    ks = list(range(0, (m - lo_r.size) // 2 + 1)) if m >= lo_r.size else []
+    F = lo_r.size
+    ks = list(range(0, (m - F) // 2 + 1)) if m >= F else []
+    p_left, p_right = polys
+    q = p_left.shape[1]
 
-    def attempt(cols, n_interior, split):
+    def split_attempt(n_interior, qq):
+        inner = _centered(ks, n_interior)
+        if not inner:
+            return None
+        k0, k1 = inner[0], inner[-1]
+        # every lattice row covering x is interior for 2 k0 + F - 1 <= x <= 2 k1 + 1, so the
+        # residual vanishes there exactly: left part before, right part after
+        lo_end, hi_start = 2 * k0 + F - 1, 2 * k1 + 2
+        if lo_end > hi_start:
+            return None
+        res_l = _projection_residual(p_left[:, :qq], lo_r, inner)
+        res_r = _projection_residual(p_right[:, :qq], lo_r, inner)
+        res_l[lo_end:] = 0.0
+        res_r[:hi_start] = 0.0
+        left = _basis_rows(res_l, lo_r, inner, _SPLIT_TOL)
+        right = _basis_rows(res_r, lo_r, inner, _SPLIT_TOL)
+        if len(inner) + len(left) + len(right) != half:
+            return None
+        # At coarser levels the carried polynomials are not polynomial sequences in the
+        # first and last few coefficients; an interior row reaching those breaks the exact
+        # zero between the ends.  Accept only if both bases still hold the polynomials.
+        for P in (p_left[:, :qq], p_right[:, :qq]):
+            r = _projection_residual(P, lo_r, inner)
+            for row in left + right:
+                r[row.start:row.stop] -= np.outer(row.vals, row.vals @ r[row.start:row.stop])
+            if np.any(np.linalg.norm(r, axis=0) > 1e-9 * np.linalg.norm(P, axis=0)):
+                return None
+        return left, inner, right
+
+    def joint_attempt(cols, n_interior):
         inner = _centered(ks, n_interior)
         res = _projection_residual(cols, lo_r, inner)
-        got = _boundary_rows(res, m, split, lo_r, inner)
-        if got is None or len(inner) + len(got[0]) + len(got[1]) != half:
+        rows = _basis_rows(res, lo_r, inner)
+        if len(inner) + len(rows) != half:
             return None
-        return got[0], inner, got[1]
+        return rows, inner, []
 
-    q = polys.shape[1]
     # 1. all the polynomials, as many interior rows as fit, boundary rows localised per end;
-    # 2. short intervals (the coarsest levels): fill up with Legendre polynomials in the
-    #    coefficient index, no interior rows needed;
+    for n_interior in range(min(len(ks), half), 0, -1):
+        got = split_attempt(n_interior, q)
+        if got is not None:
+            return got
+    # 2. short intervals (the coarsest levels): one joint boundary set, filled up with
+    #    Legendre polynomials in the coefficient index where the polynomials are too few;
+    joint = _orthonormal_columns(p_left)
+    filled = _orthonormal_columns(np.hstack([joint, _legendre(m, half)]))
+    for extra in range(0, half + 1):
+        cols = filled[:, :joint.shape[1] + extra]
+        for n_interior in range(min(len(ks), half), -1, -1):
+            got = joint_attempt(cols, n_interior)
+            if got is not None:
+                return got
     # 3. last resort: fewer polynomials.
-    for split in (True, False):
-        for n_interior in range(min(len(ks), half), -1, -1):
-            got = attempt(polys, n_interior, split and n_interior > 0)
-            if got is not None:
-                return got
-    for extra in range(1, half + 1):
-        cols = _orthonormal_columns(np.hstack([polys, _legendre(m, min(half, q + extra))]))
-        for n_interior in range(min(len(ks), half), -1, -1):
-            got = attempt(cols, n_interior, False)
-            if got is not None:
-                return got
     for qq in range(q - 1, 0, -1):
         for n_interior in range(min(len(ks), half), -1, -1):
-            got = attempt(polys[:, :qq], n_interior, False)
+            got = joint_attempt(joint[:, :qq], n_interior)
             if got is not None:
                 return got
     raise RuntimeError(f"no interval scaling space of size {half} on {m} coefficients")
@@ -301,6 +339,24 @@ def _apply_csr(step, x):
     return out
 
 
+def _carry(step, P, right, width):
+    """The coefficients, in the next scaling space, of the polynomials that lie in it
+    (S^T S p == p): what the coarser level's boundary rows must keep."""
+    m = step.m
+    srows = np.repeat(np.arange(m), np.diff(step.indptr))
+    sel = srows < m // 2
+    images = np.zeros((m // 2, P.shape[1]))
+    np.add.at(images, srows[sel], step.vals[sel, None] * P[step.indices[sel]])
+    back = np.zeros_like(P)
+    np.add.at(back, step.indices[sel], step.vals[sel, None] * images[srows[sel]])
+    kept = np.linalg.norm(back - P, axis=0) <= 1e-9 * np.linalg.norm(P, axis=0)
+    # keep the lowest degrees only (a polynomial space), however round-off scatters `kept`
+    q = int(np.argmin(kept)) if not kept.all() else P.shape[1]
+    if q == 0:
+        return np.ones((m // 2, 1))
+    return _scale_local(images[:, :q], right, max(2, min(width, m // 2)))
+
+
 @lru_cache(maxsize=64)
 def interval_steps(family, n, levels):
     """The ``levels`` analysis steps (finest first) of the interval basis of ``family`` on
@@ -313,7 +369,9 @@ def interval_steps(family, n, levels):
     fam = get_family(family)
     lo_r = np.asarray(fam.dec_lo, dtype=np.float64)[::-1].copy()
     hi_r = np.asarray(fam.dec_hi, dtype=np.float64)[::-1].copy()
-    polys = _legendre(n, fam.vanishing_moments)
+    q = fam.vanishing_moments
+    width = max(fam.filter_length, 2)
+    polys = (_local_monomials(n, q, width), _local_monomials(n, q, width, right=True))
     out = []
     m = n
     for _ in range(levels):
@@ -325,14 +383,6 @@ def interval_steps(family, n, levels):
             raise RuntimeError(f"interval step on {m} coefficients is not orthogonal "
                                f"(defect {defect:.1e})")
         out.append(step)
-        images = _apply_csr(step, polys)[: m // 2]
-        back = np.zeros((m, images.shape[1]))
-        # polynomials that lie in the scaling space (S^T S p == p) stay in the next level
-        srows = np.repeat(np.arange(m), np.diff(step.indptr))
-        sel = srows < m // 2
-        np.add.at(back, step.indices[sel], step.vals[sel, None] * images[srows[sel]])
-        kept = np.linalg.norm(back - polys, axis=0) < 1e-8
-        polys = _orthonormal_columns(images[:, kept]) if kept.any() else \
-            _orthonormal_columns(np.ones((m // 2, 1)))
+        polys = tuple(_carry(step, P, right, width) for right, P in zip((False, True), polys))
         m //= 2
     return tuple(out)
