@@ -54,10 +54,19 @@ def test_relight_writes_views_and_metrics(tmp_path, capsys):
     assert "Traceback" not in cap.err
 
 
+def test_relight_interval_uses_the_factored_route(tmp_path, capsys):
+    cap = _run(["relight", *TINY, "--boundary", "interval", "--families", "haar,db3,db3",
+                "--v-budget", "all", "--t-budget", "all", "--l-budget", "all",
+                "--out", str(tmp_path), "--json"], capsys)
+    doc = json.loads(cap.out)
+    assert doc["method"] == "basis" and doc["boundary"] == "interval"
+    assert doc["results"][0]["relative_l2"] < 1e-10     # nothing truncated: exact
+
+
 def test_relight_haar_uses_the_closed_form(tmp_path, capsys):
     cap = _run(["relight", *TINY, "--families", "H,H,H", "--brdf", "lambert",
                 "--l-budget", "16", "--out", str(tmp_path)], capsys)
-    assert "(haar)" in cap.out and "rel. L2" in cap.out
+    assert "(haar, periodic)" in cap.out and "rel. L2" in cap.out
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert doc["method"] == "haar" and doc["brdf"].startswith("Lambert")
 
@@ -72,7 +81,7 @@ def test_demo_tiny(tmp_path, capsys):
         assert (out / name).stat().st_size > 1000, name
     for mp in ("sky", "sun"):
         methods = doc["maps"][mp]["methods"]
-        for m in ("haar", "d6"):
+        for m in ("haar", "d6", "d6_interval"):
             assert set(methods[m]) == {"4", "8", "16"}
             for rec in methods[m].values():
                 assert {"relative_l2", "psnr", "ssim", "time_per_frame_s"} <= set(rec)
@@ -82,7 +91,16 @@ def test_demo_tiny(tmp_path, capsys):
     claim = doc["claim"]
     assert isinstance(claim["holds"], bool) and claim["budgets"] == [8, 16]
     assert set(claim["sky"]) >= {"haar_relative_l2", "d6_relative_l2", "d6_lower",
+                                 "d6_periodized_relative_l2", "d6_periodized_lower",
                                  "lighting_only_magnitude", "lighting_only_transport_weighted"}
+    assert isinstance(claim["holds_periodized"], bool)
+    # the claim is tested with D6 on the interval; the periodized numbers are the tensor route
+    sky = doc["maps"]["sky"]["methods"]
+    assert claim["sky"]["d6_relative_l2"]["8"] == sky["d6_interval"]["8"]["relative_l2"]
+    assert claim["sky"]["d6_periodized_relative_l2"]["8"] == sky["d6"]["8"]["relative_l2"]
+    assert sky["d6_interval"]["8"]["boundary"] == "interval"
+    assert set(doc["maps"]["sky"]["lighting_only"]["magnitude"]) == {"Haar", "D6",
+                                                                     "D6 interval"}
     assert "synthetic_controls" in claim["diagnosis"]
     assert doc["speed"]["sky"]["16"]["ratio_d6_over_haar"] > 0
     assert doc["pareto"] and json.loads((out / "metrics.json").read_text())["claim"] == claim
@@ -97,7 +115,7 @@ def test_bench_tiny(tmp_path, capsys):
     assert (tmp_path / "chart.png").stat().st_size > 1000
     methods = {r["method"] for r in doc["records"]}
     assert methods == {"pixel", "pixel_n2", "pixel_n4", "haar", "d6_tensor", "d6_basis",
-                       "mixed"}
+                       "d6_interval", "mixed"}
     by = {(r["method"], r["budget"]): r for r in doc["records"]}
     # the tensor route and the factored contraction give the same numbers
     assert by[("d6_tensor", 16)]["relative_l2"] == pytest.approx(
@@ -119,6 +137,11 @@ def test_bench_tiny(tmp_path, capsys):
     (["relight", *TINY, "--scene", "missing.obj"], "does not exist"),
     (["relight", *TINY, "--scene", "teapot"], "unsupported mesh type"),
     (["relight", *TINY, "--method", "haar"], "needs --families haar,haar,haar"),
+    (["relight", *TINY, "--boundary", "interval", "--method", "tensor"],
+     "use --method basis"),
+    (["relight", *TINY, "--boundary", "wrap"], "invalid choice: 'wrap'"),
+    (["relight", *TINY, "--boundary", "interval", "--target-error", "0.1"],
+     "periodized bases only"),
     (["relight", *TINY, "--exponent", "-1"], "exponent must be positive"),
     (["relight", "--size", "64", "--n", "32", "--v-budget", "all", "--t-budget", "all"],
      "over the memory budget"),

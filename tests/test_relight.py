@@ -150,3 +150,40 @@ def test_errors(factors):
         rl.relight(np.ones((6, 4, 4, 3)))
     with pytest.raises(ValueError, match="method"):
         rl.relight(E.sky_envmap(N_SIDE), method="dense")
+
+
+@pytest.mark.parametrize("families", [("haar", "db3", "db3"), ("haar", "coif5", "sym5"),
+                                      ("D4", "haar", "sym4")])
+def test_interval_bases_untruncated_equal_ground_truth(factors, families):
+    """Boundary-adapted faces (no wrap): the factored contraction with nothing truncated is
+    the pixel-domain sum to round-off, for mixed bases."""
+    _, V, T = factors
+    L = E.sun_envmap(N_SIDE) + E.sky_envmap(N_SIDE)
+    ref = R.ground_truth(V, T, L)
+    rl = W.WaveletRelighter(V, T, families, boundary="interval")
+    B = rl.relight(L, method="basis")
+    assert _per_vertex_rel(B, ref) < 1e-10
+    # the encoded rows are the interval transforms, not the periodized ones
+    fam_t = wt.canonical(families[1])
+    c = wt.forward(T[:1], fam_t, grid=(6, N_SIDE, N_SIDE), boundary="interval")
+    assert np.allclose(rl.Tc[[0]].toarray(), c, atol=1e-14)
+    with pytest.raises(ValueError, match="method='basis'"):
+        rl.relight(L, method="tensor")
+
+
+def test_interval_haar_is_the_haar_closed_form(factors):
+    _, V, T = factors
+    L = E.sky_envmap(N_SIDE)
+    a = W.WaveletRelighter(V, T, ("haar",) * 3, 16, 16).relight(L, 16, method="haar")
+    b = W.WaveletRelighter(V, T, ("haar",) * 3, 16, 16, boundary="interval").relight(
+        L, 16, method="haar")
+    assert np.array_equal(a, b)
+
+
+def test_interval_refuses_a_periodized_tensor(factors):
+    _, V, T = factors
+    rl = W.WaveletRelighter(V[:2], T[:2])
+    with pytest.raises(ValueError, match="periodized"):
+        W.WaveletRelighter(V, T, tensor=rl.tensor, boundary="interval")
+    with pytest.raises(ValueError, match="boundary='edge'"):
+        W.WaveletRelighter(V, T, boundary="edge")

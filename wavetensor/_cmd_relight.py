@@ -256,6 +256,10 @@ def run_adaptive(args):
     """`--target-error`: search, verify, and compare with the fixed model of the options."""
     from wavetensor._adaptive import Model, adapt
 
+    if args.boundary != "periodic":
+        raise CommandError("--target-error searches the periodized bases only; drop "
+                           "--boundary (or relight with --boundary interval without "
+                           "--target-error)")
     if not 0 < args.target_error < 1:
         raise CommandError(f"--target-error {args.target_error}: give a relative error in (0, 1), "
                            f"e.g. 0.01")
