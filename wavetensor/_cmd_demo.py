@@ -122,6 +122,10 @@ def run(args):
     mixed = {f: WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3"], shape,
                                                    ("haar", "db3", f), args.v_budget,
                                                    args.t_budget) for f in MIXED}
+    mixed_i = {f: WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3:interval"],
+                                                     shape, ("haar", "db3", f), args.v_budget,
+                                                     args.t_budget, boundary="interval")
+               for f in MIXED}
 
     jobs = []
     for mp in maps:
@@ -132,6 +136,7 @@ def run(args):
             jobs.append((mp, "d6_interval", b))
         jobs += [(mp, "pixel_n2", None), (mp, "pixel_n4", None)]
     jobs += [("sky", "mixed_" + f, args.mixed_budget) for f in MIXED]
+    jobs += [("sky", "mixedi_" + f, args.mixed_budget) for f in MIXED]
 
     from tqdm import tqdm
     results = {mp: {"ground_truth": {}, "methods": {}} for mp in maps}
@@ -163,6 +168,12 @@ def run(args):
                                            truth_img[mp], pre.truth[mp])
             rec["label"] = ("D6 interval (boundary-adapted faces) lighting+transport, Haar "
                             "visibility (factored contraction)")
+        elif method.startswith("mixedi_"):
+            f = method.split("_", 1)[1]
+            rec, img, _ = evaluate_wavelet(mixed_i[f], rot, b, "basis", args.frames, imager,
+                                           truth_img[mp], pre.truth[mp])
+            rec["label"] = (f"{LABELS[f]} lighting, D6 transport, Haar visibility, interval "
+                            f"faces (factored)")
         elif method.startswith("mixed_"):
             f = method.split("_", 1)[1]
             rec, img, _ = evaluate_wavelet(mixed[f], rot, b, "tensor", args.frames, imager,
@@ -207,12 +218,14 @@ def run(args):
                                 f"{args.t_budget} coefficients per vertex")
         figs[mp] = path
     mb = args.mixed_budget
-    mixed_imgs = [images[("sky", "mixed_" + f, mb)] for f in MIXED]
-    mixed_err = [results["sky"]["methods"]["mixed_" + f][str(mb)]["relative_l2"] for f in MIXED]
+    mrows = (("periodized (tensor)", "mixed_"), ("interval (factored)", "mixedi_"))
+    mixed_imgs = {lab: [images[("sky", pre_ + f, mb)] for f in MIXED] for lab, pre_ in mrows}
+    mixed_err = {lab: [results["sky"]["methods"][pre_ + f][str(mb)]["relative_l2"]
+                       for f in MIXED] for lab, pre_ in mrows}
     path = os.path.join(args.out, "fig10_mixed.png")
-    comparison_figure(fig_truth["sky"], {"lighting basis": mixed_imgs},
+    comparison_figure(fig_truth["sky"], mixed_imgs,
                       [f"{LABELS[f]} lighting ({mb} coeff.)" for f in MIXED], path=path,
-                      errors={"lighting basis": mixed_err},
+                      errors=mixed_err,
                       title=f"{scene.name}, sky map: Haar visibility, D6 transport, lighting "
                             f"in Haar / Coif5 / Sym5")
     figs["mixed"] = path
@@ -235,6 +248,9 @@ def run(args):
                 if method in groups:
                     g, lab = groups[method]
                     point = f"n={rec['resolution']}" if g == "pixel" else bl
+                elif method.startswith("mixedi_"):
+                    g, lab = "mixed2", "mixed bases, interval faces (factored)"
+                    point = LABELS[method.split("_", 1)[1]]
                 else:
                     g, lab = "mixed", "mixed bases (tensor)"
                     point = LABELS[method.split("_", 1)[1]]

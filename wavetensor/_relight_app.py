@@ -392,7 +392,8 @@ def pareto_front(x, y):
 
 _STYLE = {
     "pixel": ("#444444", "s"), "haar": ("#d62728", "o"), "d6": ("#1f77b4", "^"),
-    "d6_basis": ("#17becf", "v"), "mixed": ("#2ca02c", "D"), "mixed2": ("#9467bd", "P"),
+    "d6_basis": ("#17becf", "v"), "d6_interval": ("#e377c2", "*"), "mixed": ("#2ca02c", "D"),
+    "mixed2": ("#9467bd", "P"),
 }
 
 

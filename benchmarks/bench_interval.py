@@ -1,0 +1,159 @@
+"""Boundary-adapted (interval) wavelets against the periodized ones: construction, accuracy,
+compression and speed.
+
+For each family: the largest orthogonality defect of its steps (n = 64 and 1024), the
+nonzeros per row (locality), the one-off construction time at n = 1024, and the N-term
+approximation error of a smooth non-periodic 1-D signal (12 kept coefficients).  On the
+built-in cube maps (6 x 32 x 32): the relative L2 of the lighting truncated to K coefficients
+for Haar and for D6 / Sym5 / Coif5, periodized and on the interval.  Transform speed: a batch
+of 1,000 cube maps (6 x 32 x 32), interval against periodized (both C kernels), medians of 5.
+
+Writes benchmarks/results/interval.json and docs/figures/interval_compression.png.
+
+Usage: python benchmarks/bench_interval.py
+"""
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import time
+
+import numpy as np
+
+import wavetensor as wt
+from wavetensor._envmap import sky_envmap, sun_envmap
+from wavetensor._interval import interval_steps
+from wavetensor._relight import truncate_global
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FAMILIES = ["haar", "db2", "db3", "db4", "sym5", "sym10", "coif1", "coif2", "coif5", "db10"]
+BUDGETS = [8, 16, 32, 64, 128, 256, 512, 1024]
+
+
+def construction():
+    out = {}
+    for fam in FAMILIES:
+        rec = {}
+        for n in (64, 1024):
+            interval_steps.cache_clear()
+            t0 = time.perf_counter()
+            steps = interval_steps(fam, n, n.bit_length() - 1)
+            rec[f"build_s_{n}"] = time.perf_counter() - t0
+            rec[f"defect_{n}"] = max(float(np.abs(s.dense() @ s.dense().T
+                                                  - np.eye(s.m)).max()) for s in steps)
+            rec[f"nnz_per_row_{n}"] = max(len(s.vals) / s.m for s in steps)
+        rec["filter_length"] = wt.get_family(fam).filter_length
+        rec["boundary_rows_per_end"] = list(interval_steps(fam, 1024, 10)[0].n_boundary)
+        out[fam] = rec
+    return out
+
+
+def smooth_1d():
+    n = 256
+    x = np.exp(np.linspace(0.0, 2.0, n)) + np.sin(np.linspace(0.0, 3.0, n))
+    out = {}
+    for fam in FAMILIES:
+        out[fam] = {}
+        for boundary in ("periodic", "interval"):
+            c = wt.forward(x, fam, boundary=boundary)
+            keep = np.argsort(-np.abs(c))[:12]
+            ck = np.zeros_like(c)
+            ck[keep] = c[keep]
+            y = wt.inverse(ck, fam, shape=(n,), boundary=boundary)
+            out[fam][boundary] = float(np.linalg.norm(y - x) / np.linalg.norm(x))
+    return out
+
+
+def lighting(n=32):
+    maps = {"sky": sky_envmap(n), "sun": sun_envmap(n)}
+    out = {}
+    for mp, L in maps.items():
+        out[mp] = {}
+        X = np.moveaxis(L, -1, 0)
+        for fam in ("haar", "db3", "sym5", "coif5"):
+            for boundary in (("periodic",) if fam == "haar" else ("periodic", "interval")):
+                c = wt.forward(X, fam, grid=(6, n, n), boundary=boundary).T
+                errs = {}
+                for b in BUDGETS:
+                    y = wt.inverse(truncate_global(c, b).T, fam, shape=(6, n, n),
+                                   boundary=boundary)
+                    errs[str(b)] = float(np.linalg.norm(y - X) / np.linalg.norm(X))
+                out[mp][fam if fam == "haar" else f"{fam}:{boundary}"] = errs
+    return out
+
+
+def speed(n=32, batch=1000, repeats=5):
+    x = np.random.default_rng(0).standard_normal((batch, 6, n, n))
+    out = {}
+    for fam in ("db3", "sym5", "coif5"):
+        interval_steps(fam, n, n.bit_length() - 1)          # built once, not timed
+        rec = {}
+        for boundary in ("periodic", "interval"):
+            ts = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                wt.forward(x, fam, grid=(6, n, n), boundary=boundary)
+                ts.append(time.perf_counter() - t0)
+            rec[f"{boundary}_s"] = statistics.median(ts)
+        rec["ratio_interval_over_periodic"] = rec["interval_s"] / rec["periodic_s"]
+        out[fam] = rec
+    return out
+
+
+def chart(light, path):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 4.2), dpi=130)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2)
+    style = {"haar": ("#d62728", "o", "-"), "db3": ("#1f77b4", "^", None),
+             "sym5": ("#2ca02c", "D", None), "coif5": ("#9467bd", "s", None)}
+    for ax, (mp, rows) in zip(axes, light.items()):
+        for key, errs in rows.items():
+            fam, _, boundary = key.partition(":")
+            col, mk, ls = style[fam]
+            ls = ls or ("--" if boundary == "periodic" else "-")
+            label = "Haar" if fam == "haar" else f"{wt.get_family(fam).name} {boundary}"
+            ax.plot([int(b) for b in errs], list(errs.values()), color=col, marker=mk,
+                    linestyle=ls, label=label, markersize=4,
+                    alpha=0.55 if boundary == "periodic" else 1.0)
+        ax.set_xscale("log", base=2)
+        ax.set_yscale("log")
+        ax.set_xlabel("lighting coefficients kept (6 x 32 x 32 cube map)")
+        ax.set_ylabel("relative L2 of the truncated lighting")
+        ax.set_title(f"{mp} map")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Periodized (dashed) vs boundary-adapted (solid) smooth wavelets per cube face",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def main():
+    t0 = time.perf_counter()
+    doc = {"construction": construction(), "smooth_1d_12_terms": smooth_1d(),
+           "lighting_relative_l2": lighting(), "speed_1000_cube_maps": speed()}
+    doc["wall_s"] = time.perf_counter() - t0
+    res = os.path.join(ROOT, "benchmarks", "results", "interval.json")
+    with open(res + ".tmp", "w") as fh:
+        json.dump(doc, fh, indent=2)
+        fh.write("\n")
+    os.replace(res + ".tmp", res)
+    fig = os.path.join(ROOT, "docs", "figures", "interval_compression.png")
+    chart(doc["lighting_relative_l2"], fig)
+    for fam, r in doc["construction"].items():
+        s = doc["smooth_1d_12_terms"][fam]
+        print(f"{fam:<7} defect {r['defect_1024']:.1e}  nnz/row {r['nnz_per_row_1024']:5.1f}  "
+              f"build {r['build_s_1024']:5.2f} s  12-term error periodic {s['periodic']:.2e} "
+              f"interval {s['interval']:.2e}")
+    for fam, r in doc["speed_1000_cube_maps"].items():
+        print(f"speed {fam}: periodic {r['periodic_s']:.3f} s, interval {r['interval_s']:.3f} s "
+              f"({r['ratio_interval_over_periodic']:.2f}x)")
+    print(f"wrote {res} and {fig} ({doc['wall_s']:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
