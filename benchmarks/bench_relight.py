@@ -8,6 +8,7 @@ frames with the lighting turning 20 degrees per frame (medians):
 * Haar triple product (Ng et al. 2004, closed form);
 * D6 triple product (Haar visibility, D6 transport and lighting) through the binding tensor
   and through the factored contraction;
+* the same on boundary-adapted (interval) faces, factored contraction;
 * mixed bases (Haar V, D6 T, Coif5 L).
 
 Writes benchmarks/results/relight.json and docs/figures/speed_accuracy.png (relative L2 image

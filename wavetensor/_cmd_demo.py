@@ -3,11 +3,13 @@
 A self-shadowing scene (torus knot over a ground plane, 12,417 vertices), the smooth ``sky`` and
 the sharp ``sun`` maps on 6 x 32 x 32 cube maps, glossy BRDF.  For each map and each lighting
 budget (16, 64, 128): the ground truth, Haar for all three factors evaluated by Ng et al.'s
-closed form, and D6 (db3) lighting and transport with Haar visibility through the binding
-tensor; and Haar / Coif5 / Sym5 lighting with the rest fixed (Figure 10).  Writes the figures,
-``metrics.json`` (per map, method and budget: relative L2, PSNR, SSIM, time per frame), the
-speed-versus-accuracy chart, and every panel as EXR and PNG, and tests the paper's claim that D6
-lighting beats Haar on the smooth map at 64 and 128 coefficients.
+closed form, D6 (db3) lighting and transport with Haar visibility on periodized faces through
+the binding tensor, and the same on boundary-adapted (interval) faces through the factored
+contraction; and Haar / Coif5 / Sym5 lighting with the rest fixed, both ways (Figure 10).
+Writes the figures, ``metrics.json`` (per map, method and budget: relative L2, PSNR, SSIM,
+time per frame), the speed-versus-accuracy chart, and every panel as EXR and PNG, and tests the
+paper's claim that D6 lighting beats Haar on the smooth map at 64 and 128 coefficients (with
+D6 on the interval; the periodized result is reported beside it).
 """
 from __future__ import annotations
 
@@ -36,7 +38,8 @@ def register(subparsers):
                     "built-in defaults: a 12,417-vertex self-shadowing scene, the smooth 'sky' "
                     "and sharp 'sun' maps on 6x32x32 cube maps; ground truth, Haar (Ng et al. "
                     "closed form, all factors Haar) and D6 lighting/transport with Haar "
-                    "visibility (binding tensor) at 16, 64 and 128 lighting coefficients; "
+                    "visibility (periodized faces: binding tensor; interval faces: factored "
+                    "contraction) at 16, 64 and 128 lighting coefficients; "
                     "lighting in Haar / Coif5 / Sym5 with the rest fixed.  Writes figures, "
                     "metrics.json and the speed-versus-accuracy chart to --out.",
         epilog="example: wavetensor demo --out wavetensor-demo/")
