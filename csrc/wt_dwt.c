@@ -13,14 +13,5 @@ int wt_log2_exact(size_t n)
     return j;
 }
 
-#define TYPE double
-#define SUFFIX(name) name##_d
-#include "wt_dwt_template.h"
-#undef TYPE
-#undef SUFFIX
-
-#define TYPE float
-#define SUFFIX(name) name##_f
-#include "wt_dwt_template.h"
-#undef TYPE
-#undef SUFFIX
+#define WT_TEMPLATE "wt_dwt_template.h"
+#include "wt_instantiate.h"

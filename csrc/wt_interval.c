@@ -20,14 +20,5 @@ static int wt__check_csr(size_t n, size_t m, const int64_t *indptr, const int64_
     return WT_OK;
 }
 
-#define TYPE double
-#define SUFFIX(name) name##_d
-#include "wt_interval_template.h"
-#undef TYPE
-#undef SUFFIX
-
-#define TYPE float
-#define SUFFIX(name) name##_f
-#include "wt_interval_template.h"
-#undef TYPE
-#undef SUFFIX
+#define WT_TEMPLATE "wt_interval_template.h"
+#include "wt_instantiate.h"
