@@ -373,7 +373,7 @@ def edges_section(quick, rng):
     res["huge"] = {"shape": [6, 512, 512], "nnz": T.nnz, "build_s": t_build,
                    "refused": refused, "refuse_s": t_refuse, "peak_traced_bytes": peak,
                    "materialise_gib": T.nnz * (8 * 3 + 40) / 2**30}
-    # contract ignores the budget (bug)
+    # contractions count their entries in C before allocating: over the budget they refuse
     T = wt.binding_tensor(("haar", "db3", "db3"), (6, 8, 8), cache=False)
     wt.set_memory_budget(2 * 2**20)
     try:
@@ -383,15 +383,20 @@ def edges_section(quick, rng):
         except wt.MemoryBudgetError:
             coords_refused = True
         tracemalloc.start()
-        M = T.contract(np.ones(T.shape[0]), axis=2)
+        try:
+            M = T.contract(np.ones(T.shape[0]), axis=2)
+            contract_refused, result = False, int(M.data.nbytes + M.indices.nbytes
+                                                  + M.indptr.nbytes)
+        except wt.MemoryBudgetError:
+            contract_refused, result = True, 0
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
     finally:
         wt.set_memory_budget(None)
     res["contract_budget"] = {"shape": [6, 8, 8], "budget_bytes": 2 * 2**20,
-                              "coords_refused": coords_refused, "contract_peak_bytes": peak,
-                              "result_bytes": int(M.data.nbytes + M.indices.nbytes
-                                                  + M.indptr.nbytes)}
+                              "coords_refused": coords_refused,
+                              "contract_refused": contract_refused,
+                              "contract_peak_bytes": peak, "result_bytes": result}
     return res
 
 
@@ -803,9 +808,11 @@ def markdown(doc):
           f"materialise); MemoryBudgetError naming T.slice / T.contract after "
           f"{1e3 * hb['refuse_s']:.0f} ms, {hb['peak_traced_bytes'] / 2**20:.0f} MiB traced |",
           f"| T.contract(dense vector), (6, 8, 8), budget {cb['budget_bytes'] / 2**20:.0f} MiB "
-          f"| .coords refused: {cb['coords_refused']}; contract ran anyway with "
-          f"{cb['contract_peak_bytes'] / 2**20:.0f} MiB peak for a "
-          f"{cb['result_bytes'] / 2**20:.2f} MiB result (**bug**, see below) |",
+          f"| .coords refused: {cb['coords_refused']}; dense-vector contract "
+          + (f"refused before allocating (MemoryBudgetError, "
+             f"{cb['contract_peak_bytes'] / 2**20:.1f} MiB traced) |" if cb["contract_refused"]
+             else f"ran with {cb['contract_peak_bytes'] / 2**20:.1f} MiB peak for a "
+                  f"{cb['result_bytes'] / 2**20:.2f} MiB result |"),
           "| all-zero signals | product integral exactly 0.0 |",
           "| constant signals | only the scaling coefficient(s) nonzero (others ≤ 1e-14); "
           "product integral = N·c³ to 1e-14 |",
@@ -821,13 +828,12 @@ def markdown(doc):
           "come out exactly 0 (relative error ≈ 1); the result is finite and the error is "
           "reported, but meaningless — use budgets ≥ 6, in practice ≥ 16.",
           "",
-          "**Known bug.** `BindingTensor.contract` (and `slice`) expand every entry touching "
-          "the vector's support without checking the memory budget: a dense vector costs a "
-          "full materialisation in temporary memory even when the result is small, and the "
-          "`MemoryBudgetError` that `WaveletRelighter.contract` waits for (to split the "
-          "lighting support) never comes. At (6, 64, 64) a dense contraction needs ≈ 47 GB "
-          "and is killed by the OS. `test_contract_respects_the_memory_budget` is a strict "
-          "xfail until it is fixed.",
+          "**Memory budget of slices and contractions.** `BindingTensor.contract` and "
+          "`slice` count the entries they would expand in C before allocating anything and "
+          "raise `MemoryBudgetError` over the budget; `WaveletRelighter.contract` then splits "
+          "the lighting support and retries (`test_contract_respects_the_memory_budget`). "
+          "(An earlier version expanded every touched entry first: a dense contraction at "
+          "(6, 64, 64) needed ≈ 47 GB.)",
           ""]
     return "\n".join(L) + "\n"
 
