@@ -13,7 +13,9 @@ This module builds, for any orthogonal family, an orthonormal multiresolution on
   orthonormal basis of what the sampled polynomials of degree < p (p = vanishing moments)
   leave after projection on the interior rows, so the scaling space still contains those
   polynomials and every wavelet, interior or boundary, is orthogonal to them.  The boundary
-  wavelets are the orthogonal complement near each end.
+  wavelets are the orthogonal complement near each end.  At each end the polynomials are
+  monomials in the distance from that end (well conditioned there for any n), and their
+  coefficients are carried to the next coarser level so that its boundary rows keep them.
 * **Short intervals.**  Where an interval is too short for interior rows plus 2p boundary rows
   (the coarsest few levels), the scaling space is the span of the low-degree polynomials (plus
   low-order discrete polynomials in the index to fill it up): the coarsest levels become a
@@ -76,13 +78,6 @@ class IntervalStep:
             s, e = self.indptr[r], self.indptr[r + 1]
             out[r, self.indices[s:e]] = self.vals[s:e]
         return out
-
-
-def _rank(a):
-    if a.size == 0:
-        return 0
-    s = np.linalg.svd(a, compute_uv=False)
-    return int((s > _TOL * max(1.0, s[0])).sum())
 
 
 def _orthonormal_columns(cols, tol=None):

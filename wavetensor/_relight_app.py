@@ -33,9 +33,10 @@ from wavetensor._interval import check_boundary
 from wavetensor._relight import truncate_global, truncate_rows
 from wavetensor._transforms import forward, inverse
 
-__all__ = ["basis_spec", "Precomputed", "precompute", "Imager", "rotate_envmap", "image_record",
-           "speed_accuracy_chart", "pareto_front", "lighting_pixels", "transport_importance",
-           "lighting_diagnosis", "evaluate_wavelet", "evaluate_pixel", "crop_box"]
+__all__ = ["basis_spec", "basis_key", "Precomputed", "precompute", "Imager", "rotate_envmap",
+           "image_record", "speed_accuracy_chart", "pareto_front", "lighting_pixels",
+           "transport_importance", "lighting_diagnosis", "evaluate_wavelet", "evaluate_pixel",
+           "crop_box"]
 
 _CHUNK = 1024
 

@@ -7,11 +7,11 @@ in the same canonical order.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
 from wavetensor import _transform_ext
-from functools import lru_cache
 
 from wavetensor._families import canonical, get_family
 from wavetensor._interval import check_boundary, interval_steps
