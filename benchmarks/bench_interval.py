@@ -8,7 +8,8 @@ built-in cube maps (6 x 32 x 32): the relative L2 of the lighting truncated to K
 for Haar and for D6 / Sym5 / Coif5, periodized and on the interval.  Transform speed: a batch
 of 1,000 cube maps (6 x 32 x 32), interval against periodized (both C kernels), medians of 5.
 
-Writes benchmarks/results/interval.json and docs/figures/interval_compression.png.
+Writes benchmarks/results/interval.json, docs/figures/interval_compression.png and
+docs/figures/interval_functions.png (the functions at the left edge, periodized and interval).
 
 Usage: python benchmarks/bench_interval.py
 """
@@ -132,6 +133,37 @@ def chart(light, path):
     fig.savefig(path)
 
 
+def basis_figure(path, n=64):
+    """Periodized and interval D6 functions near the left edge, at a fine and a coarse level:
+    the periodized ones wrap to the right end, the interval ones stay put."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    x = np.arange(n)
+    fig = Figure(figsize=(11, 5.2), dpi=130)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 2, sharex=True)
+    # canonical 1-D order: [cA (n >> J), cD coarsest, ..., cD finest]; level-l block starts
+    # at n >> l and holds n >> l functions (l = 1 finest)
+    for col, boundary in enumerate(("periodic", "interval")):
+        W = wt.basis_matrix("db3", n, boundary=boundary)
+        for row, (level, label) in enumerate(((1, "finest wavelets"),
+                                              (3, "wavelets 2 levels coarser"))):
+            ax = axes[row, col]
+            start = n >> level
+            for k in range(4):
+                ax.plot(x, W[start + k], lw=1.1, label=f"function {k} of the level")
+            ax.set_title(f"D6 {boundary}: {label} at the left edge", fontsize=9)
+            ax.grid(True, alpha=0.3)
+            if row == 1:
+                ax.set_xlabel("sample")
+        axes[0, col].legend(fontsize=6.5, loc="upper center")
+    fig.suptitle("Periodized D6 functions at the left edge wrap to the right end (a jump for "
+                 "any non-periodic signal); interval functions stay at the edge", fontsize=9.5)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
 def main():
     t0 = time.perf_counter()
     doc = {"construction": construction(), "smooth_1d_12_terms": smooth_1d(),
@@ -144,6 +176,7 @@ def main():
     os.replace(res + ".tmp", res)
     fig = os.path.join(ROOT, "docs", "figures", "interval_compression.png")
     chart(doc["lighting_relative_l2"], fig)
+    basis_figure(os.path.join(ROOT, "docs", "figures", "interval_functions.png"))
     for fam, r in doc["construction"].items():
         s = doc["smooth_1d_12_terms"][fam]
         print(f"{fam:<7} defect {r['defect_1024']:.1e}  nnz/row {r['nnz_per_row_1024']:5.1f}  "

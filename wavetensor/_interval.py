@@ -217,13 +217,16 @@ def _scaling_rows(m, lo_r, polys):
                 return None
         return left, inner, right
 
+    def inner_of(n_interior):
+        return _centered(ks, n_interior)
+
     def joint_attempt(cols, n_interior):
         inner = _centered(ks, n_interior)
         res = _projection_residual(cols, lo_r, inner)
         rows = _basis_rows(res, lo_r, inner)
         if len(inner) + len(rows) != half:
             return None
-        return rows, inner, []
+        return rows, []
 
     # 1. all the polynomials, as many interior rows as fit, boundary rows localised per end;
     for n_interior in range(min(len(ks), half), 0, -1):
@@ -239,13 +242,13 @@ def _scaling_rows(m, lo_r, polys):
         for n_interior in range(min(len(ks), half), -1, -1):
             got = joint_attempt(cols, n_interior)
             if got is not None:
-                return got
+                return got[0], inner_of(n_interior), got[1]
     # 3. last resort: fewer polynomials.
     for qq in range(q - 1, 0, -1):
         for n_interior in range(min(len(ks), half), -1, -1):
             got = joint_attempt(joint[:, :qq], n_interior)
             if got is not None:
-                return got
+                return got[0], inner_of(n_interior), got[1]
     raise RuntimeError(f"no interval scaling space of size {half} on {m} coefficients")
 
 
@@ -275,7 +278,22 @@ def _complement_rows(m, known, rest):
     if len(joint) != rest:
         raise RuntimeError(f"interval step on {m}: complement has {len(joint)} rows, "
                            f"expected {rest}")
-    return joint, []
+    return _smoothest_first(joint, m)
+
+
+def _smoothest_first(rows, m):
+    """The same span in the orthonormal basis that diagonalises the discrete Laplacian on it,
+    smoothest first (a DCT-like order).  Used for the wavelets of short intervals, where the
+    two ends cannot be separated: a smooth signal's part in that space then sits in the first
+    few functions instead of being spread by an arbitrary null-space basis."""
+    if not rows:
+        return [], []
+    R = np.array([r.window(0, m) for r in rows])
+    D = np.diff(R, axis=1)
+    _, Q = np.linalg.eigh(D @ D.T)
+    R = Q.T @ R
+    R[np.abs(R) < 1e-15 * np.abs(R).max()] = 0.0
+    return [_Row(0, v) for v in R], []
 
 
 def _reorthogonalise(rows, others, m):
