@@ -134,8 +134,9 @@ def chart(light, path):
 
 
 def basis_figure(path, n=64):
-    """Periodized and interval D6 functions near the left edge, at a fine and a coarse level:
-    the periodized ones wrap to the right end, the interval ones stay put."""
+    """The first functions of a fine and a coarse level, periodized and on the interval: the
+    periodized ones wrap to the right end; the interval ones are local boundary functions at
+    fine levels and smooth whole-interval modes at the short coarse levels."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -153,13 +154,15 @@ def basis_figure(path, n=64):
             start = n >> level
             for k in range(4):
                 ax.plot(x, W[start + k], lw=1.1, label=f"function {k} of the level")
-            ax.set_title(f"D6 {boundary}: {label} at the left edge", fontsize=9)
+            ax.set_title(f"D6 {boundary}: {label}, the first four", fontsize=9)
             ax.grid(True, alpha=0.3)
             if row == 1:
                 ax.set_xlabel("sample")
         axes[0, col].legend(fontsize=6.5, loc="upper center")
-    fig.suptitle("Periodized D6 functions at the left edge wrap to the right end (a jump for "
-                 "any non-periodic signal); interval functions stay at the edge", fontsize=9.5)
+    fig.suptitle("Periodized D6 functions at the left edge wrap to the right end (a jump for any "
+                 "non-periodic signal). Interval D6 never wraps: local boundary functions at fine "
+                 "levels,\nsmooth whole-interval modes where the interval is too short to separate "
+                 "its two ends (here 16 coefficients)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
 

@@ -18,9 +18,10 @@ This module builds, for any orthogonal family, an orthonormal multiresolution on
   coefficients are carried to the next coarser level so that its boundary rows keep them.
 * **Short intervals.**  Where an interval is too short for interior rows plus 2p boundary rows
   (the coarsest few levels), the scaling space is the span of the low-degree polynomials (plus
-  low-order discrete polynomials in the index to fill it up): the coarsest levels become a
-  Legendre-like polynomial basis instead of wrapping.  For Haar the construction gives the
-  Haar basis exactly (tested), because Haar never wraps.
+  low-order discrete polynomials in the index to fill it up) in degree order, and the
+  wavelets are ordered smoothest first: the coarsest levels become a Legendre-like polynomial
+  basis instead of wrapping.  For Haar the construction gives the Haar basis exactly
+  (tested), because Haar never wraps.
 
 Each step is an orthogonal m×m matrix, returned in CSR form and applied by the C kernels
 ``wt_istep1`` / ``wt_istep2`` (csrc/wt_interval_template.h).  Rows are in spatial order
