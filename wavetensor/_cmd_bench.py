@@ -112,8 +112,8 @@ def run_bench(args):
     """The benchmark; returns the JSON document (also written to disk)."""
     from wavetensor._envmap import load_envmap
     from wavetensor._relight import WaveletRelighter
-    from wavetensor._relight_app import (Imager, evaluate_pixel, evaluate_wavelet, precompute,
-                                         rotate_envmap, speed_accuracy_chart)
+    from wavetensor._relight_app import (Imager, basis_spec, evaluate_pixel, evaluate_wavelet,
+                                         precompute, rotate_envmap, speed_accuracy_chart)
 
     t_start = time.perf_counter()
     progress = not args.no_progress
@@ -191,7 +191,7 @@ def run_bench(args):
             if rk not in relighters:
                 relighters[rk] = WaveletRelighter.from_coefficients(
                     Vb[b], Tb[(tf, b)], shape, fams, b, b,
-                    boundary="interval" if tf.endswith(":interval") else "periodic")
+                    boundary=basis_spec(tf)[1])
             rl = relighters[rk]
             rec, _, _ = evaluate_wavelet(rl, rot[mp], b, route, fr, imager, truth_img[mp],
                                          pre.truth[mp])

@@ -141,6 +141,22 @@ def run(args):
     jobs += [("sky", "mixed_" + f, args.mixed_budget) for f in MIXED]
     jobs += [("sky", "mixedi_" + f, args.mixed_budget) for f in MIXED]
 
+    # method -> (relighter, route, label) of every wavelet job
+    wavelet_jobs = {
+        "haar": (haar, "haar", "Haar (Ng et al. 2004)"),
+        "d6": (d6, "tensor", "D6 lighting+transport, Haar visibility (tensor)"),
+        "d6_basis": (d6, "basis",
+                     "D6 lighting+transport, Haar visibility (factored contraction)"),
+        "d6_interval": (d6i, "basis", "D6 interval (boundary-adapted faces) lighting+"
+                                      "transport, Haar visibility (factored contraction)"),
+    }
+    for f in MIXED:
+        wavelet_jobs["mixed_" + f] = (mixed[f], "tensor", f"{LABELS[f]} lighting, D6 "
+                                      f"transport, Haar visibility (tensor)")
+        wavelet_jobs["mixedi_" + f] = (mixed_i[f], "basis", f"{LABELS[f]} lighting, D6 "
+                                       f"transport, Haar visibility, interval faces "
+                                       f"(factored)")
+
     from tqdm import tqdm
     results = {mp: {"ground_truth": {}, "methods": {}} for mp in maps}
     images = {}
@@ -154,34 +170,11 @@ def run(args):
     for mp, method, b in tqdm(jobs, desc="relight", unit="config", file=sys.stderr,
                               disable=not progress, leave=False):
         rot = rotations[mp]
-        if method == "haar":
-            rec, img, _ = evaluate_wavelet(haar, rot, b, "haar", args.frames, imager,
+        if method in wavelet_jobs:
+            rl, route, label = wavelet_jobs[method]
+            rec, img, _ = evaluate_wavelet(rl, rot, b, route, args.frames, imager,
                                            truth_img[mp], pre.truth[mp])
-            rec["label"] = "Haar (Ng et al. 2004)"
-        elif method == "d6":
-            rec, img, _ = evaluate_wavelet(d6, rot, b, "tensor", args.frames, imager,
-                                           truth_img[mp], pre.truth[mp])
-            rec["label"] = "D6 lighting+transport, Haar visibility (tensor)"
-        elif method == "d6_basis":
-            rec, img, _ = evaluate_wavelet(d6, rot, b, "basis", args.frames, imager,
-                                           truth_img[mp], pre.truth[mp])
-            rec["label"] = "D6 lighting+transport, Haar visibility (factored contraction)"
-        elif method == "d6_interval":
-            rec, img, _ = evaluate_wavelet(d6i, rot, b, "basis", args.frames, imager,
-                                           truth_img[mp], pre.truth[mp])
-            rec["label"] = ("D6 interval (boundary-adapted faces) lighting+transport, Haar "
-                            "visibility (factored contraction)")
-        elif method.startswith("mixedi_"):
-            f = method.split("_", 1)[1]
-            rec, img, _ = evaluate_wavelet(mixed_i[f], rot, b, "basis", args.frames, imager,
-                                           truth_img[mp], pre.truth[mp])
-            rec["label"] = (f"{LABELS[f]} lighting, D6 transport, Haar visibility, interval "
-                            f"faces (factored)")
-        elif method.startswith("mixed_"):
-            f = method.split("_", 1)[1]
-            rec, img, _ = evaluate_wavelet(mixed[f], rot, b, "tensor", args.frames, imager,
-                                           truth_img[mp], pre.truth[mp])
-            rec["label"] = f"{LABELS[f]} lighting, D6 transport, Haar visibility (tensor)"
+            rec["label"] = label
         else:
             k = 1 if method == "pixel_n2" else 2
             V, T = pre.pixels[k]
