@@ -14,7 +14,7 @@ import os
 import sys
 import tempfile
 
-from wavetensor._cli import main as cli
+from wavetensor.cli import main as cli
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

@@ -38,7 +38,9 @@ import time
 import numpy as np
 
 import wavetensor as wt
-from wavetensor import _blocks, _cache, _connection
+from wavetensor import _blocks
+from wavetensor import _cache
+from wavetensor import _connection
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT_OUT = os.path.join(ROOT, "benchmarks", "results")

@@ -23,9 +23,9 @@ import time
 import numpy as np
 
 import wavetensor as wt
-from wavetensor._envmap import sky_envmap, sun_envmap
+from wavetensor.relight._envmap import sky_envmap, sun_envmap
 from wavetensor._interval import interval_steps
-from wavetensor._relight import truncate_global
+from wavetensor.relight._relighter import truncate_global
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FAMILIES = ["haar", "db2", "db3", "db4", "sym5", "sym10", "coif1", "coif2", "coif5", "db10"]

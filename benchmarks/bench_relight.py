@@ -22,7 +22,7 @@ from __future__ import annotations
 import os
 import sys
 
-from wavetensor._cli import main
+from wavetensor.cli import main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

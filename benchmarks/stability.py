@@ -42,8 +42,8 @@ os.environ.setdefault("WAVETENSOR_CACHE", tempfile.mkdtemp(prefix="wt-stability-
 import pywt  # noqa: E402
 
 import wavetensor as wt  # noqa: E402
-from wavetensor._relight import WaveletRelighter  # noqa: E402
-from wavetensor._relight_pixel import ground_truth  # noqa: E402
+from wavetensor.relight._relighter import WaveletRelighter  # noqa: E402
+from wavetensor.relight._pixel import ground_truth  # noqa: E402
 
 U32 = float(np.finfo(np.float32).eps / 2)
 EPS32 = float(np.finfo(np.float32).eps)

@@ -6,8 +6,8 @@ import pytest
 pytest.importorskip("trimesh")
 pytest.importorskip("embreex")
 
-from wavetensor._adaptive import Model, _undominated, adapt, choose_model  # noqa: E402
-from wavetensor._scene import load_scene  # noqa: E402
+from wavetensor.relight._adaptive import Model, _undominated, adapt, choose_model  # noqa: E402
+from wavetensor.relight._scene import load_scene  # noqa: E402
 
 SEARCH = dict(reference_n=16, resolutions=(8, 16), family_sets=(("haar",) * 3, ("haar", "db3", "db3")),
               level_options=(0,), sample=96, progress=False)

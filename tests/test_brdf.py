@@ -1,11 +1,11 @@
-"""Transport T_p[x] = rho max(0, n.w) dw (wavetensor._brdf)."""
+"""Transport T_p[x] = rho max(0, n.w) dw (wavetensor.relight._brdf)."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from wavetensor import _brdf as Bm
-from wavetensor import _envmap as E
+from wavetensor.relight import _brdf as Bm
+from wavetensor.relight import _envmap as E
 
 
 def _unit(rng, P):

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import wavetensor as wt
-from wavetensor import _cache
+from wavetensor import _atomic, _cache
 from wavetensor._cache import CacheWarning
 from wavetensor._engine import DEFAULT_TOL, BranchTable, Combos
 
@@ -356,7 +356,7 @@ def test_writes_refused(cache, monkeypatch):
     def refuse(*args, **kwargs):
         raise PermissionError(13, "Permission denied (read-only file system)")
 
-    monkeypatch.setattr(_cache.tempfile, "mkstemp", refuse)
+    monkeypatch.setattr(_atomic.tempfile, "mkstemp", refuse)
     with pytest.warns(CacheWarning, match="cannot write cache file"):
         T = wt.binding_tensor(*SMALL)
     assert T.cache_info["status"] == "memory"

@@ -9,8 +9,8 @@ import types
 import pytest
 
 import wavetensor as wt
-from wavetensor import _cli
-from wavetensor._cli import main
+from wavetensor import cli as _cli
+from wavetensor.cli import main
 
 
 def test_version(capsys):
@@ -93,9 +93,9 @@ def test_families_selection_and_grid(capsys):
 
 def test_register_contract_is_enforced(monkeypatch):
     """A command module that forgets ``func`` (or its parser) is an error, not skipped."""
-    lazy = types.ModuleType("wavetensor._cmd_lazy")
+    lazy = types.ModuleType("wavetensor.cli._lazy")
     lazy.register = lambda subparsers: subparsers.add_parser("lazy")
-    monkeypatch.setitem(sys.modules, "wavetensor._cmd_lazy", lazy)
+    monkeypatch.setitem(sys.modules, "wavetensor.cli._lazy", lazy)
     original = list(_cli.COMMANDS)
     monkeypatch.setattr(_cli, "COMMANDS", original + ["lazy"])
     with pytest.raises(RuntimeError, match="did not set func"):
@@ -124,9 +124,9 @@ def test_command_errors_are_reported_without_traceback(monkeypatch, capsys):
             return 3
         raise ZeroDivisionError("oops")
 
-    boom = types.ModuleType("wavetensor._cmd_boom")
+    boom = types.ModuleType("wavetensor.cli._boom")
     boom.register = register
-    monkeypatch.setitem(sys.modules, "wavetensor._cmd_boom", boom)
+    monkeypatch.setitem(sys.modules, "wavetensor.cli._boom", boom)
     monkeypatch.setattr(_cli, "COMMANDS", _cli.COMMANDS + ["boom"])
     monkeypatch.delenv("WAVETENSOR_DEBUG", raising=False)
     assert main(["boom", "user"]) == 2

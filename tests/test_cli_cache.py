@@ -9,7 +9,7 @@ import pytest
 
 import wavetensor as wt
 from wavetensor import _cache
-from wavetensor._cli import main
+from wavetensor.cli import main
 
 
 @pytest.fixture

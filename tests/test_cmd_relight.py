@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from wavetensor._cli import main
+from wavetensor.cli import main
 
 pytestmark = pytest.mark.app
 
@@ -27,7 +27,7 @@ def _run(argv, capsys):
 
 
 def _image_ok(path):
-    from wavetensor._envmap import read_image
+    from wavetensor.relight._envmap import read_image
     img = read_image(path)
     assert img.shape == (48, 64, 3) and np.all(np.isfinite(img)) and img.max() > 0
     return img
@@ -136,9 +136,9 @@ def test_bench_tiny(tmp_path, capsys):
     (["relight", *TINY, "--envmap", "nosuchmap"], "no such built-in"),
     (["relight", *TINY, "--scene", "missing.obj"], "does not exist"),
     (["relight", *TINY, "--scene", "teapot"], "unsupported mesh type"),
-    (["relight", *TINY, "--method", "haar"], "needs --families haar,haar,haar"),
+    (["relight", *TINY, "--method", "haar"], "needs families haar,haar,haar"),
     (["relight", *TINY, "--boundary", "interval", "--method", "tensor"],
-     "use --method basis"),
+     "use method 'basis'"),
     (["relight", *TINY, "--boundary", "wrap"], "invalid choice: 'wrap'"),
     (["relight", *TINY, "--boundary", "interval", "--target-error", "0.1"],
      "periodized bases only"),

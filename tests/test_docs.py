@@ -43,19 +43,6 @@ def test_api_reference_is_current():
     assert fresh == _read("docs", "api.md"), "run: python tools/generate_api_docs.py"
 
 
-def test_meson_installs_every_module():
-    """The explicit install list in wavetensor/meson.build must name every source file."""
-    build = _read("wavetensor", "meson.build")
-    listed = set(re.findall(r"'([^']+\.(?:py|pxd))'", build))
-    pyx = set(re.findall(r"'(_\w+)'", build.split("foreach")[1].split("]")[0]))
-    here = os.path.join(ROOT, "wavetensor")
-    for name in sorted(os.listdir(here)):
-        if name.endswith((".py", ".pxd")):
-            assert name in listed, f"{name} is missing from py.install_sources in wavetensor/meson.build"
-        if name.endswith(".pyx"):
-            assert name[:-4] in pyx, f"{name} is not built by wavetensor/meson.build"
-
-
 def test_readme_example_runs():
     code = re.findall(r"```python\n(.*?)```", _read("README.md"), flags=re.S)
     assert code, "README has a python example"

@@ -1,10 +1,10 @@
-"""Cube-map convention, solid angles, resampling and image I/O (wavetensor._envmap)."""
+"""Cube-map convention, solid angles, resampling and image I/O (wavetensor.relight._envmap)."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from wavetensor import _envmap as E
+from wavetensor.relight import _envmap as E
 
 
 def _smooth(d):

@@ -7,8 +7,9 @@ import pytest
 import scipy.sparse as sp
 
 import wavetensor as wt
-from wavetensor import _relight as W
-from wavetensor._haar_triple import HaarTriple, haar_triple_product
+from wavetensor.relight import _relighter as W
+from wavetensor._haar_triple import HaarTriple
+from wavetensor.relight._relighter import haar_triple_product
 
 N_SIDE = 8
 
@@ -68,9 +69,9 @@ def test_contract_equals_tensor_contract(rng):
 @pytest.fixture(scope="module")
 def factors():
     pytest.importorskip("trimesh")
-    from wavetensor import _brdf as Bm
-    from wavetensor import _scene as S
-    from wavetensor import _visibility as Vis
+    from wavetensor.relight import _brdf as Bm
+    from wavetensor.relight import _scene as S
+    from wavetensor.relight import _visibility as Vis
     scene = S.procedural_scene(4)
     V = Vis.visibility(scene, N_SIDE, progress=False)
     T = Bm.transport(Bm.Glossy(8.0, specular=0.5, diffuse=0.4), scene.normals,
@@ -79,8 +80,8 @@ def factors():
 
 
 def test_haar_algorithm_equals_ground_truth(factors):
-    from wavetensor import _envmap as E
-    from wavetensor import _relight_pixel as R
+    from wavetensor.relight import _envmap as E
+    from wavetensor.relight import _pixel as R
     V, T = factors
     L = E.sun_envmap(N_SIDE) + E.sky_envmap(N_SIDE)
     ref = R.ground_truth(V, T, L)
@@ -103,7 +104,7 @@ def test_haar_algorithm_equals_ground_truth(factors):
 
 
 def test_haar_triple_product_function(factors):
-    from wavetensor import _envmap as E
+    from wavetensor.relight import _envmap as E
     V, T = factors
     shape = (6, N_SIDE, N_SIDE)
     Vc = W.truncate_rows(wt.forward(V.astype(float), "haar", grid=shape), 40)

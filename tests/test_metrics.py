@@ -1,4 +1,4 @@
-"""Error metrics (wavetensor._metrics)."""
+"""Error metrics (wavetensor.relight._metrics)."""
 from __future__ import annotations
 
 import json
@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("skimage")
 
-from wavetensor import _metrics as M  # noqa: E402
+from wavetensor.relight import _metrics as M  # noqa: E402
 
 
 def test_relative_l2_and_psnr(rng):

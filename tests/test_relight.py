@@ -1,4 +1,4 @@
-"""Wavelet triple-product relighting against the pixel-domain ground truth (wavetensor._relight)."""
+"""Wavelet triple-product relighting against the pixel-domain ground truth (wavetensor.relight._relighter)."""
 from __future__ import annotations
 
 import numpy as np
@@ -11,12 +11,12 @@ if not hasattr(wt, "binding_tensor"):  # pragma: no cover - during development o
 
 trimesh = pytest.importorskip("trimesh")
 
-from wavetensor import _brdf as Bm  # noqa: E402
-from wavetensor import _envmap as E  # noqa: E402
-from wavetensor import _relight as W  # noqa: E402
-from wavetensor import _relight_pixel as R  # noqa: E402
-from wavetensor import _scene as S  # noqa: E402
-from wavetensor import _visibility as Vis  # noqa: E402
+from wavetensor.relight import _brdf as Bm  # noqa: E402
+from wavetensor.relight import _envmap as E  # noqa: E402
+from wavetensor.relight import _relighter as W  # noqa: E402
+from wavetensor.relight import _pixel as R  # noqa: E402
+from wavetensor.relight import _scene as S  # noqa: E402
+from wavetensor.relight import _visibility as Vis  # noqa: E402
 
 N_SIDE = 8
 

@@ -1,12 +1,12 @@
-"""Pixel-domain ground truth and reduced-resolution relighting (wavetensor._relight_pixel)."""
+"""Pixel-domain ground truth and reduced-resolution relighting (wavetensor.relight._pixel)."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from wavetensor import _brdf as Bm
-from wavetensor import _envmap as E
-from wavetensor import _relight_pixel as R
+from wavetensor.relight import _brdf as Bm
+from wavetensor.relight import _envmap as E
+from wavetensor.relight import _pixel as R
 
 
 def _unit(rng, P):

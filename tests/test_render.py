@@ -1,4 +1,4 @@
-"""Rendering per-vertex radiance and comparison figures (wavetensor._render)."""
+"""Rendering per-vertex radiance and comparison figures (wavetensor.relight._render)."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,8 +6,8 @@ import pytest
 
 pytest.importorskip("trimesh")
 
-from wavetensor import _render as Rd  # noqa: E402
-from wavetensor import _scene as S  # noqa: E402
+from wavetensor.relight import _render as Rd  # noqa: E402
+from wavetensor.relight import _scene as S  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Scenes: loading, normalisation, procedural built-in, camera (wavetensor._scene)."""
+"""Scenes: loading, normalisation, procedural built-in, camera (wavetensor.relight._scene)."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 
 trimesh = pytest.importorskip("trimesh")
 
-from wavetensor import _scene as S  # noqa: E402
+from wavetensor.relight import _scene as S  # noqa: E402
 
 
 def _check_unit_box(scene):

@@ -25,8 +25,8 @@ import pytest
 import pywt
 
 import wavetensor as wt
-from wavetensor._relight import WaveletRelighter
-from wavetensor._relight_pixel import ground_truth
+from wavetensor.relight._relighter import WaveletRelighter
+from wavetensor.relight._pixel import ground_truth
 
 U32 = np.finfo(np.float32).eps / 2          # unit round-off of float32 (2**-24)
 EPS32 = np.finfo(np.float32).eps

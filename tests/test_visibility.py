@@ -1,4 +1,4 @@
-"""Ray-cast visibility (wavetensor._visibility)."""
+"""Ray-cast visibility (wavetensor.relight._visibility)."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,9 +6,9 @@ import pytest
 
 trimesh = pytest.importorskip("trimesh")
 
-from wavetensor import _envmap as E  # noqa: E402
-from wavetensor import _scene as S  # noqa: E402
-from wavetensor import _visibility as Vis  # noqa: E402
+from wavetensor.relight import _envmap as E  # noqa: E402
+from wavetensor.relight import _scene as S  # noqa: E402
+from wavetensor.relight import _visibility as Vis  # noqa: E402
 
 N = 8
 

@@ -1,6 +1,9 @@
 """wavetensor: product-integral binding coefficients for any mix of orthogonal wavelet bases.
 
-See ``SPEC.md`` (section 3) for the public API contract.
+The core: families and filters, periodized and interval transforms, binding tensors (discrete
+and continuous), the tensor cache and the sampled-quadrature comparator.  The relighting
+application is :mod:`wavetensor.relight` (imported on demand); the command line is
+:mod:`wavetensor.cli`.  See ``SPEC.md`` (section 3) for the public API contract.
 """
 from wavetensor._version import __version__
 from wavetensor._families import Family, canonical, families, get_family
@@ -8,10 +11,12 @@ from wavetensor._transforms import basis_matrix, forward, inverse
 from wavetensor._config import MemoryBudgetError, get_memory_budget, set_memory_budget
 from wavetensor._tensor import BindingTensor, binding_tensor, product_integral
 from wavetensor._quadrature import quadrature_tensor
+from wavetensor._cache import CacheWarning
 
 __all__ = [
     "__version__",
     "BindingTensor",
+    "CacheWarning",
     "Family",
     "MemoryBudgetError",
     "basis_matrix",

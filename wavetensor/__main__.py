@@ -1,3 +1,3 @@
-from wavetensor._cli import main
+from wavetensor.cli import main
 
 raise SystemExit(main())

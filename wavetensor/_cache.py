@@ -36,7 +36,6 @@ import io
 import json
 import os
 import sys
-import tempfile
 import warnings
 import zipfile
 import zlib
@@ -44,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wavetensor._atomic import atomic_write
 from wavetensor._blocks import blocks_1d
 from wavetensor._engine import BranchTable, Combos, build_combos, scale_bound
 from wavetensor._families import filter_hash
@@ -180,38 +180,16 @@ def write_file(path, table, params, n, levels, compress=False, combos=None,
     path = Path(path)
     method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
     arrays = _entry_arrays(table, params, n, levels, combos, starts)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            with zipfile.ZipFile(fh, "w", compression=method) as zf:
-                for key in sorted(arrays):
-                    info = zipfile.ZipInfo(key + ".npy", date_time=_EPOCH)
-                    info.compress_type = method
-                    info.external_attr = 0o644 << 16
-                    buf = io.BytesIO()
-                    np.lib.format.write_array(buf, np.asarray(arrays[key]), allow_pickle=False)
-                    zf.writestr(info, buf.getvalue(), compresslevel=9 if compress else None)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    _fsync_dir(path.parent)
+    with atomic_write(path, "wb") as fh:
+        with zipfile.ZipFile(fh, "w", compression=method) as zf:
+            for key in sorted(arrays):
+                info = zipfile.ZipInfo(key + ".npy", date_time=_EPOCH)
+                info.compress_type = method
+                info.external_attr = 0o644 << 16
+                buf = io.BytesIO()
+                np.lib.format.write_array(buf, np.asarray(arrays[key]), allow_pickle=False)
+                zf.writestr(info, buf.getvalue(), compresslevel=9 if compress else None)
     return path
-
-
-def _fsync_dir(folder):
-    if os.name != "posix":
-        return
-    with contextlib.suppress(OSError):
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
 
 
 def _read_arrays(path) -> dict:

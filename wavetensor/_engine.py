@@ -13,7 +13,7 @@ import itertools
 
 import numpy as np
 
-from wavetensor import _binding_ext
+from wavetensor._ext import _binding_ext
 from wavetensor._blocks import blocks_1d, blocks_2d_nonstandard, prototype, support_arc
 from wavetensor._connection import stencil
 

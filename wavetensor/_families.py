@@ -10,7 +10,8 @@ import numpy as np
 
 from wavetensor._filter_data import FILTERS, PUBLISHED_DEFECT, REPAIRED_DEFECT, VANISHING_MOMENTS
 
-__all__ = ["Family", "families", "canonical", "get_family", "filter_hash"]
+__all__ = ["Family", "families", "canonical", "get_family", "filter_hash", "family_table",
+           "measured_defect"]
 
 #: Paper-style aliases (the number is the filter length, as in Michiels et al.).
 ALIASES = {"H": "haar", "D4": "db2", "D6": "db3", "D8": "db4", "Coif5": "coif5", "Sym5": "sym5"}
@@ -137,3 +138,50 @@ def filter_hash(names) -> str:
         digest.update(fam.name.encode())
         digest.update(fam.dec_lo.tobytes())
     return digest.hexdigest()
+
+
+#: Grid size at which the published filters' defect was recorded.
+PUBLISHED_N = 64
+
+
+def measured_defect(name, n=PUBLISHED_N):
+    """max|W Wᵀ − I| of the n × n full-depth basis matrix, measured now."""
+    import numpy as np
+
+    from wavetensor._transforms import basis_matrix
+
+    W = basis_matrix(name, n)
+    return float(np.abs(W @ W.T - np.eye(n)).max())
+
+
+def family_table(names=(), n=PUBLISHED_N):
+    """One dict per family: name, aliases, filter length, vanishing moments, measured and
+    published orthonormality defects (what ``wavetensor families`` prints).
+
+    Parameters
+    ----------
+    names : sequence of str
+        Families or aliases to describe (default: every supported family).
+    n : int
+        Grid size at which the defect max|W W^T - I| is measured now.
+
+    Returns
+    -------
+    list of dict
+    """
+    if names:
+        selected = list(dict.fromkeys(canonical(name) for name in names))
+    else:
+        selected = families()
+    out = []
+    for name in selected:
+        fam = get_family(name)
+        out.append({
+            "name": fam.name,
+            "aliases": list(fam.aliases),
+            "filter_length": fam.filter_length,
+            "vanishing_moments": fam.vanishing_moments,
+            "defect": measured_defect(fam.name, n),
+            "published_defect": fam.published_defect,
+        })
+    return out

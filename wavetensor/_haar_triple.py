@@ -24,7 +24,7 @@ coarser approximation on the node: case 3 with L the coarser function), ``diag(L
 case 2.  M has O(N + |supp L| log N) nonzeros, each row O(log N) (plus the descendants of that
 coefficient that the lighting keeps), so the per-vertex bilinear form V_p^T M T_p costs
 O(nnz(V_p) log N): the sublinear evaluation of Ng et al., vectorised over all vertices by the
-bilinear kernel of :mod:`wavetensor._relight`.
+bilinear kernel of :mod:`wavetensor.relight._relighter`.
 
 Every value here is taken from the sampled 1-D Haar prototypes of :mod:`wavetensor._blocks`, so
 the sign conventions are those of the transform itself; :meth:`HaarTriple.coo` lists the whole
@@ -38,7 +38,7 @@ import scipy.sparse as sp
 from wavetensor._blocks import PHI, PSI, blocks_2d_nonstandard, prototype
 from wavetensor._validation import check_grid, check_layout, check_levels
 
-__all__ = ["HaarTriple", "haar_triple_product"]
+__all__ = ["HaarTriple"]
 
 
 class HaarTriple:
@@ -223,19 +223,3 @@ class HaarTriple:
             M.eliminate_zeros()
             mats.append(M)
         return mats[0] if scalar else mats
-
-
-def haar_triple_product(V, T, L, shape, levels=None):
-    """B_p = sum_ijk C_ijk V[p, i] T[p, j] L_k for Haar coefficient rows V, T (dense or
-    sparse (P, N)) and lighting coefficients L ((N,) or (N, C)), by Ng et al.'s closed form.
-
-    Returns (P,) or (P, C).  A convenience wrapper; :class:`wavetensor._relight.WaveletRelighter`
-    with ``method="haar"`` is the vectorised relighting path.
-    """
-    from wavetensor._relight import bilinear_channels, stack_channels
-
-    ht = HaarTriple(shape, levels)
-    L2, scalar = ht._check_lighting(L)
-    M = stack_channels(*ht.matrix_entries(L2), ht.N)
-    out = bilinear_channels(sp.csr_array(V), sp.csr_array(T), M)
-    return out[:, 0] if scalar else out

@@ -6,7 +6,8 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from wavetensor import _binding_ext, _cache
+from wavetensor._ext import _binding_ext
+from wavetensor import _cache
 from wavetensor._config import MemoryBudgetError, get_memory_budget
 from wavetensor._engine import DEFAULT_TOL, BranchTable, build_combos, scale_bound
 from wavetensor._families import canonical
@@ -457,7 +458,7 @@ def _check_families(families):
 
 
 def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="discrete",
-                   tol=DEFAULT_TOL, cache=True, cache_dir=None, lazy=False):
+                   tol=DEFAULT_TOL, cache=True, cache_dir=None, lazy=False, progress=None):
     """Binding coefficients C_{ijk} for a mix of orthogonal wavelet families.
 
     Parameters
@@ -488,6 +489,13 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
         blocks then compute only the branches they touch (``T.stats`` reports
         ``branches`` computed of ``branches_registered``).  Lazy tensors bypass
         the cache.
+    progress : callable, optional
+        ``progress(done, total)`` is called as branches are computed (for a progress bar).
+
+    Returns
+    -------
+    BindingTensor
+        The tensor in factored form; ``T.cache_info`` says whether it was a cache hit.
 
     Examples
     --------
@@ -516,7 +524,8 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
         info = {"status": "lazy", "path": None, "location": None, "computed": 0, "problems": []}
     else:
         table, combos, starts, info = _cache.build_table(fams, grid, n, levels, layout, mode, tol,
-                                                         cache=cache, cache_dir=cache_dir)
+                                                         cache=cache, cache_dir=cache_dir,
+                                                         progress=progress)
     T = BindingTensor(fams, grid, layout, levels, mode, tol, table, combos, starts)
     T.cache_info = info
     return T

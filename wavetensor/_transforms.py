@@ -11,7 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from wavetensor import _transform_ext
+from wavetensor._ext import _transform_ext
 
 from wavetensor._families import canonical, get_family
 from wavetensor._interval import check_boundary, interval_steps

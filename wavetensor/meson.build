@@ -1,26 +1,27 @@
-inc = include_directories('../csrc')
-cython_args = ['-X', 'language_level=3', '-X', 'boundscheck=False', '-X', 'wraparound=False']
+# The core (flat, as in PyWavelets), then the bindings, the application and the command line.
+# tests/test_layout.py checks that every module in the tree is listed here.
+py.install_sources(
+  ['__init__.py', '__main__.py', '_version.py', 'py.typed', '_atomic.py', '_config.py',
+   '_validation.py', '_families.py', '_filter_data.py', '_transforms.py', '_interval.py',
+   '_connection.py', '_blocks.py', '_engine.py', '_tensor.py', '_cache.py', '_quadrature.py',
+   '_haar_triple.py', '_slice_plot.py'],
+  subdir: 'wavetensor')
 
-foreach ext : ['_status', '_transform_ext', '_binding_ext', '_relight_ext']
-  py.extension_module(ext, ext + '.pyx',
-    include_directories: inc,
-    link_with: wtcore,
-    dependencies: [m_dep, omp_dep],
-    cython_args: cython_args,
-    install: true,
-    subdir: 'wavetensor')
-endforeach
+subdir('_ext')
 
 py.install_sources(
-  ['__init__.py', '__main__.py', '_version.py', '_families.py', '_filter_data.py',
-   '_validation.py', '_transforms.py', '_cli.py', '_cmd_families.py',
-   '_connection.py', '_blocks.py', '_engine.py', '_tensor.py', '_quadrature.py', '_config.py',
-   '_envmap.py', '_scene.py', '_visibility.py', '_brdf.py', '_relight_pixel.py', '_metrics.py',
-   '_render.py', '_relight.py', '_adaptive.py', '_interval.py',
-   '_cache.py', '_cmd_build.py', '_cmd_cache.py', '_cmd_slice.py', '_slice_plot.py',
-   '_haar_triple.py', '_relight_app.py', '_cmd_relight.py', '_cmd_demo.py', '_cmd_bench.py',
-   '_ckernels.pxd', '_status.pxd'],
-  subdir: 'wavetensor')
+  ['relight/__init__.py', 'relight/_adaptive.py', 'relight/_brdf.py', 'relight/_envmap.py',
+   'relight/_inputs.py', 'relight/_metrics.py', 'relight/_outputs.py', 'relight/_pixel.py',
+   'relight/_precompute.py', 'relight/_relighter.py', 'relight/_render.py',
+   'relight/_run_bench.py', 'relight/_run_demo.py', 'relight/_run_relight.py',
+   'relight/_scene.py', 'relight/_visibility.py'],
+  subdir: 'wavetensor/relight')
+
+py.install_sources(
+  ['cli/__init__.py', 'cli/_common.py', 'cli/_scene_args.py', 'cli/_families.py',
+   'cli/_build.py', 'cli/_cache.py', 'cli/_slice.py', 'cli/_relight.py', 'cli/_demo.py',
+   'cli/_bench.py'],
+  subdir: 'wavetensor/cli')
 
 # The shipped read-only tensor database (SPEC §5), installed as wavetensor/tensors.
 install_subdir('../tensors', install_dir: py.get_install_dir() / 'wavetensor')

@@ -7,8 +7,8 @@ cimport cython
 import numpy as np
 from libc.stdint cimport int32_t, int64_t, uint64_t
 from libc.string cimport memcpy
-from wavetensor cimport _ckernels as ck
-from wavetensor._status cimport check_status
+from wavetensor._ext cimport _ckernels as ck
+from wavetensor._ext._status cimport check_status
 
 
 @cython.boundscheck(False)

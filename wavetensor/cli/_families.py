@@ -2,14 +2,11 @@
 from __future__ import annotations
 
 
-import numpy as np
-
-from wavetensor._cli import CommandError, add_json_flag, power_of_two, print_json
-from wavetensor._families import canonical, families, get_family
-from wavetensor._transforms import basis_matrix
+from wavetensor._families import PUBLISHED_N, family_table
+from wavetensor.cli._common import CommandError, add_json_flag, power_of_two, print_json
 
 NAME = "families"
-DEFAULT_N = 64
+DEFAULT_N = PUBLISHED_N
 MAX_N = 2048
 
 
@@ -30,42 +27,16 @@ def register(subparsers):
     return parser
 
 
-def measured_defect(name, n=DEFAULT_N):
-    """max|W Wᵀ − I| of the n × n full-depth basis matrix, measured now."""
-    W = basis_matrix(name, n)
-    return float(np.abs(W @ W.T - np.eye(n)).max())
-
-
-def rows(names=(), n=DEFAULT_N):
-    """One dict per family: the data that ``wavetensor families`` prints."""
-    if names:
-        try:
-            selected = list(dict.fromkeys(canonical(name) for name in names))
-        except (ValueError, TypeError) as exc:
-            raise CommandError(str(exc)) from None
-    else:
-        selected = families()
-    out = []
-    for name in selected:
-        fam = get_family(name)
-        out.append({
-            "name": fam.name,
-            "aliases": list(fam.aliases),
-            "filter_length": fam.filter_length,
-            "vanishing_moments": fam.vanishing_moments,
-            "defect": measured_defect(fam.name, n),
-            "published_defect": fam.published_defect,
-        })
-    return out
-
-
 def run(args):
-    table = rows(args.names, args.n)
+    try:
+        table = family_table(args.names, args.n)
+    except (ValueError, TypeError) as exc:
+        raise CommandError(str(exc)) from None
     if args.json:
-        print_json({"n": args.n, "published_n": DEFAULT_N, "families": table})
+        print_json({"n": args.n, "published_n": PUBLISHED_N, "families": table})
         return 0
     header = ("family", "aliases", "length", "vanishing", f"defect (n={args.n})",
-              f"published (n={DEFAULT_N})")
+              f"published (n={PUBLISHED_N})")
     body = [(r["name"], ",".join(r["aliases"]) or "-", str(r["filter_length"]),
              str(r["vanishing_moments"]), f"{r['defect']:.1e}", f"{r['published_defect']:.1e}")
             for r in table]

@@ -7,8 +7,8 @@ the dtype and release the GIL around the C call.
 cimport cython
 from libc.math cimport round, sqrt
 from libc.stdint cimport int64_t
-from wavetensor cimport _ckernels as ck
-from wavetensor._status cimport check_status
+from wavetensor._ext cimport _ckernels as ck
+from wavetensor._ext._status cimport check_status
 
 ctypedef fused real:
     float

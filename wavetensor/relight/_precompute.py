@@ -10,7 +10,7 @@ Pipeline (SPEC §6):
    reconstructed in the pixel domain, which equals the wavelet sum exactly) and the
    reduced-resolution factors of the pixel-domain comparator.  Full pixel-domain arrays are
    never all held unless asked (``keep_pixels``).
-2. :class:`WaveletRelighter` (``wavetensor._relight``) evaluates B_p per frame through the
+2. :class:`WaveletRelighter` (``wavetensor.relight._relighter``) evaluates B_p per frame through the
    binding tensor (``"tensor"``), the factored contraction (``"basis"``) or Ng et al.'s Haar
    closed form (``"haar"``).
 3. :class:`Imager` renders per-vertex radiance from the scene's camera by ray casting (the hits
@@ -30,7 +30,7 @@ import scipy.sparse as sp
 
 from wavetensor._families import canonical
 from wavetensor._interval import check_boundary
-from wavetensor._relight import truncate_global, truncate_rows
+from wavetensor.relight._relighter import truncate_global, truncate_rows
 from wavetensor._transforms import forward, inverse
 
 __all__ = ["basis_spec", "basis_key", "Precomputed", "precompute", "Imager", "rotate_envmap",
@@ -90,8 +90,8 @@ def transport_importance(scene, n, brdf, families, sample=512):
     """Per-coefficient importance of the lighting for this scene: the RMS over a strided sample
     of vertices of the coefficients of V_p T_p in each basis (the weight of L_k in
     B_p = sum_k (V_p T_p)_k L_k when V and T are exact)."""
-    from wavetensor._brdf import transport
-    from wavetensor._visibility import visibility
+    from wavetensor.relight._brdf import transport
+    from wavetensor.relight._visibility import visibility
     P = scene.n_vertices
     idx = np.unique(np.linspace(0, P - 1, min(P, sample)).astype(np.int64))
     V = visibility(scene, n, vertices=idx, progress=False).astype(np.float64)
@@ -168,17 +168,17 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
         same key.
     keep_pixels : sequence of int
         Resolution factors k whose pixel-domain factors are kept (0: full resolution,
-        k: downsampled to n / 2**k, see :func:`wavetensor._relight_pixel.downsample`).
+        k: downsampled to n / 2**k, see :func:`wavetensor.relight._pixel.downsample`).
     chunk : int
         Vertices per chunk.
     progress : bool
         tqdm progress bar on stderr.
     epsilon : float, optional
-        Ray offset (see :func:`wavetensor._visibility.visibility`).
+        Ray offset (see :func:`wavetensor.relight._visibility.visibility`).
     """
-    from wavetensor._brdf import transport
-    from wavetensor._relight_pixel import downsample
-    from wavetensor._visibility import DEFAULT_EPSILON, visibility
+    from wavetensor.relight._brdf import transport
+    from wavetensor.relight._pixel import downsample
+    from wavetensor.relight._visibility import DEFAULT_EPSILON, visibility
 
     lights = dict(lights or {})
     N = 6 * n * n
@@ -255,12 +255,12 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
 class Imager:
     """Ray-cast the scene's camera once; :meth:`__call__` turns per-vertex radiance into an
     image by barycentric interpolation (float64, no quantisation; as
-    :func:`wavetensor._render.render_raycast`, which it caches)."""
+    :func:`wavetensor.relight._render.render_raycast`, which it caches)."""
 
     def __init__(self, scene, image_size=None):
         import trimesh
 
-        from wavetensor._visibility import make_intersector
+        from wavetensor.relight._visibility import make_intersector
 
         cam = scene.camera
         if image_size is not None:
@@ -297,7 +297,7 @@ def image_record(img, truth_img, mask, est=None, truth=None):
     """Metrics of one rendered image against the ground-truth image (relative L2 and PSNR over
     the object's pixels, SSIM over the whole image) and, given per-vertex values, the relative
     L2 over vertices."""
-    from wavetensor._metrics import image_metrics, relative_l2
+    from wavetensor.relight._metrics import image_metrics, relative_l2
     m = image_metrics(img, truth_img, mask=mask)
     rec = {"relative_l2": m["relative_l2"], "psnr": m["psnr"], "ssim": m["ssim"],
            "rmse": m["rmse"]}
@@ -309,7 +309,7 @@ def image_record(img, truth_img, mask, est=None, truth=None):
 def rotate_envmap(L, degrees):
     """The environment map turned by ``degrees`` about the +Y (up) axis (bilinear
     resampling): the lighting of the extra frames whose times are measured."""
-    from wavetensor._envmap import cube_directions, sample_cube
+    from wavetensor.relight._envmap import cube_directions, sample_cube
     if degrees == 0:
         return np.asarray(L, dtype=np.float64)
     n = L.shape[1]
@@ -530,7 +530,7 @@ def evaluate_pixel(V, T, k, rotations, frames, imager, truth_img, truth):
     """The pixel-domain sum on factors at n / 2**k (k = 0: the ground truth itself)."""
     import statistics
 
-    from wavetensor._relight_pixel import downsample, ground_truth
+    from wavetensor.relight._pixel import downsample, ground_truth
 
     def frame(L):
         Lk = L if k == 0 else downsample(L, k, "density", channels_last=True)

@@ -8,7 +8,7 @@ frame; medians reported):
 * Haar triple product (Ng et al. 2004: all factors Haar, closed form);
 * D6 triple product (D6 lighting and transport, Haar visibility) through the binding tensor,
   and the same numbers through the factored contraction (tensor-free, see
-  :mod:`wavetensor._relight`);
+  :mod:`wavetensor.relight._relighter`);
 * D6 on the interval per cube face (boundary-adapted, no wrap; factored contraction);
 * mixed bases (Haar visibility, D6 transport, Coif5 lighting; factored contraction).
 
@@ -27,50 +27,15 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from wavetensor._cli import CommandError, add_json_flag, print_json
-from wavetensor._cmd_relight import (add_scene_arguments, budget_list, load_scene_arg,
-                                     make_brdf_arg, positive_int, write_json)
+from wavetensor.relight._inputs import resolve_brdf, resolve_scene
+from wavetensor.relight._outputs import write_json
 
-NAME = "bench"
+__all__ = ["bench", "retruncate"]
+
 MAPS = ("sky", "sun")
 TENSOR_MAX_BUDGET = 128          # the tensor route is timed up to this lighting budget
-
-
-def register(subparsers):
-    parser = subparsers.add_parser(
-        NAME, help="speed versus accuracy of the relighting methods (JSON + chart)",
-        description="Time every relighting method (pixel domain at n, n/2, n/4; Haar triple "
-                    "product of Ng et al.; D6 triple product through the binding tensor and "
-                    "through the factored contraction; mixed bases) at several budgets on the "
-                    "smooth and the sharp map, and chart relative L2 image error against time "
-                    "per relit frame and against numbers stored per vertex, with the Pareto "
-                    "fronts.  Writes relight.json and speed_accuracy.png.",
-        epilog="example: wavetensor bench --out bench/ (benchmarks/bench_relight.py writes "
-               "benchmarks/results/relight.json and docs/figures/speed_accuracy.png)")
-    add_scene_arguments(parser)
-    parser.add_argument("--budgets", type=budget_list, default=[32, 64, 128, 256],
-                        metavar="K,K,...",
-                        help="budgets, the same for V and T (per vertex) and L (default "
-                             "32,64,128,256)")
-    parser.add_argument("--maps", default="sky,sun", metavar="MAP,MAP",
-                        help="built-in maps (default sky,sun)")
-    parser.add_argument("--frames", type=positive_int, default=5, metavar="F",
-                        help="frames timed per configuration (default %(default)s)")
-    parser.add_argument("--tensor-frames", type=positive_int, default=3, metavar="F",
-                        help="frames for the (slow) binding-tensor route (default %(default)s)")
-    parser.add_argument("--tensor-max-budget", type=positive_int, default=TENSOR_MAX_BUDGET,
-                        metavar="K", help="largest budget timed through the binding tensor "
-                                          "(default %(default)s)")
-    parser.add_argument("--out", "-o", default="wavetensor-bench", metavar="DIR",
-                        help="output folder for relight.json and speed_accuracy.png (default "
-                             "%(default)s)")
-    parser.add_argument("--json-path", default=None, metavar="PATH",
-                        help="where to write the JSON (default DIR/relight.json)")
-    parser.add_argument("--figure", default=None, metavar="PNG",
-                        help="where to write the chart (default DIR/speed_accuracy.png)")
-    add_json_flag(parser)
-    parser.set_defaults(func=run)
-    return parser
+#: Vertices per precomputation chunk.
+CHUNK = 1024
 
 
 def retruncate(X, budget):
@@ -99,58 +64,91 @@ def retruncate(X, budget):
     return out
 
 
-def run(args):
-    out = run_bench(args)
-    if args.json:
-        print_json(out)
-    else:
-        _print(out)
-    return 0
+def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5,
+          tensor_frames=3, tensor_max_budget=TENSOR_MAX_BUDGET, brdf="glossy", exponent=32.0,
+          size=64, up="y", image_size=None, out="wavetensor-bench", json_path=None,
+          figure=None, progress=True):
+    """Speed versus accuracy of every relighting method; returns the ``relight.json`` document.
 
+    Parameters
+    ----------
+    scene : Scene or str
+        The scene (default the built-in torus knot at resolution ``size``).
+    n : int
+        Cube-map face side (at least 8: the benchmark also runs n/4).
+    budgets : sequence of int
+        Budgets, the same for V and T (per vertex) and L.
+    maps : sequence of str or str
+        Built-in maps (``sky``, ``sun``), or one comma-separated string.
+    frames : int
+        Frames timed per configuration (medians reported).
+    tensor_frames : int
+        Frames for the binding-tensor route.
+    tensor_max_budget : int
+        Largest budget timed through the binding tensor.
+    brdf : str or BRDF
+        ``lambert``, ``glossy`` or ``blinn`` (lobe ``exponent``), or a BRDF object.
+    exponent : float
+        Glossy lobe exponent.
+    size : int
+        Resolution of the built-in ``knot`` scene.
+    up : {"y", "z", "x"}
+        Up axis of a mesh file.
+    image_size : tuple of int, optional
+        Size of the rendered views (default 480x360).
+    out : str
+        Output folder for ``relight.json`` and ``speed_accuracy.png``.
+    json_path, figure : str, optional
+        Where to write the JSON and the chart instead.
+    progress : bool
+        Progress bars on stderr.
 
-def run_bench(args):
-    """The benchmark; returns the JSON document (also written to disk)."""
-    from wavetensor._envmap import load_envmap
-    from wavetensor._relight import WaveletRelighter
-    from wavetensor._relight_app import (Imager, basis_spec, evaluate_pixel, evaluate_wavelet,
+    Returns
+    -------
+    dict
+        Settings, precompute timing, one record per (map, method, budget), the Pareto fronts
+        and the D6-versus-Haar comparison; ``doc["json"]`` is the path written.
+    """
+    from wavetensor.relight._envmap import load_envmap
+    from wavetensor.relight._relighter import WaveletRelighter
+    from wavetensor.relight._precompute import (Imager, basis_spec, evaluate_pixel, evaluate_wavelet,
                                          precompute, rotate_envmap, speed_accuracy_chart)
 
     t_start = time.perf_counter()
-    progress = not args.no_progress
-    if None in args.budgets:
-        raise CommandError("--budgets: give numbers, not 'all'")
-    budgets = sorted(set(args.budgets))
-    maps = [m.strip() for m in str(args.maps).split(",") if m.strip()]
+    if None in budgets:
+        raise ValueError("budgets: give numbers, not 'all'")
+    budgets = sorted(set(budgets))
+    maps = [m.strip() for m in maps.split(",") if m.strip()] if isinstance(maps, str) \
+        else list(maps)
     bad = [m for m in maps if m not in MAPS]
     if bad or not maps:
-        raise CommandError(f"--maps {args.maps!r}: choose from {', '.join(MAPS)}")
-    n = args.n
+        raise ValueError(f"maps {maps!r}: choose from {', '.join(MAPS)}")
     if n < 8:
-        raise CommandError(f"--n {n}: the benchmark needs n >= 8 (it also runs n/4)")
+        raise ValueError(f"n {n}: the benchmark needs n >= 8 (it also runs n/4)")
     N = 6 * n * n
     if max(budgets) > N:
-        raise CommandError(f"--budgets {max(budgets)} exceeds the {N} coefficients of a "
+        raise ValueError(f"budgets {max(budgets)} exceeds the {N} coefficients of a "
                            f"6x{n}x{n} cube map")
-    os.makedirs(args.out, exist_ok=True)
-    json_path = args.json_path or os.path.join(args.out, "relight.json")
-    fig_path = args.figure or os.path.join(args.out, "speed_accuracy.png")
+    os.makedirs(out, exist_ok=True)
+    json_path = json_path or os.path.join(out, "relight.json")
+    fig_path = figure or os.path.join(out, "speed_accuracy.png")
     for p in (json_path, fig_path):
         d = os.path.dirname(os.path.abspath(p))
         os.makedirs(d, exist_ok=True)
 
-    scene = load_scene_arg(args)
-    brdf = make_brdf_arg(args)
+    scene = resolve_scene(scene, size, up)
+    brdf = resolve_brdf(brdf, exponent)
     lights = {m: load_envmap(m, n) for m in maps}
     bmax = max(budgets)
     pre = precompute(scene, n, brdf, ("haar",), ("haar", "db3", "db3:interval"), bmax, bmax,
                      lights=lights,
-                     keep_pixels=(0, 1, 2), chunk=args.chunk, progress=progress)
+                     keep_pixels=(0, 1, 2), chunk=CHUNK, progress=progress)
     t_pre = time.perf_counter() - t_start
-    imager = Imager(scene, args.image_size)
+    imager = Imager(scene, image_size)
     shape = (6, n, n)
-    frames = args.frames
+    frames = frames
     rot = {m: [rotate_envmap(lights[m], 20.0 * f) for f in range(max(frames,
-                                                                     args.tensor_frames))]
+                                                                     tensor_frames))]
            for m in maps}
     truth_img = {m: imager(pre.truth[m]) for m in maps}
     Vb = {b: retruncate(pre.Vc["haar"], b) for b in budgets}
@@ -161,8 +159,8 @@ def run_bench(args):
         ("haar", "haar", "Haar triple product (Ng et al. 2004)", ("haar", "haar", "haar"),
          "haar", "haar", budgets, frames),
         ("d6_tensor", "d6", "D6 triple product, binding tensor", ("haar", "db3", "db3"),
-         "db3", "tensor", [b for b in budgets if b <= args.tensor_max_budget],
-         args.tensor_frames),
+         "db3", "tensor", [b for b in budgets if b <= tensor_max_budget],
+         tensor_frames),
         ("d6_basis", "d6_basis", "D6 triple product, factored contraction",
          ("haar", "db3", "db3"), "db3", "basis", budgets, frames),
         ("d6_interval", "d6_interval", "D6 on the interval per face, factored contraction",
@@ -208,8 +206,8 @@ def run_bench(args):
     doc = {
         "settings": {"scene": scene.name, "vertices": scene.n_vertices, "n": n,
                      "brdf": repr(brdf), "budgets": budgets, "maps": maps, "frames": frames,
-                     "tensor_frames": args.tensor_frames,
-                     "tensor_max_budget": args.tensor_max_budget,
+                     "tensor_frames": tensor_frames,
+                     "tensor_max_budget": tensor_max_budget,
                      "image_size": [imager.width, imager.height],
                      "threads": _threads_used(),
                      "machine": {"platform": platform.platform(),
@@ -227,7 +225,7 @@ def run_bench(args):
 
 
 def _threads_used():
-    from wavetensor._relight import _threads
+    from wavetensor.relight._relighter import _threads
     return _threads()
 
 
@@ -276,23 +274,3 @@ def _d6_vs_haar(records, maps, budgets):
     return out
 
 
-def _print(doc):
-    st = doc["settings"]
-    print(f"{st['scene']}: {st['vertices']} vertices, n = {st['n']}, {st['brdf']}, "
-          f"{st['threads']} thread(s); precompute {doc['precompute']['seconds']:.0f} s")
-    print(f"{'map':<5}{'method':<13}{'budget':>7}{'rel. L2':>10}{'s/frame':>10}"
-          f"{'stored/vtx':>11}{'nnz(M)':>10}")
-    for r in doc["records"]:
-        b = r["point"]
-        print(f"{r['map']:<5}{r['method']:<13}{b:>7}{r['relative_l2']:10.4g}"
-              f"{r['time_per_frame_s']:10.4f}{r['stored_per_vertex']:11.0f}"
-              f"{r.get('nnz_M', 0):>10}")
-    c = doc["d6_vs_haar"]
-    print(f"\n{c['question']} factored: {'yes' if c['within_3x_basis'] else 'no'} (ratio "
-          f"{c['ratio_range_basis'][0]:.1f}-{c['ratio_range_basis'][1]:.1f}x); tensor: "
-          f"{'yes' if c['within_3x_tensor'] else 'no'}"
-          + (f" ({c['ratio_range_tensor'][0]:.1f}-{c['ratio_range_tensor'][1]:.1f}x)"
-             if c["ratio_range_tensor"] else "")
-          + (f"; interval (factored): {c['ratio_range_interval'][0]:.1f}-"
-             f"{c['ratio_range_interval'][1]:.1f}x" if c["ratio_range_interval"] else ""))
-    print(f"wrote {doc['json']} and {doc['figure']} (wall {doc['wall_s']:.0f} s)")

@@ -1,7 +1,7 @@
 """Pixel-domain relighting: the ground truth and reduced-resolution approximations.
 
 Ground truth, per vertex p and colour channel c (cube-map directions x, see
-:mod:`wavetensor._envmap`)::
+:mod:`wavetensor.relight._envmap`)::
 
     B[p, c] = sum_x V[p, x] T[p, x] L[x, c]
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wavetensor._envmap import cube_solid_angles
+from wavetensor.relight._envmap import cube_solid_angles
 from wavetensor._validation import log2_exact
 
 __all__ = ["ground_truth", "downsample", "reduced_resolution"]

@@ -1,7 +1,7 @@
 """Per-vertex binary visibility over the cube-map directions, by ray casting.
 
 ``V[p, f, r, c] = 1`` when the ray from vertex p (offset along its normal by a small epsilon)
-in the direction of cube-map pixel (f, r, c) (see :mod:`wavetensor._envmap`) escapes the
+in the direction of cube-map pixel (f, r, c) (see :mod:`wavetensor.relight._envmap`) escapes the
 scene, else 0.  Rays are cast with Embree through trimesh
 (``trimesh.ray.ray_pyembree.RayMeshIntersector``, embreex); without embreex trimesh's pure
 Python/numpy intersector is used, with a warning (it is orders of magnitude slower).
@@ -12,7 +12,7 @@ import warnings
 
 import numpy as np
 
-from wavetensor._envmap import cube_directions
+from wavetensor.relight._envmap import cube_directions
 
 __all__ = ["visibility", "make_intersector", "SlowRayCastingWarning", "DEFAULT_EPSILON"]
 

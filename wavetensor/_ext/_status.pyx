@@ -1,5 +1,5 @@
 """The one place where C status codes become Python exceptions."""
-from wavetensor._ckernels cimport (
+from wavetensor._ext._ckernels cimport (
     WT_OK, WT_ERR_NOMEM, WT_ERR_SIZE, WT_ERR_LEVELS, WT_ERR_FILTER, WT_ERR_LAYOUT,
     WT_ERR_BLOCK, WT_ERR_OVERFLOW, WT_ERR_ORDER, WT_ERR_STENCIL, WT_ERR_BUDGET)
 

@@ -27,8 +27,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from wavetensor._families import canonical
-from wavetensor._relight import WaveletRelighter, truncate_global, truncate_rows
-from wavetensor._relight_pixel import downsample, ground_truth
+from wavetensor.relight._relighter import WaveletRelighter, truncate_global, truncate_rows
+from wavetensor.relight._pixel import downsample, ground_truth
 from wavetensor._transforms import forward, inverse
 from wavetensor._validation import log2_exact
 
@@ -147,10 +147,10 @@ def choose_model(scene, envmap, target_error, brdf="lambert", reference_n=32, re
 
     Parameters
     ----------
-    scene : wavetensor._scene.Scene
+    scene : wavetensor.relight._scene.Scene
     envmap : callable or str
         ``envmap(n) -> (6, n, n, 3)`` radiance cube map, or a name for
-        :func:`wavetensor._envmap.load_envmap` (``"sky"``, ``"sun"``, a file).
+        :func:`wavetensor.relight._envmap.load_envmap` (``"sky"``, ``"sun"``, a file).
     target_error : float
         Target relative L2 error of the relit vertex radiance against the pixel-domain
         ground truth at ``reference_n``.
@@ -168,9 +168,9 @@ def choose_model(scene, envmap, target_error, brdf="lambert", reference_n=32, re
     """
     from tqdm.auto import tqdm
 
-    from wavetensor._brdf import transport
-    from wavetensor._envmap import load_envmap
-    from wavetensor._visibility import visibility
+    from wavetensor.relight._brdf import transport
+    from wavetensor.relight._envmap import load_envmap
+    from wavetensor.relight._visibility import visibility
 
     if not (isinstance(target_error, (int, float)) and 0 < target_error < 1):
         raise ValueError(f"target_error = {target_error!r} must be a relative error in (0, 1)")
@@ -286,9 +286,9 @@ def precompute_models(models, scene, envmap, brdf="lambert", reference_n=32, chu
     import scipy.sparse as sp
     from tqdm.auto import tqdm
 
-    from wavetensor._brdf import transport
-    from wavetensor._envmap import load_envmap
-    from wavetensor._visibility import visibility
+    from wavetensor.relight._brdf import transport
+    from wavetensor.relight._envmap import load_envmap
+    from wavetensor.relight._visibility import visibility
 
     light = envmap if callable(envmap) else (lambda n: load_envmap(envmap, n))
     Jref = log2_exact(reference_n, "reference_n")
@@ -323,7 +323,7 @@ def evaluate_model(model, scene, envmap, brdf="lambert", reference_n=32, frames=
     given.  Returns (model, ground_truth, estimate); the model's fields are filled in.
     """
     import wavetensor as wt
-    from wavetensor._envmap import load_envmap
+    from wavetensor.relight._envmap import load_envmap
 
     light = envmap if callable(envmap) else (lambda n: load_envmap(envmap, n))
     if reference is None or coefficients is None:

@@ -14,7 +14,7 @@ Evaluation per frame (all colour channels together):
 1. the contraction ``M_c = sum_k C_ijk L[k, c]``, one sparse N x N matrix per channel, stored as
    one CSR pattern with C values per entry (:class:`ChannelMatrix`);
 2. ``B[p, c] = V_p^T M_c T_p`` for every vertex, by the bilinear kernel of
-   :mod:`wavetensor._relight_ext`: T_p is scattered into a work vector and the rows of M picked
+   :mod:`wavetensor._ext._relight_ext`: T_p is scattered into a work vector and the rows of M picked
    by V_p's nonzeros are scanned once for all channels, so the cost is
    ``sum_{i in V_p} nnz(M[i, :])`` per vertex (OpenMP over vertices; ``WAVETENSOR_THREADS``
    sets the thread count).
@@ -293,7 +293,7 @@ def bilinear_channels(Vc, Tc, M, orientation="auto", info=None, counts=None):
         V, T = T, V
     out = np.empty((P, M.channels))
     try:
-        from wavetensor import _relight_ext
+        from wavetensor._ext import _relight_ext
     except ImportError:  # pragma: no cover - the extension is part of the build
         scanned = _bilinear_scipy(V, T, M, out)
     else:
@@ -323,8 +323,8 @@ class WaveletRelighter:
     Parameters
     ----------
     V, T : (P, 6, n, n) arrays
-        Pixel-domain visibility and transport (see :mod:`wavetensor._visibility` and
-        :mod:`wavetensor._brdf`).
+        Pixel-domain visibility and transport (see :mod:`wavetensor.relight._visibility` and
+        :mod:`wavetensor.relight._brdf`).
     families : (str, str, str)
         Bases of (V, T, L); aliases allowed (``"D6"``).
     v_budget, t_budget : int or None
@@ -416,8 +416,8 @@ class WaveletRelighter:
                    progress=True, chunk=2048, boundary="periodic", **visibility_kw):
         """Ray-cast V and evaluate T for every vertex of ``scene`` in chunks of vertices,
         keeping only the truncated coefficients (the pixel-domain arrays are never all held)."""
-        from wavetensor._brdf import transport
-        from wavetensor._visibility import visibility
+        from wavetensor.relight._brdf import transport
+        from wavetensor.relight._visibility import visibility
 
         self = cls.__new__(cls)
         self._setup((6, n, n), families, levels, layout, tensor, boundary)
@@ -684,3 +684,19 @@ class WaveletRelighter:
             return bilinear_channels(self._rows64("V"), self._rows64("T"),
                                      stack_csr([M]))[:, 0]
         return bilinear_channels(self._rows64("V"), self._rows64("T"), M)
+
+
+def haar_triple_product(V, T, L, shape, levels=None):
+    """B_p = sum_ijk C_ijk V[p, i] T[p, j] L_k for Haar coefficient rows V, T (dense or
+    sparse (P, N)) and lighting coefficients L ((N,) or (N, C)), by Ng et al.'s closed form.
+
+    Returns (P,) or (P, C).  A convenience wrapper; :class:`WaveletRelighter`
+    with ``method="haar"`` is the vectorised relighting path.
+    """
+    from wavetensor._haar_triple import HaarTriple
+
+    ht = HaarTriple(shape, levels)
+    L2, scalar = ht._check_lighting(L)
+    M = stack_channels(*ht.matrix_entries(L2), ht.N)
+    out = bilinear_channels(sp.csr_array(V), sp.csr_array(T), M)
+    return out[:, 0] if scalar else out

@@ -17,11 +17,12 @@ import os
 import sys
 import time
 
-from wavetensor._cli import CommandError, add_json_flag, print_json
-from wavetensor._cmd_relight import (add_scene_arguments, budget_list, load_scene_arg,
-                                     make_brdf_arg, positive_int, write_json, write_view)
+from wavetensor.relight._inputs import resolve_brdf, resolve_scene
+from wavetensor.relight._outputs import write_json, write_view
 
-NAME = "demo"
+
+__all__ = ["demo"]
+
 MIXED = ("haar", "coif5", "sym5")
 LABELS = {"haar": "Haar", "db3": "D6", "db3:interval": "D6 interval", "coif5": "Coif5",
           "sym5": "Sym5"}
@@ -31,72 +32,82 @@ CLAIM_BUDGETS = (64, 128)
 RANKINGS = ("magnitude", "transport_weighted")
 
 
-def register(subparsers):
-    parser = subparsers.add_parser(
-        NAME, help="the relighting demo: Haar vs D6 figures, metrics and speed chart",
-        description="Reproduce the relighting comparison of Michiels et al. (Figures 8-10) on "
-                    "built-in defaults: a 12,417-vertex self-shadowing scene, the smooth 'sky' "
-                    "and sharp 'sun' maps on 6x32x32 cube maps; ground truth, Haar (Ng et al. "
-                    "closed form, all factors Haar) and D6 lighting/transport with Haar "
-                    "visibility (periodized faces: binding tensor; interval faces: factored "
-                    "contraction) at 16, 64 and 128 lighting coefficients; "
-                    "lighting in Haar / Coif5 / Sym5 with the rest fixed.  Writes figures, "
-                    "metrics.json and the speed-versus-accuracy chart to --out.",
-        epilog="example: wavetensor demo --out wavetensor-demo/")
-    add_scene_arguments(parser)
-    parser.add_argument("--budgets", type=budget_list, default=[16, 64, 128], metavar="K,K,K",
-                        help="lighting budgets, the columns of the figures (default 16,64,128)")
-    parser.add_argument("--v-budget", type=positive_int, default=128, metavar="K",
-                        help="visibility coefficients kept per vertex (default %(default)s)")
-    parser.add_argument("--t-budget", type=positive_int, default=128, metavar="K",
-                        help="transport coefficients kept per vertex (default %(default)s)")
-    parser.add_argument("--mixed-budget", type=positive_int, default=64, metavar="K",
-                        help="lighting budget of the mixed-bases figure (default %(default)s)")
-    parser.add_argument("--frames", type=positive_int, default=3, metavar="F",
-                        help="frames timed per configuration (the lighting turns 20 degrees "
-                             "per frame; the median is reported; default %(default)s)")
-    parser.add_argument("--out", "-o", default="wavetensor-demo", metavar="DIR",
-                        help="output folder (default %(default)s)")
-    add_json_flag(parser)
-    parser.set_defaults(func=run)
-    return parser
+#: Vertices per precomputation chunk.
+CHUNK = 1024
 
 
-def run(args):
-    from wavetensor._envmap import sky_envmap, sun_envmap
-    from wavetensor._relight import WaveletRelighter
-    from wavetensor._relight_app import (Imager, evaluate_pixel, evaluate_wavelet,
+def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=128,
+         mixed_budget=64, frames=3, brdf="glossy", exponent=32.0, size=64, up="y",
+         image_size=None, out="wavetensor-demo", progress=True):
+    """The paper's relighting comparison (Figures 8-10); returns the ``metrics.json`` document.
+
+    Parameters
+    ----------
+    scene : Scene or str
+        The scene (default the built-in 12,417-vertex torus knot, resolution ``size``).
+    n : int
+        Cube-map face side (at least 8: the reduced-resolution comparators use n/4).
+    budgets : sequence of int
+        Lighting budgets, the columns of the figures.
+    v_budget, t_budget : int
+        Visibility and transport coefficients kept per vertex.
+    mixed_budget : int
+        Lighting budget of the mixed-bases figure.
+    frames : int
+        Frames timed per configuration (the lighting turns 20 degrees per frame; medians).
+    brdf : str or BRDF
+        ``lambert``, ``glossy`` or ``blinn`` (lobe ``exponent``), or a BRDF object.
+    exponent : float
+        Glossy lobe exponent.
+    size : int
+        Resolution of the built-in ``knot`` scene.
+    up : {"y", "z", "x"}
+        Up axis of a mesh file.
+    image_size : tuple of int, optional
+        Size of the rendered views (default 480x360).
+    out : str
+        Output folder: figures, ``metrics.json``, the chart and every panel as EXR and PNG.
+    progress : bool
+        Progress bars on stderr.
+
+    Returns
+    -------
+    dict
+        Settings, timing, per-map and per-method metrics, the claim's test, the speed table
+        and the Pareto fronts; ``summary["metrics"]`` is the path of ``metrics.json``.
+    """
+    from wavetensor.relight._envmap import sky_envmap, sun_envmap
+    from wavetensor.relight._relighter import WaveletRelighter
+    from wavetensor.relight._precompute import (Imager, evaluate_pixel, evaluate_wavelet,
                                          crop_box, image_record, lighting_diagnosis,
                                          lighting_pixels, precompute, rotate_envmap,
                                          speed_accuracy_chart, transport_importance)
-    from wavetensor._render import comparison_figure
+    from wavetensor.relight._render import comparison_figure
 
     t_start = time.perf_counter()
-    progress = not args.no_progress
-    if None in args.budgets:
-        raise CommandError("--budgets: give numbers (the figure columns), not 'all'")
-    budgets = sorted(set(args.budgets))
-    n = args.n
+    if None in budgets:
+        raise ValueError("budgets: give numbers (the figure columns), not 'all'")
+    budgets = sorted(set(budgets))
     if n < 8:
-        raise CommandError(f"--n {n}: the demo needs n >= 8 (the reduced-resolution "
+        raise ValueError(f"n {n}: the demo needs n >= 8 (the reduced-resolution "
                            f"comparators use n/4)")
     N = 6 * n * n
-    for name, b in (("--v-budget", args.v_budget), ("--t-budget", args.t_budget),
-                    ("--mixed-budget", args.mixed_budget)):
+    for name, b in (("v_budget", v_budget), ("t_budget", t_budget),
+                    ("mixed_budget", mixed_budget)):
         if b > N:
-            raise CommandError(f"{name} {b} exceeds the {N} coefficients of a 6x{n}x{n} "
+            raise ValueError(f"{name} {b} exceeds the {N} coefficients of a 6x{n}x{n} "
                                f"cube map")
     if max(budgets) > N:
-        raise CommandError(f"--budgets {max(budgets)} exceeds the {N} coefficients of a "
+        raise ValueError(f"budgets {max(budgets)} exceeds the {N} coefficients of a "
                            f"6x{n}x{n} cube map")
-    scene = load_scene_arg(args)
-    brdf = make_brdf_arg(args)
-    os.makedirs(args.out, exist_ok=True)
-    img_dir = os.path.join(args.out, "images")
+    scene = resolve_scene(scene, size, up)
+    brdf = resolve_brdf(brdf, exponent)
+    os.makedirs(out, exist_ok=True)
+    img_dir = os.path.join(out, "images")
     os.makedirs(img_dir, exist_ok=True)
 
     maps = {"sky": sky_envmap(n), "sun": sun_envmap(n)}
-    rotations = {k: [rotate_envmap(L, 20.0 * f) for f in range(args.frames)]
+    rotations = {k: [rotate_envmap(L, 20.0 * f) for f in range(frames)]
                  for k, L in maps.items()}
     # lighting-only truncations (V, T exact), ranked by magnitude and transport-weighted
     importance = transport_importance(scene, n, brdf, LO_BASES)
@@ -107,27 +118,27 @@ def run(args):
                 for b in budgets:
                     w = importance[fam] if rank == "transport_weighted" else None
                     lo_keys[(mp, fam, rank, b)] = lighting_pixels(L, fam, b, n, weights=w)
-    pre = precompute(scene, n, brdf, ("haar",), LO_BASES, args.v_budget, args.t_budget,
-                     lights=maps, lighting_only=lo_keys, keep_pixels=(1, 2), chunk=args.chunk,
+    pre = precompute(scene, n, brdf, ("haar",), LO_BASES, v_budget, t_budget,
+                     lights=maps, lighting_only=lo_keys, keep_pixels=(1, 2), chunk=CHUNK,
                      progress=progress)
     t_pre = time.perf_counter() - t_start
-    imager = Imager(scene, args.image_size)
+    imager = Imager(scene, image_size)
     shape = (6, n, n)
     haar = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["haar"], shape,
-                                              ("haar", "haar", "haar"), args.v_budget,
-                                              args.t_budget)
+                                              ("haar", "haar", "haar"), v_budget,
+                                              t_budget)
     d6 = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3"], shape,
-                                            ("haar", "db3", "db3"), args.v_budget, args.t_budget)
+                                            ("haar", "db3", "db3"), v_budget, t_budget)
     # D6 on boundary-adapted faces (no wrap at the face edges): factored contraction
     d6i = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3:interval"], shape,
-                                             ("haar", "db3", "db3"), args.v_budget,
-                                             args.t_budget, boundary="interval")
+                                             ("haar", "db3", "db3"), v_budget,
+                                             t_budget, boundary="interval")
     mixed = {f: WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3"], shape,
-                                                   ("haar", "db3", f), args.v_budget,
-                                                   args.t_budget) for f in MIXED}
+                                                   ("haar", "db3", f), v_budget,
+                                                   t_budget) for f in MIXED}
     mixed_i = {f: WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3:interval"],
-                                                     shape, ("haar", "db3", f), args.v_budget,
-                                                     args.t_budget, boundary="interval")
+                                                     shape, ("haar", "db3", f), v_budget,
+                                                     t_budget, boundary="interval")
                for f in MIXED}
 
     jobs = []
@@ -138,8 +149,8 @@ def run(args):
             jobs.append((mp, "d6_basis", b))
             jobs.append((mp, "d6_interval", b))
         jobs += [(mp, "pixel_n2", None), (mp, "pixel_n4", None)]
-    jobs += [("sky", "mixed_" + f, args.mixed_budget) for f in MIXED]
-    jobs += [("sky", "mixedi_" + f, args.mixed_budget) for f in MIXED]
+    jobs += [("sky", "mixed_" + f, mixed_budget) for f in MIXED]
+    jobs += [("sky", "mixedi_" + f, mixed_budget) for f in MIXED]
 
     # method -> (relighter, route, label) of every wavelet job
     wavelet_jobs = {
@@ -162,7 +173,7 @@ def run(args):
     images = {}
     truth_img = {mp: imager(pre.truth[mp]) for mp in maps}
     for mp in maps:
-        files = write_view(img_dir, f"{mp}_ground_truth", truth_img[mp], args.out)
+        files = write_view(img_dir, f"{mp}_ground_truth", truth_img[mp], out)
         results[mp]["ground_truth"] = {
             "route": "pixel", "resolution": n, "relative_l2": 0.0,
             "time_per_frame_s": pre.timing["pixel_frame_s"] if mp == "sky" else None,
@@ -172,17 +183,17 @@ def run(args):
         rot = rotations[mp]
         if method in wavelet_jobs:
             rl, route, label = wavelet_jobs[method]
-            rec, img, _ = evaluate_wavelet(rl, rot, b, route, args.frames, imager,
+            rec, img, _ = evaluate_wavelet(rl, rot, b, route, frames, imager,
                                            truth_img[mp], pre.truth[mp])
             rec["label"] = label
         else:
             k = 1 if method == "pixel_n2" else 2
             V, T = pre.pixels[k]
-            rec, img, _ = evaluate_pixel(V, T, k, rot, args.frames, imager, truth_img[mp],
+            rec, img, _ = evaluate_pixel(V, T, k, rot, frames, imager, truth_img[mp],
                                          pre.truth[mp])
             rec["label"] = f"pixel domain at n/{1 << k}"
         stem = f"{mp}_{method}" + ("" if b is None else f"_l{b}")
-        rec["files"] = write_view(img_dir, stem, img, args.out)
+        rec["files"] = write_view(img_dir, stem, img, out)
         images[(mp, method, b)] = img
         results[mp]["methods"].setdefault(method, {})["all" if b is None else str(b)] = rec
 
@@ -208,17 +219,17 @@ def run(args):
         rows = {lab: [images[(mp, key, b)] for b in budgets] for lab, key in fig_rows}
         errs = {lab: [results[mp]["methods"][key][str(b)]["relative_l2"] for b in budgets]
                 for lab, key in fig_rows}
-        path = os.path.join(args.out, fname)
+        path = os.path.join(out, fname)
         comparison_figure(fig_truth[mp], rows, budgets, path=path, errors=errs,
-                          title=f"{scene.name}, {desc}, n = {n}; V, T: {args.v_budget}, "
-                                f"{args.t_budget} coefficients per vertex")
+                          title=f"{scene.name}, {desc}, n = {n}; V, T: {v_budget}, "
+                                f"{t_budget} coefficients per vertex")
         figs[mp] = path
-    mb = args.mixed_budget
+    mb = mixed_budget
     mrows = (("periodized (tensor)", "mixed_"), ("interval (factored)", "mixedi_"))
     mixed_imgs = {lab: [images[("sky", pre_ + f, mb)] for f in MIXED] for lab, pre_ in mrows}
     mixed_err = {lab: [results["sky"]["methods"][pre_ + f][str(mb)]["relative_l2"]
                        for f in MIXED] for lab, pre_ in mrows}
-    path = os.path.join(args.out, "fig10_mixed.png")
+    path = os.path.join(out, "fig10_mixed.png")
     comparison_figure(fig_truth["sky"], mixed_imgs,
                       [f"{LABELS[f]} lighting ({mb} coeff.)" for f in MIXED], path=path,
                       errors=mixed_err,
@@ -261,10 +272,10 @@ def run(args):
                             "point": f"n={n}", "relative_l2": 0.0,
                             "time_per_frame_s": pre.timing["pixel_frame_s"],
                             "stored_per_vertex": 2 * N})
-    chart = os.path.join(args.out, "speed_accuracy.png")
+    chart = os.path.join(out, "speed_accuracy.png")
     fronts = speed_accuracy_chart(records, chart, title=f"{scene.name}, {scene.n_vertices} "
                                   f"vertices, 6x{n}x{n} cube maps: error vs cost "
-                                  f"(median of {args.frames} frames)")
+                                  f"(median of {frames} frames)")
 
     claim = _claim(results, budgets)
     claim["diagnosis"] = lighting_diagnosis(maps, n, budgets, families=LO_BASES)
@@ -288,8 +299,8 @@ def run(args):
     summary = {
         "settings": {"scene": scene.name, "vertices": scene.n_vertices,
                      "faces": scene.n_faces, "n": n, "brdf": repr(brdf),
-                     "budgets": budgets, "v_budget": args.v_budget, "t_budget": args.t_budget,
-                     "mixed_budget": mb, "frames": args.frames,
+                     "budgets": budgets, "v_budget": v_budget, "t_budget": t_budget,
+                     "mixed_budget": mb, "frames": frames,
                      "image_size": [imager.width, imager.height],
                      "error_metric": "relative L2 over the object's pixels of ray-cast images "
                                      "(float64) against the ground-truth image; PSNR over the "
@@ -301,18 +312,14 @@ def run(args):
                                        "during precomputation"},
         "timing": {"precompute_s": t_pre, **pre.timing},
         "maps": results, "claim": claim, "speed": speed, "pareto": fronts,
-        "figures": {k: os.path.relpath(v, args.out) for k, v in (
+        "figures": {k: os.path.relpath(v, out) for k, v in (
             ("fig8", figs["sky"]), ("fig9", figs["sun"]), ("fig10", figs["mixed"]),
             ("speed_accuracy", chart))},
         "paths": "relative to the folder of metrics.json",
     }
     summary["wall_s"] = time.perf_counter() - t_start
-    summary["metrics"] = write_json(os.path.join(args.out, "metrics.json"), summary)
-    if args.json:
-        print_json(summary)
-    else:
-        _print_summary(summary, budgets)
-    return 0
+    summary["metrics"] = write_json(os.path.join(out, "metrics.json"), summary)
+    return summary
 
 
 def _claim(results, budgets):
@@ -358,31 +365,3 @@ def _claim(results, budgets):
     return out
 
 
-def _print_summary(s, budgets):
-    st = s["settings"]
-    print(f"{st['scene']}: {st['vertices']} vertices, 6x{st['n']}x{st['n']} cube maps, "
-          f"{st['brdf']}; V/T budgets {st['v_budget']}/{st['t_budget']}")
-    for mp, res in s["maps"].items():
-        print(f"\n{mp} map       budget   rel. L2   PSNR dB    SSIM   s/frame")
-        for method, per_b in res["methods"].items():
-            for b, r in per_b.items():
-                ps = "inf" if r["psnr"] is None else f"{r['psnr']:.2f}"
-                print(f"  {method:<14}{b:>6}  {r['relative_l2']:8.4f}  {ps:>8}  "
-                      f"{r['ssim']:6.4f}  {r['time_per_frame_s']:8.3f}")
-    c = s["claim"]
-    print(f"\nclaim: {c['statement']}: {'HOLDS' if c['holds'] else 'DOES NOT HOLD'} "
-          f"(lighting-only truncation: " + ", ".join(
-              f"{k.replace('_', '-')} ranking {'holds' if v else 'does not hold'}"
-              for k, v in c["holds_lighting_only"].items()) + ")")
-    print(f"  (D6 on the interval per face; periodized D6: "
-          f"{'holds' if c['holds_periodized'] else 'does not hold'})")
-    for mp in s["maps"]:
-        print(f"  {mp}: Haar " + ", ".join(f"{b}: {v:.4f}"
-                                           for b, v in c[mp]["haar_relative_l2"].items())
-              + " | D6 interval " + ", ".join(f"{b}: {v:.4f}"
-                                             for b, v in c[mp]["d6_relative_l2"].items())
-              + " | D6 periodized " + ", ".join(
-                  f"{b}: {v:.4f}" for b, v in c[mp]["d6_periodized_relative_l2"].items()))
-    print(f"\nwrote {', '.join(s['figures'].values())} and metrics.json in "
-          f"{os.path.dirname(s['metrics']) or '.'}/ "
-          f"(wall {s['wall_s']:.0f} s)")

@@ -1,6 +1,6 @@
 """Images of relit meshes and the side-by-side comparison figures (paper, Figures 8-9).
 
-Two renderers draw a :class:`~wavetensor._scene.Scene` whose vertices carry linear RGB radiance
+Two renderers draw a :class:`~wavetensor.relight._scene.Scene` whose vertices carry linear RGB radiance
 (P, 3), from the scene's camera, with no lighting of their own (the colours are the radiance):
 
 * ``method="pyvista"``: PyVista/VTK off-screen (``rgb=True``, ``lighting=False``, no
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wavetensor._envmap import linear_to_srgb, srgb_to_linear, tonemap, write_image
+from wavetensor.relight._envmap import linear_to_srgb, srgb_to_linear, tonemap, write_image
 
 __all__ = ["render", "render_pyvista", "render_raycast", "comparison_figure", "save_render"]
 
@@ -107,7 +107,7 @@ def render_raycast(scene, colors, window_size=None, background=0.0):
     """
     import trimesh
 
-    from wavetensor._visibility import make_intersector
+    from wavetensor.relight._visibility import make_intersector
 
     c = _colors(scene, colors)
     W, H = _window(scene, window_size)
@@ -187,7 +187,7 @@ def comparison_figure(ground_truth, rows, columns, path=None, errors=None, mask=
     mask : (H, W) bool array, optional
         Pixels that count for the default errors (e.g. the object's coverage).
     tonemap_method, exposure
-        Display mapping (see :func:`wavetensor._envmap.tonemap`), the same for every panel.
+        Display mapping (see :func:`wavetensor.relight._envmap.tonemap`), the same for every panel.
     zoom : float or None
         Side of a zoom inset (fraction of the image), placed on the region with the largest
         differences, as in the paper; ``None`` or 0 for no insets.
@@ -204,7 +204,7 @@ def comparison_figure(ground_truth, rows, columns, path=None, errors=None, mask=
     from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
 
-    from wavetensor._metrics import relative_l2
+    from wavetensor.relight._metrics import relative_l2
 
     gt = np.asarray(ground_truth, dtype=np.float64)
     if gt.ndim != 3 or gt.shape[2] != 3:

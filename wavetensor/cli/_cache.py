@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from wavetensor import _cache
-from wavetensor._cli import add_json_flag, print_json
+from wavetensor.cli._common import add_json_flag, print_json
 
 NAME = "cache"
 

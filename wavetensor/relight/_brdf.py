@@ -1,6 +1,6 @@
 """BRDFs and the per-vertex transport T_p[x] = rho(omega_x, omega_o, n_p) max(0, n_p . omega_x) d omega_x.
 
-Directions omega_x are the cube-map pixel centres of :mod:`wavetensor._envmap` and d omega_x
+Directions omega_x are the cube-map pixel centres of :mod:`wavetensor.relight._envmap` and d omega_x
 their exact solid angles, so that for any lighting L the reflected radiance is
 ``B_p = sum_x V_p[x] T_p[x] L[x]``.  omega_o is the unit vector from the vertex to the camera.
 
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wavetensor._envmap import cube_directions, cube_solid_angles
+from wavetensor.relight._envmap import cube_directions, cube_solid_angles
 
 __all__ = ["Lambert", "Glossy", "transport", "make_brdf"]
 

@@ -1,11 +1,11 @@
 """Cython binding of the relighting inner loop (csrc/wt_relight.c).
 
-wavetensor._relight validates shapes and index ranges and passes int64 CSR
+wavetensor.relight._relighter validates shapes and index ranges and passes int64 CSR
 indices (int32 column indices for M); this wrapper releases the GIL.
 """
 from libc.stdint cimport int32_t, int64_t
-from wavetensor cimport _ckernels as ck
-from wavetensor._status cimport check_status
+from wavetensor._ext cimport _ckernels as ck
+from wavetensor._ext._status cimport check_status
 
 
 def bilinear(const int64_t[::1] vp, const int64_t[::1] vi, const double[::1] vd,

@@ -5,11 +5,10 @@ import argparse
 import sys
 import time
 
-from wavetensor import _cache
-from wavetensor._cli import CommandError, add_json_flag, print_json
 from wavetensor._engine import DEFAULT_TOL
-from wavetensor._tensor import MODES, BindingTensor, _check_families
-from wavetensor._validation import LAYOUTS, check_grid, check_levels
+from wavetensor._tensor import MODES
+from wavetensor._validation import LAYOUTS, check_grid
+from wavetensor.cli._common import CommandError, add_json_flag, print_json
 
 NAME = "build"
 
@@ -61,8 +60,8 @@ def add_tensor_arguments(parser, default_order=None):
                         help="compute in memory only: neither read nor write the cache")
 
 
-def resolve(args):
-    """Validated (families, grid, n, levels) from parsed tensor arguments."""
+def families_arg(args):
+    """The families of ``--families`` with ``--order`` applied (one family repeated)."""
     names = list(args.families)
     if args.order is not None:
         if len(names) == 1:
@@ -70,15 +69,13 @@ def resolve(args):
         elif len(names) != args.order:
             raise CommandError(f"--order {args.order} does not match the {len(names)} "
                                f"families given")
-    fams = _check_families(names)
-    grid, n, J = check_grid(args.shape)
-    levels = check_levels(args.levels, J, "--levels")
-    return fams, grid, n, levels
+    return names
 
 
 def build(args, progress=True):
     """Build (or load) the tensor the arguments describe; return (tensor, seconds)."""
-    fams, grid, n, levels = resolve(args)
+    import wavetensor as wt
+
     bar = None
 
     def report(done, total):
@@ -94,15 +91,13 @@ def build(args, progress=True):
 
     t0 = time.perf_counter()
     try:
-        table, combos, starts, info = _cache.build_table(
-            fams, grid, n, levels, args.layout, args.mode, float(args.tol),
-            cache=not args.no_cache, cache_dir=args.cache_dir, progress=report)
+        T = wt.binding_tensor(families_arg(args), args.shape, layout=args.layout,
+                              levels=args.levels, mode=args.mode, tol=args.tol,
+                              cache=not args.no_cache, cache_dir=args.cache_dir,
+                              progress=report)
     finally:
         if bar is not None:
             bar.close()
-    T = BindingTensor(fams, grid, args.layout, levels, args.mode, float(args.tol), table,
-                      combos, starts)
-    T.cache_info = info
     return T, time.perf_counter() - t0
 
 

@@ -1,6 +1,6 @@
 """Scenes for relighting: a triangle mesh with per-vertex normals and a camera.
 
-World space is right-handed with +Y up (the cube-map convention of :mod:`wavetensor._envmap`).
+World space is right-handed with +Y up (the cube-map convention of :mod:`wavetensor.relight._envmap`).
 Meshes come from files (through trimesh: .obj, .ply, .stl, .off, .glb), from the meshes bundled
 inside the PyVista wheel (no download), or from a procedural built-in that shadows itself (a
 torus knot hovering just above a ground plane).  Every scene is normalised to a unit bounding

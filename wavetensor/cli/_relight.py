@@ -1,0 +1,111 @@
+"""``wavetensor relight``: relight a mesh under an environment map with wavelet triple products.
+
+Parses the options, calls :func:`wavetensor.relight.relight` (or
+:func:`wavetensor.relight.relight_adaptive` with ``--target-error``) and prints its summary.
+"""
+from __future__ import annotations
+
+from wavetensor.cli._common import add_json_flag, print_json
+from wavetensor.cli._scene_args import add_scene_arguments, budget, budget_list, family_triple
+
+NAME = "relight"
+
+
+def register(subparsers):
+    from wavetensor.relight._inputs import ROUTES
+
+    parser = subparsers.add_parser(
+        NAME, help="relight a mesh under an environment map (wavelet triple products)",
+        description="Relight a mesh under an environment map: per-vertex visibility (Embree "
+                    "ray casting) and transport (BRDF x cosine x solid angle) on a 6xNxN cube "
+                    "map, each factor in its own wavelet basis truncated to a budget, relit by "
+                    "B = sum C_ijk V_i T_j L_k.  Writes EXR and tone-mapped PNG views, and "
+                    "metrics.json (relative L2, PSNR, SSIM against the pixel-domain ground "
+                    "truth; time per frame).",
+        epilog="example: wavetensor relight --envmap sky --families haar,db3,db3 "
+               "--l-budget 16,64,128 --out relit/")
+    add_scene_arguments(parser)
+    parser.add_argument("--envmap", default="sky", metavar="MAP",
+                        help="'sky' (smooth), 'sun' (sharp), 'constant', 'skimage:<name>' or "
+                             "an image file (.exr .hdr .png .jpg; lat-long 2:1 or cube cross "
+                             "4:3) (default %(default)s)")
+    parser.add_argument("--families", "-f", type=family_triple, default=("haar", "db3", "db3"),
+                        metavar="V,T,L",
+                        help="bases of visibility, transport and lighting (default "
+                             "haar,db3,db3; aliases: H, D4, D6, Coif5, Sym5, ...)")
+    parser.add_argument("--v-budget", type=budget, default=128, metavar="K",
+                        help="visibility coefficients kept per vertex ('all': every one; "
+                             "default %(default)s)")
+    parser.add_argument("--t-budget", type=budget, default=128, metavar="K",
+                        help="transport coefficients kept per vertex (default %(default)s)")
+    parser.add_argument("--l-budget", type=budget_list, default=[16, 64, 128],
+                        metavar="K[,K...]",
+                        help="lighting coefficients kept (one image per value; default "
+                             "16,64,128)")
+    parser.add_argument("--boundary", choices=("periodic", "interval"), default="periodic",
+                        help="wavelets on each cube face: periodic (SPEC, wrap at the face "
+                             "edges) or interval (boundary-adapted, no wrap: what smooth maps "
+                             "need; Haar is the same either way) (default %(default)s)")
+    parser.add_argument("--method", choices=ROUTES, default="auto",
+                        help="contraction: tensor (binding tensor), basis (factored, "
+                             "tensor-free), haar (Ng et al. closed form); auto: haar for "
+                             "haar,haar,haar, else tensor (basis with --boundary interval)")
+    parser.add_argument("--out", "-o", default="wavetensor-relight", metavar="DIR",
+                        help="output folder (default %(default)s)")
+    parser.add_argument("--target-error", type=float, default=None, metavar="E",
+                        help="scene-adaptive mode: choose the cube-map resolution (up to --n), "
+                             "levels, bases and budgets that reach this relative L2 error of "
+                             "the relit vertex radiance at the least time per frame, verify it "
+                             "on the whole scene and compare it with the fixed model given by "
+                             "the other options (writes adaptive.json)")
+    add_json_flag(parser)
+    parser.set_defaults(func=run)
+    return parser
+
+
+def run(args):
+    from wavetensor.relight import relight, relight_adaptive
+
+    kwargs = {"envmap": args.envmap, "families": args.families, "v_budget": args.v_budget,
+              "t_budget": args.t_budget, "l_budget": args.l_budget, "boundary": args.boundary,
+              "out": args.out}
+    scene_kw = {"scene": args.scene, "size": args.size, "up": args.up, "brdf": args.brdf,
+                "exponent": args.exponent, "n": args.n, "progress": not args.no_progress}
+    if args.target_error is not None:
+        doc = relight_adaptive(target_error=args.target_error, **scene_kw, **kwargs)
+        if args.json:
+            print_json(doc)
+        else:
+            _print_adaptive(doc)
+        return 0
+    doc = relight(method=args.method, image_size=args.image_size, **scene_kw, **kwargs)
+    if args.json:
+        print_json(doc)
+    else:
+        _print_relight(doc)
+    return 0
+
+
+def _print_adaptive(doc):
+    for label, key in (("chosen", "chosen"), ("fixed ", "fixed_default")):
+        m = doc[key]
+        print(f"{label}: {m['description']}")
+        print(f"        error {m['error']:.4g} (target {doc['target_error']:g}), "
+              f"{m['time_per_frame_s'] * 1e3:.1f} ms/frame, {m['stored_per_vertex']:.0f} "
+              f"numbers per vertex, {m['memory_bytes'] / 2**20:.1f} MiB, tensor branches "
+              f"computed {m['branches_computed']}/{m['branches_registered']}")
+    print(f"wrote {doc['adaptive']}")
+
+
+def _print_relight(doc):
+    from wavetensor.relight._inputs import budget_label
+
+    print(f"{doc['scene']}: {doc['vertices']} vertices, n = {doc['n']}, {doc['envmap']} map, "
+          f"families {','.join(doc['families'])} ({doc['method']}, {doc['boundary']}), "
+          f"{doc['stored_per_vertex']:.0f} numbers stored per vertex")
+    print(f"{'l-budget':>9}  {'rel. L2':>9}  {'PSNR dB':>8}  {'SSIM':>6}  {'s/frame':>8}")
+    for r in doc["results"]:
+        ps = "inf" if r["psnr"] is None else f"{r['psnr']:.2f}"
+        print(f"{budget_label(r['l_budget']):>9}  {r['relative_l2']:9.4g}  {ps:>8}  "
+              f"{r['ssim']:6.4f}  {r['time_per_frame_s']:8.3f}")
+    print(f"wrote {doc['metrics']} and the ground_truth / relit_l* views (.exr, .png)")

@@ -1,0 +1,68 @@
+"""Relighting meshes under environment maps with wavelet triple products (SPEC §6).
+
+The application built on the core: a scene (triangle mesh and camera), a BRDF and an
+environment map resampled to a ``(6, n, n)`` cube map; per-vertex visibility (Embree ray
+casting) and transport precomputed, each in its own wavelet basis and truncated to a budget;
+frames relit by ``B_p = Σ C_ijk V_i T_j L_k`` through the binding tensors, the factored
+contraction or Ng et al.'s Haar closed form, and compared with the pixel-domain ground truth.
+
+This subpackage is imported on demand (``import wavetensor`` does not load it) and needs the
+``app`` extras (PyVista, trimesh, embreex, OpenImageIO, scikit-image).
+
+Examples
+--------
+>>> from wavetensor.relight import (load_scene, load_envmap, make_brdf, precompute,
+...                                 WaveletRelighter)
+>>> scene = load_scene("knot", size=8)
+>>> L = load_envmap("sky", 8)
+>>> pre = precompute(scene, 8, make_brdf("lambert"), ("haar",), ("db3",), 32, 32,
+...                  lights={"sky": L}, progress=False)
+>>> rl = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3"], (6, 8, 8),
+...                                         ("haar", "db3", "db3"), 32, 32)
+>>> B = rl.relight(L, 64)
+>>> B.shape == (scene.n_vertices, 3)
+True
+"""
+from wavetensor.relight._brdf import Glossy, Lambert, make_brdf, transport
+from wavetensor.relight._envmap import (cube_directions, cube_solid_angles, load_envmap,
+                                        read_envmap, sky_envmap, sun_envmap, write_image)
+from wavetensor.relight._metrics import image_metrics, relative_l2, vertex_metrics
+from wavetensor.relight._pixel import ground_truth
+from wavetensor.relight._precompute import Imager, Precomputed, precompute
+from wavetensor.relight._relighter import WaveletRelighter, haar_triple_product
+from wavetensor.relight._run_bench import bench
+from wavetensor.relight._run_demo import demo
+from wavetensor.relight._run_relight import relight, relight_adaptive
+from wavetensor.relight._scene import Camera, Scene, load_scene
+from wavetensor.relight._visibility import visibility
+
+__all__ = [
+    "Camera",
+    "Glossy",
+    "Imager",
+    "Lambert",
+    "Precomputed",
+    "Scene",
+    "WaveletRelighter",
+    "bench",
+    "cube_directions",
+    "cube_solid_angles",
+    "demo",
+    "ground_truth",
+    "haar_triple_product",
+    "image_metrics",
+    "load_envmap",
+    "load_scene",
+    "make_brdf",
+    "precompute",
+    "read_envmap",
+    "relative_l2",
+    "relight",
+    "relight_adaptive",
+    "sky_envmap",
+    "sun_envmap",
+    "transport",
+    "vertex_metrics",
+    "visibility",
+    "write_image",
+]

@@ -1,0 +1,106 @@
+"""Inputs of the relighting jobs, resolved and checked before any work starts.
+
+Each job (:func:`~wavetensor.relight.relight`, :func:`~wavetensor.relight.demo`,
+:func:`~wavetensor.relight.bench`) accepts a scene, a BRDF and an environment map either as
+objects or as the names the command line uses; the helpers here turn names into objects and
+raise ``ValueError`` naming the argument when they cannot.
+"""
+from __future__ import annotations
+
+import os
+
+from wavetensor._config import get_memory_budget
+
+__all__ = ["BRDFS", "ROUTES", "resolve_scene", "resolve_brdf", "resolve_envmap", "route_for",
+           "check_row_memory", "budget_label"]
+
+BRDFS = ("lambert", "glossy", "blinn")
+ROUTES = ("auto", "tensor", "basis", "haar")
+#: Built-in environment maps (beside ``skimage:<name>`` and image files).
+BUILTIN_MAPS = ("sky", "sun", "constant")
+#: Bytes per stored sparse coefficient: float64 value + int32 index.
+BYTES_PER_COEFFICIENT = 12
+
+
+def resolve_scene(scene, size=64, up="y"):
+    """A :class:`~wavetensor.relight.Scene` from a Scene or a name (see ``load_scene``)."""
+    from wavetensor.relight._scene import Scene, load_scene
+
+    if isinstance(scene, Scene):
+        return scene
+    try:
+        return load_scene(scene, size=size, up=up)
+    except ImportError as exc:
+        raise ValueError(f"scene {scene!r}: {exc}") from None
+
+
+def resolve_brdf(brdf="glossy", exponent=32.0):
+    """A BRDF object from a BRDF or one of :data:`BRDFS` with its lobe exponent."""
+    from wavetensor.relight._brdf import make_brdf
+
+    if not isinstance(brdf, str):
+        return brdf
+    if not exponent > 0:
+        raise ValueError(f"exponent {exponent}: the lobe exponent must be positive")
+    if brdf == "lambert":
+        return make_brdf("lambert")
+    return make_brdf(brdf, exponent=exponent)
+
+
+def resolve_envmap(spec, n):
+    """A (6, n, n, 3) cube map from an array or a map name / image path."""
+    import numpy as np
+
+    from wavetensor.relight._envmap import load_envmap
+
+    if isinstance(spec, np.ndarray):
+        return spec
+    spec = str(spec)
+    builtin_hint = "use 'sky', 'sun', 'constant', 'skimage:<name>' or an image file"
+    if (spec not in BUILTIN_MAPS and not spec.startswith("skimage:")
+            and not os.path.splitext(spec)[1] and not os.path.exists(spec)):
+        raise ValueError(f"envmap {spec!r}: no such built-in ({builtin_hint}) and no such file")
+    try:
+        return load_envmap(spec, n)
+    except FileNotFoundError:
+        if os.path.splitext(spec)[1] or os.sep in spec:
+            raise ValueError(f"envmap {spec!r}: the file does not exist") from None
+        raise ValueError(f"envmap {spec!r}: no such built-in ({builtin_hint})") from None
+
+
+def route_for(families, route, boundary="periodic"):
+    """The contraction route for ``route='auto'``, or ``route`` checked against the bases."""
+    if route not in ROUTES:
+        raise ValueError(f"method {route!r}: choose from {', '.join(ROUTES)}")
+    all_haar = tuple(families) == ("haar", "haar", "haar")
+    if route != "auto":
+        if route == "haar" and not all_haar:
+            raise ValueError(f"method 'haar' (Ng et al.'s closed form) needs families "
+                             f"haar,haar,haar, got {','.join(families)}")
+        if route == "tensor" and boundary != "periodic" and not all_haar:
+            raise ValueError("method 'tensor': binding tensors are built for the periodized "
+                             "bases; with boundary 'interval' use method 'basis' (or 'auto')")
+        return route
+    if all_haar:
+        return "haar"
+    return "tensor" if boundary == "periodic" else "basis"
+
+
+def check_row_memory(P, N, v_budget, t_budget):
+    """Refuse coefficient rows that would not fit the memory budget, before any work."""
+    per_row = (N if v_budget is None else min(v_budget, N)) + \
+        (N if t_budget is None else min(t_budget, N))
+    need = P * per_row * BYTES_PER_COEFFICIENT
+    if need > get_memory_budget():
+        from wavetensor._config import MemoryBudgetError
+
+        raise MemoryBudgetError(
+            f"storing {per_row} coefficients per vertex for {P} vertices needs "
+            f"{need / 2**30:.1f} GiB, over the memory budget "
+            f"({get_memory_budget() / 2**30:.1f} GiB); give v_budget / t_budget "
+            f"(--v-budget / --t-budget, e.g. 128) or raise WAVETENSOR_MEMORY_BUDGET")
+
+
+def budget_label(b):
+    """``"all"`` for an untruncated budget, else the number as text."""
+    return "all" if b is None else str(b)

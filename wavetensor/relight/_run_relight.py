@@ -1,0 +1,186 @@
+"""The ``relight`` job: relight a scene under a map at several lighting budgets, as a library call.
+
+:func:`relight` is what ``wavetensor relight`` runs; it returns the document that the command
+prints with ``--json`` (and writes as ``metrics.json``).
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+from wavetensor.relight._inputs import (budget_label, check_row_memory, resolve_brdf,
+                                        resolve_envmap, resolve_scene, route_for)
+from wavetensor.relight._outputs import write_json, write_view
+
+__all__ = ["relight", "relight_adaptive"]
+
+DEFAULT_FAMILIES = ("haar", "db3", "db3")
+
+
+def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_budget=128,
+            t_budget=128, l_budget=(16, 64, 128), boundary="periodic", method="auto",
+            brdf="glossy", exponent=32.0, size=64, up="y", image_size=None,
+            out="wavetensor-relight", progress=True):
+    """Relight ``scene`` under ``envmap`` with wavelet triple products; write views and metrics.
+
+    Parameters
+    ----------
+    scene : Scene or str
+        A :class:`~wavetensor.relight.Scene`, ``"knot"`` (built-in, resolution ``size``), a
+        PyVista bundled mesh name or a mesh file (``up`` is its up axis).
+    envmap : ndarray or str
+        A (6, n, n, 3) cube map, a built-in name (``sky``, ``sun``, ``constant``,
+        ``skimage:<name>``) or an image file.
+    n : int
+        Cube-map face side, a power of two.
+    families : tuple of str
+        Bases of visibility, transport and lighting.
+    v_budget, t_budget : int or None
+        Coefficients kept per vertex (``None``: all).
+    l_budget : sequence of int or None
+        Lighting budgets, one image each.
+    boundary : {"periodic", "interval"}
+        Wavelets on each cube face.
+    method : {"auto", "tensor", "basis", "haar"}
+        Contraction route.
+    brdf : str or BRDF
+        ``lambert``, ``glossy`` or ``blinn`` (with lobe ``exponent``), or a BRDF object.
+    exponent : float
+        Glossy lobe exponent.
+    size : int
+        Resolution of the built-in ``knot`` scene.
+    up : {"y", "z", "x"}
+        Up axis of a mesh file.
+    image_size : tuple of int, optional
+        Size of the rendered views (default 480x360).
+    out : str
+        Output folder.
+    progress : bool
+        Progress bars on stderr.
+
+    Returns
+    -------
+    dict
+        The summary written to ``out/metrics.json``: settings, per-budget errors (relative L2,
+        PSNR, SSIM) and median time per frame, and the paths of the written views.
+    """
+    from tqdm import tqdm
+
+    from wavetensor.relight._precompute import Imager, basis_key, image_record, precompute
+    from wavetensor.relight._relighter import WaveletRelighter
+
+    t_start = time.perf_counter()
+    families = tuple(families)
+    l_budget = list(l_budget)
+    route = route_for(families, method, boundary)
+    spec = (lambda f: f) if boundary == "periodic" else (lambda f: f"{f}:interval")
+    fv, ft, fl = families
+    scene = resolve_scene(scene, size, up)
+    brdf = resolve_brdf(brdf, exponent)
+    N = 6 * n * n
+    check_row_memory(scene.n_vertices, N, v_budget, t_budget)
+    L = resolve_envmap(envmap, n)
+    os.makedirs(out, exist_ok=True)
+    kv, kt = basis_key(spec(fv)), basis_key(spec(ft))
+    pre = precompute(scene, n, brdf, (kv,), (kt,), v_budget, t_budget,
+                     lights={"env": L}, progress=progress)
+    imager = Imager(scene, image_size)
+    truth_img = imager(pre.truth["env"])
+    views = {"ground_truth": write_view(out, "ground_truth", truth_img, out)}
+    rl = WaveletRelighter.from_coefficients(pre.Vc[kv], pre.Tc[kt], (6, n, n), families,
+                                            v_budget, t_budget, boundary=boundary)
+    results = []
+    for b in tqdm(l_budget, desc="relight", unit="frame", file=sys.stderr,
+                  disable=not progress, leave=False):
+        B = rl.relight(L, b, method=route)
+        tim = dict(rl.last_timing)
+        img = imager(B)
+        stem = f"relit_l{budget_label(b)}"
+        rec = {"l_budget": b, "time_per_frame_s": tim["total_s"],
+               "contract_s": tim["contract_s"], "bilinear_s": tim["bilinear_s"],
+               "nnz_M": tim["nnz_M"]}
+        rec.update(image_record(img, truth_img, imager.mask, B, pre.truth["env"]))
+        rec["files"] = write_view(out, stem, img, out)
+        results.append(rec)
+    summary = {
+        "scene": scene.name, "vertices": scene.n_vertices, "n": n,
+        "envmap": envmap if isinstance(envmap, str) else "array", "brdf": repr(brdf),
+        "families": list(families), "method": route, "boundary": boundary,
+        "v_budget": v_budget, "t_budget": t_budget, "stored_per_vertex": rl.stored_per_vertex,
+        "precompute_s": sum(pre.timing[k] for k in ("visibility_s", "transport_s", "encode_s",
+                                                     "truth_s")),
+        "ground_truth_frame_s": pre.timing["pixel_frame_s"],
+        "image_size": [imager.width, imager.height],
+        "views": views, "results": results,
+        "paths": "relative to the folder of metrics.json",
+        "wall_s": time.perf_counter() - t_start,
+    }
+    summary["metrics"] = write_json(os.path.join(out, "metrics.json"), summary)
+    return summary
+
+
+def relight_adaptive(scene="knot", envmap="sky", target_error=0.01, *, n=32,
+                     families=DEFAULT_FAMILIES, v_budget=128, t_budget=128,
+                     l_budget=(16, 64, 128), boundary="periodic", brdf="glossy", exponent=32.0,
+                     size=64, up="y", out="wavetensor-relight", progress=True):
+    """Scene-adaptive modelling: the cheapest model that reaches ``target_error``.
+
+    Searches resolution (up to ``n``), levels, bases and budgets for the least time per frame
+    at the target relative L2 error of the relit vertex radiance, verifies the choice on the
+    whole scene and compares it with the fixed model given by the other arguments.
+
+    Parameters
+    ----------
+    scene, envmap, n, families, v_budget, t_budget, l_budget, boundary, brdf, exponent, size, up
+        As for :func:`relight`; they define the fixed model compared against.
+    target_error : float
+        Relative L2 error to reach, in (0, 1).
+    out : str
+        Output folder (``adaptive.json``).
+    progress : bool
+        Progress bars on stderr.
+
+    Returns
+    -------
+    dict
+        The document written to ``out/adaptive.json``: the chosen and the fixed model with
+        their verified errors, times and memory, and the search record.
+    """
+    from wavetensor.relight._adaptive import Model, adapt
+
+    if boundary != "periodic":
+        raise ValueError("target_error searches the periodized bases only; drop boundary "
+                         "(or relight with boundary 'interval' without target_error)")
+    if not 0 < target_error < 1:
+        raise ValueError(f"target_error {target_error}: give a relative error in (0, 1), "
+                         f"e.g. 0.01")
+    scene = resolve_scene(scene, size, up)
+    brdf = resolve_brdf(brdf, exponent)
+
+    def light(m):
+        return resolve_envmap(envmap, m)
+    J = n.bit_length() - 1
+    fixed = Model(n, J, tuple(families), v_budget or 6 * n * n, t_budget or 6 * n * n,
+                  max(b or 6 * n * n for b in l_budget))
+    t0 = time.perf_counter()
+    model, result, reference, fixed = adapt(scene, light, target_error, brdf=brdf,
+                                            reference_n=n, progress=progress, fixed=fixed)
+    search_s = time.perf_counter() - t0
+    if model is None:
+        raise ValueError(f"no model reaches {target_error:g} at n <= {n}: raise n or relax "
+                         f"target_error")
+    summary = {"scene": scene.name, "vertices": scene.n_vertices, "envmap": envmap,
+               "target_error": target_error, "search_s": search_s,
+               "chosen": model.to_json(), "fixed_default": fixed.to_json(),
+               "meets_target": bool(model.error <= target_error),
+               "faster_than_default": bool(model.time_per_frame_s < fixed.time_per_frame_s),
+               "less_memory_than_default": bool(model.memory_bytes < fixed.memory_bytes),
+               "tensor_fraction_computed": (model.branches_computed / model.branches_registered
+                                            if model.branches_registered else None),
+               "search": result.to_json()}
+    summary["chosen"]["description"] = model.describe()
+    summary["fixed_default"]["description"] = fixed.describe()
+    os.makedirs(out, exist_ok=True)
+    summary["adaptive"] = write_json(os.path.join(out, "adaptive.json"), summary)
+    return summary
