@@ -28,8 +28,10 @@ import tracemalloc
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import wavetensor as wt  # noqa: E402
 from reference import reference_triple_tensor  # noqa: E402
+
+import wavetensor as wt  # noqa: E402
+from wavetensor._atomic import write_json
 
 PAPER_COUNTS = {"naive": 9.5e14, "hierarchical": 6.5e10, "sliding": 3.1e8}
 MIXES = [("haar", "haar", "haar"), ("db2", "db2", "db2"), ("db3", "db3", "db3"),
@@ -198,8 +200,7 @@ def main(argv=None):
     print(json.dumps(result["factored_512"], indent=1), flush=True)
     result["sweep"] = sweep(args.quick, 3)
     os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "binding.json"), "w") as fh:
-        json.dump(result, fh, indent=1, default=str)
+    write_json(os.path.join(args.out, "binding.json"), result, indent=1)
     figure = args.figure or (os.path.join(args.out, "bench_binding.png") if args.quick
                              else os.path.join(here, "..", "docs", "figures", "bench_binding.png"))
     chart(result, figure)

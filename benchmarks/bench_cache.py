@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import os
 import platform
 import shutil
@@ -38,9 +37,8 @@ import time
 import numpy as np
 
 import wavetensor as wt
-from wavetensor import _blocks
-from wavetensor import _cache
-from wavetensor import _connection
+from wavetensor import _blocks, _cache, _connection
+from wavetensor._atomic import write_json
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT_OUT = os.path.join(ROOT, "benchmarks", "results")
@@ -179,8 +177,7 @@ def main(argv=None):
     }
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, "cache.json")
-    with open(path, "w", encoding="utf-8") as fh:
-        json.dump(doc, fh, indent=1)
+    write_json(path, doc, indent=1)
     print(f"wrote {path}")
     return 0
 

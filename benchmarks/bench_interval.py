@@ -15,7 +15,6 @@ Usage: python benchmarks/bench_interval.py
 """
 from __future__ import annotations
 
-import json
 import os
 import statistics
 import time
@@ -23,8 +22,9 @@ import time
 import numpy as np
 
 import wavetensor as wt
-from wavetensor.relight._envmap import sky_envmap, sun_envmap
+from wavetensor._atomic import write_json
 from wavetensor._interval import interval_steps
+from wavetensor.relight._envmap import sky_envmap, sun_envmap
 from wavetensor.relight._relighter import truncate_global
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -173,10 +173,7 @@ def main():
            "lighting_relative_l2": lighting(), "speed_1000_cube_maps": speed()}
     doc["wall_s"] = time.perf_counter() - t0
     res = os.path.join(ROOT, "benchmarks", "results", "interval.json")
-    with open(res + ".tmp", "w") as fh:
-        json.dump(doc, fh, indent=2)
-        fh.write("\n")
-    os.replace(res + ".tmp", res)
+    write_json(res, doc)
     fig = os.path.join(ROOT, "docs", "figures", "interval_compression.png")
     chart(doc["lighting_relative_l2"], fig)
     basis_figure(os.path.join(ROOT, "docs", "figures", "interval_functions.png"))

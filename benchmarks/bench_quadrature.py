@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import math
 import os
 import platform
@@ -34,6 +33,7 @@ import time
 import numpy as np
 
 import wavetensor as wt
+from wavetensor._atomic import write_json
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT_OUT = os.path.join(ROOT, "benchmarks", "results")
@@ -194,11 +194,7 @@ def main(argv=None):
     doc["elapsed_s"] = time.perf_counter() - t0
     os.makedirs(args.out, exist_ok=True)
     json_path = os.path.join(args.out, "quadrature.json")
-    tmp = json_path + ".tmp"
-    with open(tmp, "w") as fh:
-        json.dump(doc, fh, indent=1)
-        fh.write("\n")
-    os.replace(tmp, json_path)
+    write_json(json_path, doc, indent=1)
     figure = args.figure or (os.path.join(args.out, "quadrature_convergence.png") if args.quick
                              else DEFAULT_FIGURE)
     plot(doc, figure)

@@ -30,7 +30,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import datetime
-import json
 import math
 import os
 import platform
@@ -43,6 +42,7 @@ import numpy as np
 import pywt
 
 import wavetensor as wt
+from wavetensor._atomic import write_json
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT_OUT = os.path.join(ROOT, "benchmarks", "results")
@@ -309,11 +309,7 @@ def main(argv=None):
     }
     os.makedirs(args.out, exist_ok=True)
     json_path = os.path.join(args.out, "transforms.json")
-    tmp = json_path + ".tmp"
-    with open(tmp, "w") as fh:
-        json.dump(doc, fh, indent=1)
-        fh.write("\n")
-    os.replace(tmp, json_path)
+    write_json(json_path, doc, indent=1)
     env = doc["environment"]
     title = (f"wavetensor vs PyWavelets {env['pywt']}: batched forward DWT, float64, periodized, "
              f"full depth\n{env['processor']}, 1 thread; ratio includes concatenation into "

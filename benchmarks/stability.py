@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import math
 import os
 import platform
@@ -42,8 +41,9 @@ os.environ.setdefault("WAVETENSOR_CACHE", tempfile.mkdtemp(prefix="wt-stability-
 import pywt  # noqa: E402
 
 import wavetensor as wt  # noqa: E402
-from wavetensor.relight._relighter import WaveletRelighter  # noqa: E402
+from wavetensor._atomic import write_json  # noqa: E402
 from wavetensor.relight._pixel import ground_truth  # noqa: E402
+from wavetensor.relight._relighter import WaveletRelighter  # noqa: E402
 
 U32 = float(np.finfo(np.float32).eps / 2)
 EPS32 = float(np.finfo(np.float32).eps)
@@ -865,10 +865,7 @@ def main(argv=None):
     doc["elapsed_s"] = time.perf_counter() - t0
     doc["environment"] = environment()
     path = os.path.join(out, "stability.json")
-    with open(path + ".tmp", "w") as fh:
-        json.dump(doc, fh, indent=1)
-        fh.write("\n")
-    os.replace(path + ".tmp", path)
+    write_json(path, doc, indent=1)
     plot_quadrature(doc["quadrature"], os.path.join(figs, "stability_quadrature.png"))
     plot_precision(doc["precision"], os.path.join(figs, "stability_precision.png"))
     plot_pruning(doc["pruning"], os.path.join(figs, "stability_pruning.png"))

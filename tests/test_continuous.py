@@ -22,7 +22,6 @@ from wavetensor._connection import connection_coefficients
 from wavetensor._quadrature import quadrature_connection
 
 
-
 # ----------------------------------------------------------------------------- references
 def h_of(family):
     """Two-scale coefficients: φ(x) = √2 Σ_k h_k φ(2x − k)."""

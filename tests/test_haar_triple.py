@@ -7,8 +7,8 @@ import pytest
 import scipy.sparse as sp
 
 import wavetensor as wt
-from wavetensor.relight import _relighter as W
 from wavetensor._haar_triple import HaarTriple
+from wavetensor.relight import _relighter as W
 from wavetensor.relight._relighter import haar_triple_product
 
 N_SIDE = 8

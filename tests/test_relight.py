@@ -13,8 +13,8 @@ trimesh = pytest.importorskip("trimesh")
 
 from wavetensor.relight import _brdf as Bm  # noqa: E402
 from wavetensor.relight import _envmap as E  # noqa: E402
-from wavetensor.relight import _relighter as W  # noqa: E402
 from wavetensor.relight import _pixel as R  # noqa: E402
+from wavetensor.relight import _relighter as W  # noqa: E402
 from wavetensor.relight import _scene as S  # noqa: E402
 from wavetensor.relight import _visibility as Vis  # noqa: E402
 

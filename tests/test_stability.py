@@ -25,8 +25,8 @@ import pytest
 import pywt
 
 import wavetensor as wt
-from wavetensor.relight._relighter import WaveletRelighter
 from wavetensor.relight._pixel import ground_truth
+from wavetensor.relight._relighter import WaveletRelighter
 
 U32 = np.finfo(np.float32).eps / 2          # unit round-off of float32 (2**-24)
 EPS32 = np.finfo(np.float32).eps
@@ -190,7 +190,7 @@ def test_float32_identity_error_grows_with_n_within_bound(rng):
     rel_seq = {}
     for n in (16, 64, 256, 1024):
         nnz, rows = _identity_errors(rng, n, 6)
-        for seq, pair, A, exact in rows:
+        for seq, pair, A, _exact in rows:
             assert seq <= gamma(nnz + 6) * A
             assert seq <= 1.0 * math.sqrt(nnz) * EPS32 * A
             assert pair <= gamma(math.ceil(math.log2(nnz)) + 26) * A

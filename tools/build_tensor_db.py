@@ -29,7 +29,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 import wavetensor as wt  # noqa: E402
-from wavetensor import _cache, _binding_ext  # noqa: E402
+from wavetensor import _binding_ext, _cache  # noqa: E402
 from wavetensor._engine import DEFAULT_TOL  # noqa: E402
 from wavetensor._validation import check_grid  # noqa: E402
 

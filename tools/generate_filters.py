@@ -176,7 +176,7 @@ def refine(name, h_pub):
     rows = sysm.independent_rows(h_pub)
     h = [mp.mpf(x) for x in h_pub]  # exact binary values of the published table
     history = []
-    for it in range(MAX_ITER):
+    for _it in range(MAX_ITER):
         F, J = sysm.residual_and_jacobian(h, rows)
         res = max(abs(x) for x in F)
         history.append(res)

@@ -5,13 +5,13 @@ and continuous), the tensor cache and the sampled-quadrature comparator.  The re
 application is :mod:`wavetensor.relight` (imported on demand); the command line is
 :mod:`wavetensor.cli`.  See ``SPEC.md`` (section 3) for the public API contract.
 """
-from wavetensor._version import __version__
-from wavetensor._families import Family, canonical, families, get_family
-from wavetensor._transforms import basis_matrix, forward, inverse
-from wavetensor._config import MemoryBudgetError, get_memory_budget, set_memory_budget
-from wavetensor._tensor import BindingTensor, binding_tensor, product_integral
-from wavetensor._quadrature import quadrature_tensor
 from wavetensor._cache import CacheWarning
+from wavetensor._config import MemoryBudgetError, get_memory_budget, set_memory_budget
+from wavetensor._families import Family, canonical, families, get_family
+from wavetensor._quadrature import quadrature_tensor
+from wavetensor._tensor import BindingTensor, binding_tensor, product_integral
+from wavetensor._transforms import basis_matrix, forward, inverse
+from wavetensor._version import __version__
 
 __all__ = [
     "__version__",

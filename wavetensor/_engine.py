@@ -13,9 +13,9 @@ import itertools
 
 import numpy as np
 
-from wavetensor._ext import _binding_ext
 from wavetensor._blocks import blocks_1d, blocks_2d_nonstandard, prototype, support_arc
 from wavetensor._connection import stencil
+from wavetensor._ext import _binding_ext
 
 __all__ = ["DEFAULT_TOL", "BranchTable", "Combos", "build_combos", "scale_bound"]
 

@@ -51,7 +51,7 @@ def block_boundaries(T):
     if len(grid) == 1 or T.layout == "standard":
         blocks = blocks_1d(T.levels, n)
         scale = n if len(grid) > 1 else 1
-        for kind, lev, start, _ in blocks[1:]:
+        for _kind, lev, start, _ in blocks[1:]:
             (minor if lev == T.levels else major).append(start * scale)
         face = n * scale if len(grid) > 1 else n
     else:

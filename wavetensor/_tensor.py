@@ -6,10 +6,10 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from wavetensor._ext import _binding_ext
 from wavetensor import _cache
 from wavetensor._config import MemoryBudgetError, get_memory_budget
 from wavetensor._engine import DEFAULT_TOL, BranchTable, build_combos, scale_bound
+from wavetensor._ext import _binding_ext
 from wavetensor._families import canonical
 from wavetensor._validation import check_finite, check_grid, check_layout, check_levels
 

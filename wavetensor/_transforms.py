@@ -12,7 +12,6 @@ from functools import lru_cache
 import numpy as np
 
 from wavetensor._ext import _transform_ext
-
 from wavetensor._families import canonical, get_family
 from wavetensor._interval import check_boundary, interval_steps
 from wavetensor._validation import check_finite, check_grid, check_layout, check_levels

@@ -28,7 +28,8 @@ def check_grid(shape, what="shape"):
     try:
         entries = tuple(shape)
     except TypeError:
-        raise TypeError(f"{what} must be an int or a tuple (n,), (n, n) or (6, n, n), got {shape!r}") from None
+        raise TypeError(f"{what} must be an int or a tuple (n,), (n, n) or (6, n, n), "
+                        f"got {shape!r}") from None
     for s in entries:
         if isinstance(s, (bool, np.bool_)) or not isinstance(s, (int, np.integer)):
             raise TypeError(f"{what} = {shape!r} must contain integers only, got {s!r}")

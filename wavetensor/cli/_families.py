@@ -1,7 +1,6 @@
 """``wavetensor families``: the supported wavelet families and how orthonormal they are."""
 from __future__ import annotations
 
-
 from wavetensor._families import PUBLISHED_N, family_table
 from wavetensor.cli._common import CommandError, add_json_flag, power_of_two, print_json
 

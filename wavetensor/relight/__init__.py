@@ -24,8 +24,15 @@ Examples
 True
 """
 from wavetensor.relight._brdf import Glossy, Lambert, make_brdf, transport
-from wavetensor.relight._envmap import (cube_directions, cube_solid_angles, load_envmap,
-                                        read_envmap, sky_envmap, sun_envmap, write_image)
+from wavetensor.relight._envmap import (
+                                        cube_directions,
+                                        cube_solid_angles,
+                                        load_envmap,
+                                        read_envmap,
+                                        sky_envmap,
+                                        sun_envmap,
+                                        write_image,
+)
 from wavetensor.relight._metrics import image_metrics, relative_l2, vertex_metrics
 from wavetensor.relight._pixel import ground_truth
 from wavetensor.relight._precompute import Imager, Precomputed, precompute

@@ -27,10 +27,10 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from wavetensor._families import canonical
-from wavetensor.relight._relighter import WaveletRelighter, truncate_global, truncate_rows
-from wavetensor.relight._pixel import downsample, ground_truth
 from wavetensor._transforms import forward, inverse
 from wavetensor._validation import log2_exact
+from wavetensor.relight._pixel import downsample, ground_truth
+from wavetensor.relight._relighter import WaveletRelighter, truncate_global, truncate_rows
 
 __all__ = ["Model", "AdaptiveResult", "choose_model", "DEFAULT_FAMILY_SETS"]
 

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from wavetensor.relight._envmap import cube_solid_angles
 from wavetensor._validation import log2_exact
+from wavetensor.relight._envmap import cube_solid_angles
 
 __all__ = ["ground_truth", "downsample", "reduced_resolution"]
 

@@ -30,8 +30,8 @@ import scipy.sparse as sp
 
 from wavetensor._families import canonical
 from wavetensor._interval import check_boundary
-from wavetensor.relight._relighter import truncate_global, truncate_rows
 from wavetensor._transforms import forward, inverse
+from wavetensor.relight._relighter import truncate_global, truncate_rows
 
 __all__ = ["basis_spec", "basis_key", "Precomputed", "precompute", "Imager", "rotate_envmap",
            "image_record", "speed_accuracy_chart", "pareto_front", "lighting_pixels",

@@ -110,9 +110,16 @@ def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5
         and the D6-versus-Haar comparison; ``doc["json"]`` is the path written.
     """
     from wavetensor.relight._envmap import load_envmap
+    from wavetensor.relight._precompute import (
+        Imager,
+        basis_spec,
+        evaluate_pixel,
+        evaluate_wavelet,
+        precompute,
+        rotate_envmap,
+        speed_accuracy_chart,
+    )
     from wavetensor.relight._relighter import WaveletRelighter
-    from wavetensor.relight._precompute import (Imager, basis_spec, evaluate_pixel, evaluate_wavelet,
-                                         precompute, rotate_envmap, speed_accuracy_chart)
 
     t_start = time.perf_counter()
     if None in budgets:

@@ -20,7 +20,6 @@ import time
 from wavetensor.relight._inputs import resolve_brdf, resolve_scene
 from wavetensor.relight._outputs import write_json, write_view
 
-
 __all__ = ["demo"]
 
 MIXED = ("haar", "coif5", "sym5")
@@ -77,11 +76,20 @@ def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=12
         and the Pareto fronts; ``summary["metrics"]`` is the path of ``metrics.json``.
     """
     from wavetensor.relight._envmap import sky_envmap, sun_envmap
+    from wavetensor.relight._precompute import (
+        Imager,
+        crop_box,
+        evaluate_pixel,
+        evaluate_wavelet,
+        image_record,
+        lighting_diagnosis,
+        lighting_pixels,
+        precompute,
+        rotate_envmap,
+        speed_accuracy_chart,
+        transport_importance,
+    )
     from wavetensor.relight._relighter import WaveletRelighter
-    from wavetensor.relight._precompute import (Imager, evaluate_pixel, evaluate_wavelet,
-                                         crop_box, image_record, lighting_diagnosis,
-                                         lighting_pixels, precompute, rotate_envmap,
-                                         speed_accuracy_chart, transport_importance)
     from wavetensor.relight._render import comparison_figure
 
     t_start = time.perf_counter()

@@ -9,8 +9,14 @@ import os
 import sys
 import time
 
-from wavetensor.relight._inputs import (budget_label, check_row_memory, resolve_brdf,
-                                        resolve_envmap, resolve_scene, route_for)
+from wavetensor.relight._inputs import (
+    budget_label,
+    check_row_memory,
+    resolve_brdf,
+    resolve_envmap,
+    resolve_scene,
+    route_for,
+)
 from wavetensor.relight._outputs import write_json, write_view
 
 __all__ = ["relight", "relight_adaptive"]
