@@ -3,18 +3,19 @@
 #include <stdlib.h>
 #include <string.h>
 #include "wt_binding.h"
+#include "wt_combo_private.h"
 #include "wt_status.h"
 
-static long floordiv(long a, long b) { long q = a / b; return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q; }
-static long posmod(long a, long m) { long r = a % m; return r < 0 ? r + m : r; }
+static int64_t floordiv(int64_t a, int64_t b) { int64_t q = a / b; return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q; }
+static int64_t posmod(int64_t a, int64_t m) { int64_t r = a % m; return r < 0 ? r + m : r; }
 
 /* Arc [start, start + len) on the circle of n points (len <= n). */
-typedef struct { long start, len; } arc;
+typedef struct { int64_t start, len; } arc;
 
-static int arcs_meet(arc a, arc b, long n)
+static int arcs_meet(arc a, arc b, int64_t n)
 {
     if (a.len + b.len > n) return 1;
-    long d = posmod(b.start - a.start, n);
+    int64_t d = posmod(b.start - a.start, n);
     return d < a.len || d > n - b.len;
 }
 
@@ -25,7 +26,7 @@ typedef struct {
     int d;
 } growbuf;
 
-static int grow_push(growbuf *g, const long *t, double v)
+static int grow_push(growbuf *g, const int64_t *t, double v)
 {
     if (g->count == g->cap) {
         size_t cap = g->cap ? 2 * g->cap : 256;
@@ -43,40 +44,40 @@ static int grow_push(growbuf *g, const long *t, double v)
 }
 
 /* The integral for one configuration of translations t[]. */
-static double branch_value(const wt_branch_spec *s, const long *t, uint64_t *ops)
+static double branch_value(const wt_branch_spec *s, const int64_t *t, uint64_t *ops)
 {
     const int d = s->d;
-    const long n = (long)s->n, mask = n - 1;
+    const int64_t n = (int64_t)s->n, mask = n - 1;
     int nar = 0;
     for (int q = 1; q < d; ++q)
         if (s->sup_len[q] < s->sup_len[nar]) nar = q;
-    const long y0 = s->sup_lo[nar] + (t[nar] << s->scale[nar]);
-    const long ylen = s->sup_len[nar];
+    const int64_t y0 = s->sup_lo[nar] + (t[nar] << s->scale[nar]);
+    const int64_t ylen = s->sup_len[nar];
     const double *g[WT_MAX_ORDER];
-    long base[WT_MAX_ORDER];
+    int64_t base[WT_MAX_ORDER];
     double total = 0.0;
     for (int q = 0; q < d; ++q) g[q] = s->protos + (size_t)q * s->n;
     for (size_t k = 0; k < s->nstencil; ++k) {
-        const long *off = s->st_off + k * (size_t)(d - 1);
-        const long lnar = nar == 0 ? 0 : off[nar - 1];
+        const int64_t *off = s->st_off + k * (size_t)(d - 1);
+        const int64_t lnar = nar == 0 ? 0 : off[nar - 1];
         for (int q = 0; q < d; ++q) {
-            const long lq = q == 0 ? 0 : off[q - 1];
+            const int64_t lq = q == 0 ? 0 : off[q - 1];
             /* g_q evaluated at p + l_q with p = y - l_nar:  proto_q[y + l_q - l_nar - t_q step_q] */
             base[q] = lq - lnar - (t[q] << s->scale[q]);
         }
         double acc = 0.0;
         switch (d) {
         case 2:
-            for (long y = y0; y < y0 + ylen; ++y)
+            for (int64_t y = y0; y < y0 + ylen; ++y)
                 acc += g[0][(y + base[0]) & mask] * g[1][(y + base[1]) & mask];
             break;
         case 3:
-            for (long y = y0; y < y0 + ylen; ++y)
+            for (int64_t y = y0; y < y0 + ylen; ++y)
                 acc += g[0][(y + base[0]) & mask] * g[1][(y + base[1]) & mask]
                      * g[2][(y + base[2]) & mask];
             break;
         default:
-            for (long y = y0; y < y0 + ylen; ++y)
+            for (int64_t y = y0; y < y0 + ylen; ++y)
                 acc += g[0][(y + base[0]) & mask] * g[1][(y + base[1]) & mask]
                      * g[2][(y + base[2]) & mask] * g[3][(y + base[3]) & mask];
             break;
@@ -87,7 +88,7 @@ static double branch_value(const wt_branch_spec *s, const long *t, uint64_t *ops
     return s->factor * total;
 }
 
-static arc placed_arc(const wt_branch_spec *s, int q, long t, long n)
+static arc placed_arc(const wt_branch_spec *s, int q, int64_t t, int64_t n)
 {
     arc a;
     a.len = s->sup_len[q] + 2 * s->st_radius;
@@ -101,14 +102,14 @@ typedef struct {
     growbuf *out;
     wt_branch_result *res;
     int order[WT_MAX_ORDER];   /* functions in placement order; order[0] = anchor */
-    long t[WT_MAX_ORDER];
+    int64_t t[WT_MAX_ORDER];
     arc arcs[WT_MAX_ORDER];
 } walker;
 
 static int walk(walker *w, int depth)
 {
     const wt_branch_spec *s = w->s;
-    const long n = (long)s->n;
+    const int64_t n = (int64_t)s->n;
     if (depth == s->d) {
         double v = branch_value(s, w->t, &w->res->ops);
         w->res->computed++;
@@ -119,20 +120,20 @@ static int walk(walker *w, int depth)
         return WT_OK;
     }
     const int q = w->order[depth];
-    const long step = 1L << s->scale[q], nq = n >> s->scale[q];
+    const int64_t step = 1L << s->scale[q], nq = n >> s->scale[q];
     /* Enumerate translations of q whose arc meets the narrowest placed arc. */
     int ref = w->order[0];
     for (int k = 1; k < depth; ++k)
         if (w->arcs[w->order[k]].len < w->arcs[ref].len) ref = w->order[k];
     arc P = w->arcs[ref];
-    long qlen = s->sup_len[q] + 2 * s->st_radius;
+    int64_t qlen = s->sup_len[q] + 2 * s->st_radius;
     if (qlen > n) qlen = n;
-    const long qoff = s->sup_lo[q] - s->st_radius;
-    long tmin = floordiv(P.start - qlen - qoff, step) + 1;
-    long tmax = -floordiv(-(P.start + P.len - qoff), step) - 1;  /* ceil(...) - 1 */
+    const int64_t qoff = s->sup_lo[q] - s->st_radius;
+    int64_t tmin = floordiv(P.start - qlen - qoff, step) + 1;
+    int64_t tmax = -floordiv(-(P.start + P.len - qoff), step) - 1;  /* ceil(...) - 1 */
     if (tmax - tmin + 1 >= nq) { tmin = 0; tmax = nq - 1; }
-    for (long tt = tmin; tt <= tmax; ++tt) {
-        const long tq = posmod(tt, nq);
+    for (int64_t tt = tmin; tt <= tmax; ++tt) {
+        const int64_t tq = posmod(tt, nq);
         arc A = placed_arc(s, q, tq, n);
         int ok = 1;
         for (int k = 0; k < depth && ok; ++k)
@@ -154,7 +155,7 @@ int wt_branch_compute(const wt_branch_spec *s, wt_branch_result *res)
     if (s->anchor < 0 || s->anchor >= s->d) return WT_ERR_BLOCK;
     for (int q = 0; q < s->d; ++q) {
         if (s->scale[q] < 0 || ((size_t)1 << s->scale[q]) > s->n) return WT_ERR_BLOCK;
-        if (s->sup_len[q] < 1 || s->sup_len[q] > (long)s->n) return WT_ERR_BLOCK;
+        if (s->sup_len[q] < 1 || s->sup_len[q] > (int64_t)s->n) return WT_ERR_BLOCK;
         if (s->scale[q] > s->scale[s->anchor]) return WT_ERR_BLOCK;
     }
     if (s->nstencil < 1 || s->st_radius < 0) return WT_ERR_STENCIL;
@@ -168,7 +169,7 @@ int wt_branch_compute(const wt_branch_spec *s, wt_branch_result *res)
     for (int q = 0, k = 1; q < s->d; ++q)
         if (q != s->anchor) w.order[k++] = q;
     w.t[s->anchor] = 0;
-    w.arcs[s->anchor] = placed_arc(s, s->anchor, 0, (long)s->n);
+    w.arcs[s->anchor] = placed_arc(s, s->anchor, 0, (int64_t)s->n);
     int st = walk(&w, 1);
     if (st != WT_OK) {
         free(out.trans);
@@ -216,8 +217,8 @@ int wt_emit_count(const wt_branch_store *st, const wt_combos *cb, uint64_t *tota
  * its mask (translations mod the block size) and its key shift. */
 typedef struct {
     int cpos[WT_MAX_ORDER], shift[WT_MAX_ORDER];
-    long lift[WT_MAX_ORDER], mask[WT_MAX_ORDER];
-    long nA;                   /* translations of the anchor */
+    int64_t lift[WT_MAX_ORDER], mask[WT_MAX_ORDER];
+    int64_t nA;                   /* translations of the anchor */
 } slide_plan;
 
 static void plan_slide(const wt_branch_store *st, int64_t b, const int32_t *perm, int logN,
@@ -235,12 +236,12 @@ static void plan_slide(const wt_branch_store *st, int64_t b, const int32_t *perm
     }
 }
 
-static uint64_t slide_key(const slide_plan *p, int d, const int32_t *entry, long u,
+static uint64_t slide_key(const slide_plan *p, int d, const int32_t *entry, int64_t u,
                           const int64_t *start, const int64_t *mult)
 {
     uint64_t key = 0;
     for (int f = 0; f < d; ++f) {
-        const long t = (entry[p->cpos[f]] + u * p->lift[f]) & p->mask[f];
+        const int64_t t = (entry[p->cpos[f]] + u * p->lift[f]) & p->mask[f];
         key += (uint64_t)((start[f] + t) * mult[f]) << p->shift[f];
     }
     return key;
@@ -259,7 +260,7 @@ static size_t expand(const wt_branch_store *st, int64_t b, const int32_t *perm,
     slide_plan p;
     plan_slide(st, b, perm, logN, &p);
     size_t o = 0;
-    for (long u = 0; u < p.nA; ++u)
+    for (int64_t u = 0; u < p.nA; ++u)
         for (int64_t e = 0; e < cnt; ++e) {
             pkey[o] = slide_key(&p, d, tr + e * d, u, start, mult);
             pval[o++] = v[e];
@@ -419,7 +420,7 @@ int wt__combo_first_counts(const wt_branch_store *st, const wt_combos *cb, size_
  * when lift divides it.  Writes partial keys and values; returns the count. */
 static size_t expand_fixed(const wt_branch_store *st, int64_t b, const int32_t *perm,
                            const int64_t *start, const int64_t *mult, int logN, int axis,
-                           long t, const wt_residue_index *rix, uint64_t *pkey, double *pval)
+                           int64_t t, const wt_residue_index *rix, uint64_t *pkey, double *pval)
 {
     const int d = st->d;
     const int32_t *tr = st->trans + st->bstart[b] * d;
@@ -427,7 +428,7 @@ static size_t expand_fixed(const wt_branch_store *st, int64_t b, const int32_t *
     slide_plan p;
     plan_slide(st, b, perm, logN, &p);
     const int ca = perm[axis];
-    const long lift_a = p.lift[axis], n_a = p.mask[axis] + 1;
+    const int64_t lift_a = p.lift[axis], n_a = p.mask[axis] + 1;
     /* Only entries with t_e = t (mod lift_a) can slide onto t: read them from
      * the residue index of canonical position ca. */
     const wt_residue_index *ri = rix + ca;
@@ -435,7 +436,7 @@ static size_t expand_fixed(const wt_branch_store *st, int64_t b, const int32_t *
     size_t o = 0;
     for (int64_t q = ri->rptr[slot]; q < ri->rptr[slot + 1]; ++q) {
         const int64_t e = ri->rorder[q];
-        const long u = ((t - tr[e * d + ca]) & (n_a - 1)) / lift_a;
+        const int64_t u = ((t - tr[e * d + ca]) & (n_a - 1)) / lift_a;
         if (pkey) {
             pkey[o] = slide_key(&p, d, tr + e * d, u, start, mult);
             pval[o] = v[e];
@@ -453,7 +454,7 @@ static void fixed_parts(const wt_branch_store *st, const wt_combos *cb, size_t c
     const int d = st->d;
     const int64_t rs = cb->rstart[c * d + axis], mu = cb->mult[c * d + axis];
     const int64_t cs = cb->cbranch[c] >= 0 ? cb->cstart[c * d + axis] : 0;
-    const long trow = (long)((k - cs) / mu - rs), tcol = (long)((k - cs) % mu);
+    const int64_t trow = (int64_t)((k - cs) / mu - rs), tcol = (int64_t)((k - cs) % mu);
     *nr = expand_fixed(st, cb->rbranch[c], cb->rperm + c * d, cb->rstart + c * d,
                        cb->mult + c * d, logN, axis, trow, rix, rk, rv);
     if (cb->cbranch[c] >= 0) {

@@ -28,13 +28,13 @@ typedef struct {
     size_t n;                  /* grid size, a power of two */
     const double *protos;      /* d x n prototype rows (translation 0) */
     const int *scale;          /* translation step of function q is 2^scale[q] */
-    const long *sup_lo;        /* support of prototype q: [sup_lo, sup_lo + sup_len) mod n */
-    const long *sup_len;
+    const int64_t *sup_lo;        /* support of prototype q: [sup_lo, sup_lo + sup_len) mod n */
+    const int64_t *sup_len;
     int anchor;                /* the coarsest function, held at translation 0 */
     size_t nstencil;           /* number of stencil terms (1 in discrete mode) */
-    const long *st_off;        /* nstencil x (d-1) offsets of functions 1..d-1 w.r.t. 0 */
+    const int64_t *st_off;        /* nstencil x (d-1) offsets of functions 1..d-1 w.r.t. 0 */
     const double *st_w;        /* nstencil weights */
-    long st_radius;            /* max |offset| in the stencil */
+    int64_t st_radius;          /* max |offset| in the stencil */
     double factor;             /* overall factor applied to every entry */
     double drop;               /* entries with |value| <= drop are not kept */
 } wt_branch_spec;

@@ -13,7 +13,9 @@
 #include <stdlib.h>
 #include <string.h>
 #include "wt_binding.h"
+#include "wt_combo_private.h"
 #include "wt_status.h"
+#include "wt_threads.h"
 
 #define RADIX_BITS 11
 #define RADIX_SIZE (1u << RADIX_BITS)
@@ -57,21 +59,9 @@ static void lsd_sort(uint64_t *k, double *v, uint64_t *k2, double *v2, size_t n,
     }
 }
 
-/* Expanded row and column parts of one combination (see wt_binding.c). */
-size_t wt__combo_parts(const wt_branch_store *st, const wt_combos *cb, size_t c, int logN,
-                       uint64_t *rk, double *rv, uint64_t *ck, double *cv, size_t *ncol);
-size_t wt__combo_rows(const wt_branch_store *st, const wt_combos *cb, size_t c);
-size_t wt__combo_cols(const wt_branch_store *st, const wt_combos *cb, size_t c);
-int wt__combo_first_counts(const wt_branch_store *st, const wt_combos *cb, size_t c, int logN,
-                           size_t *hist, size_t *scratch, size_t n);
-
 static int nthreads(void)
 {
-#ifdef _OPENMP
-    return omp_get_max_threads();
-#else
-    return 1;
-#endif
+    return wt_get_threads();
 }
 
 static int thread_id(void)
@@ -133,15 +123,11 @@ int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, siz
                     for (size_t r = 0; r < nr; ++r) {
                         const uint64_t a = rk[r];
                         const double av = rv[r];
-                        if (pass == 0) {
-                            for (size_t k = 0; k < nc; ++k) h[(a + ck[k]) >> low_bits]++;
-                        } else {
-                            for (size_t k = 0; k < nc; ++k) {
-                                const uint64_t key = a + ck[k];
-                                const size_t o = h[key >> low_bits]++;
-                                keys[o] = key & low_mask;
-                                vals[o] = av * cv[k];
-                            }
+                        for (size_t k = 0; k < nc; ++k) {
+                            const uint64_t key = a + ck[k];
+                            const size_t o = h[key >> low_bits]++;
+                            keys[o] = key & low_mask;
+                            vals[o] = av * cv[k];
                         }
                     }
                 }

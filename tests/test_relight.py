@@ -95,15 +95,6 @@ def test_contraction_splits_when_over_the_memory_budget(factors, monkeypatch):
         rl.relight(L, 3)
 
 
-def test_from_scene_matches_pixel_arrays(factors):
-    scene, V, T = factors
-    brdf = Bm.Glossy(8.0, specular=0.5, diffuse=0.4)
-    a = W.WaveletRelighter(V, T)
-    b = W.WaveletRelighter.from_scene(scene, N_SIDE, brdf, tensor=a.tensor, progress=False,
-                                      chunk=17)
-    assert (a.Vc != b.Vc).nnz == 0 and abs(a.Tc - b.Tc).max() < 1e-15
-
-
 def test_truncation_trades_accuracy_for_storage(factors):
     _, V, T = factors
     L = E.sky_envmap(N_SIDE)

@@ -6,7 +6,14 @@ application is :mod:`wavetensor.relight` (imported on demand); the command line 
 :mod:`wavetensor.cli`.  See ``SPEC.md`` (section 3) for the public API contract.
 """
 from wavetensor._cache import CacheWarning
-from wavetensor._config import MemoryBudgetError, get_memory_budget, set_memory_budget
+from wavetensor._config import (
+                                MemoryBudgetError,
+                                apply_threads,
+                                get_memory_budget,
+                                get_threads,
+                                set_memory_budget,
+                                set_threads,
+)
 from wavetensor._families import Family, canonical, families, get_family
 from wavetensor._quadrature import quadrature_tensor
 from wavetensor._tensor import BindingTensor, binding_tensor, product_integral
@@ -26,8 +33,13 @@ __all__ = [
     "forward",
     "get_family",
     "get_memory_budget",
+    "get_threads",
     "inverse",
     "product_integral",
     "quadrature_tensor",
     "set_memory_budget",
+    "set_threads",
 ]
+
+apply_threads()
+del apply_threads

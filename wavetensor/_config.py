@@ -1,10 +1,11 @@
-"""Process-wide settings: the memory budget for materialised tensors."""
+"""Process-wide settings: the memory budget for materialised tensors, the kernels' threads."""
 from __future__ import annotations
 
 import os
 import re
 
-__all__ = ["MemoryBudgetError", "get_memory_budget", "set_memory_budget", "parse_bytes"]
+__all__ = ["MemoryBudgetError", "get_memory_budget", "set_memory_budget", "parse_bytes",
+           "get_threads", "set_threads"]
 
 _DEFAULT_BUDGET = 4 * 1024**3
 _budget = None
@@ -37,3 +38,48 @@ def set_memory_budget(nbytes) -> None:
     """Set the materialisation budget for this process (``None`` restores the default)."""
     global _budget
     _budget = None if nbytes is None else parse_bytes(nbytes)
+
+
+_threads = None
+
+
+def get_threads() -> int:
+    """Threads of every C kernel: :func:`set_threads`, else ``WAVETENSOR_THREADS``, else the
+    number of CPUs.
+
+    Returns
+    -------
+    int
+        At least 1.
+    """
+    if _threads is not None:
+        return _threads
+    env = os.environ.get("WAVETENSOR_THREADS", "")
+    try:
+        return max(1, int(env)) if env else max(1, os.cpu_count() or 1)
+    except ValueError:
+        raise ValueError(f"WAVETENSOR_THREADS={env!r} is not an integer; unset it or give a "
+                         f"thread count such as 2") from None
+
+
+def set_threads(n=None) -> None:
+    """Set the threads of every C kernel (tensor emission and sorting, relighting); ``None``
+    goes back to ``WAVETENSOR_THREADS`` or the CPU count.
+
+    Parameters
+    ----------
+    n : int or None
+        Thread count (>= 1).
+    """
+    global _threads
+    if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
+        raise ValueError(f"n = {n!r}: give a thread count >= 1 (or None for the default)")
+    _threads = n
+    apply_threads()
+
+
+def apply_threads() -> None:
+    """Pass the setting to the C kernels (done at import and by :func:`set_threads`)."""
+    from wavetensor._ext import _status
+
+    _status.set_kernel_threads(get_threads())

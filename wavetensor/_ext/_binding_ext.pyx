@@ -14,21 +14,21 @@ from wavetensor._ext._status cimport check_status
 @cython.boundscheck(False)
 def compute_branch(const double[:, ::1] protos, const int[::1] scale, const int64_t[::1] sup_lo,
                    const int64_t[::1] sup_len, int anchor, const int64_t[:, ::1] st_off,
-                   const double[::1] st_w, long st_radius, double factor, double drop):
+                   const double[::1] st_w, int64_t st_radius, double factor, double drop):
     """One branch: returns (trans (count, d) int32, vals, computed, max_dropped, sumsq_dropped, ops)."""
     cdef ck.wt_branch_spec spec
     cdef ck.wt_branch_result res
     cdef int st
-    cdef long dummy_off = 0
+    cdef int64_t dummy_off = 0
     spec.d = protos.shape[0]
     spec.n = protos.shape[1]
     spec.protos = &protos[0, 0]
     spec.scale = &scale[0]
-    spec.sup_lo = <const long *> &sup_lo[0]
-    spec.sup_len = <const long *> &sup_len[0]
+    spec.sup_lo = <const int64_t *> &sup_lo[0]
+    spec.sup_len = <const int64_t *> &sup_len[0]
     spec.anchor = anchor
     spec.nstencil = st_w.shape[0]
-    spec.st_off = <const long *> &st_off[0, 0] if st_off.shape[1] > 0 else &dummy_off
+    spec.st_off = <const int64_t *> &st_off[0, 0] if st_off.shape[1] > 0 else &dummy_off
     spec.st_w = &st_w[0]
     spec.st_radius = st_radius
     spec.factor = factor

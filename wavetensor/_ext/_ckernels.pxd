@@ -44,13 +44,13 @@ cdef extern from "wt_binding.h" nogil:
         size_t n
         const double *protos
         const int *scale
-        const long *sup_lo
-        const long *sup_len
+        const int64_t *sup_lo
+        const int64_t *sup_len
         int anchor
         size_t nstencil
-        const long *st_off
+        const int64_t *st_off
         const double *st_w
-        long st_radius
+        int64_t st_radius
         double factor
         double drop
     ctypedef struct wt_branch_result:
@@ -94,3 +94,7 @@ cdef extern from "wt_binding.h" nogil:
 
 cdef extern from "wt_relight.h" nogil:
     int wt_bilinear(size_t P, size_t C, size_t N, const int64_t *vp, const int64_t *vi, const double *vd, const int64_t *tp, const int64_t *ti, const double *td, const int64_t *mp, const int32_t *mi, const double *md, double *out, int num_threads, int64_t *scanned) noexcept
+
+cdef extern from "wt_threads.h" nogil:
+    void wt_set_threads(int n) noexcept
+    int wt_get_threads() noexcept

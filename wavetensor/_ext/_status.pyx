@@ -1,7 +1,8 @@
-"""The one place where C status codes become Python exceptions."""
+"""The one place where C status codes become Python exceptions; the kernels' thread setting."""
 from wavetensor._ext._ckernels cimport (
     WT_OK, WT_ERR_NOMEM, WT_ERR_SIZE, WT_ERR_LEVELS, WT_ERR_FILTER, WT_ERR_LAYOUT,
-    WT_ERR_BLOCK, WT_ERR_OVERFLOW, WT_ERR_ORDER, WT_ERR_STENCIL, WT_ERR_BUDGET)
+    WT_ERR_BLOCK, WT_ERR_OVERFLOW, WT_ERR_ORDER, WT_ERR_STENCIL, WT_ERR_BUDGET,
+    wt_get_threads, wt_set_threads)
 
 _MESSAGES = {
     WT_ERR_NOMEM: (MemoryError, "the C kernel could not allocate its work memory"),
@@ -27,3 +28,13 @@ cdef int check_status(int status, str context) except -1:
 def raise_for_status(int status, str context="wavetensor kernel"):
     """Raise the Python exception that corresponds to a C status code."""
     check_status(status, context)
+
+
+def set_kernel_threads(int n):
+    """Threads every C kernel uses from now on (see :func:`wavetensor.set_threads`)."""
+    wt_set_threads(n)
+
+
+def kernel_threads():
+    """Threads the C kernels use now."""
+    return wt_get_threads()

@@ -35,8 +35,9 @@ from wavetensor.relight._envmap import (
 )
 from wavetensor.relight._metrics import image_metrics, relative_l2, vertex_metrics
 from wavetensor.relight._pixel import ground_truth
-from wavetensor.relight._precompute import Imager, Precomputed, precompute
+from wavetensor.relight._precompute import Precomputed, precompute
 from wavetensor.relight._relighter import WaveletRelighter, haar_triple_product
+from wavetensor.relight._render import Imager
 from wavetensor.relight._run_bench import bench
 from wavetensor.relight._run_demo import demo
 from wavetensor.relight._run_relight import relight, relight_adaptive

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -32,8 +32,9 @@ from wavetensor._families import canonical
 from wavetensor._interval import check_boundary
 from wavetensor._transforms import forward, inverse
 from wavetensor.relight._relighter import truncate_global, truncate_rows
+from wavetensor.relight._render import Imager  # noqa: F401  (re-exported for the jobs)
 
-__all__ = ["basis_spec", "basis_key", "Precomputed", "precompute", "Imager", "rotate_envmap",
+__all__ = ["basis_spec", "basis_key", "Precomputed", "precompute", "rotate_envmap",
            "image_record", "speed_accuracy_chart", "pareto_front", "lighting_pixels",
            "transport_importance", "lighting_diagnosis", "evaluate_wavelet", "evaluate_pixel",
            "crop_box"]
@@ -252,47 +253,6 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
 # ---------------------------------------------------------------------------------------------
 # images
 # ---------------------------------------------------------------------------------------------
-class Imager:
-    """Ray-cast the scene's camera once; :meth:`__call__` turns per-vertex radiance into an
-    image by barycentric interpolation (float64, no quantisation; as
-    :func:`wavetensor.relight._render.render_raycast`, which it caches)."""
-
-    def __init__(self, scene, image_size=None):
-        import trimesh
-
-        from wavetensor.relight._visibility import make_intersector
-
-        cam = scene.camera
-        if image_size is not None:
-            cam = replace(cam, image_size=(int(image_size[0]), int(image_size[1])))
-        self.width, self.height = cam.image_size
-        self.n_vertices = scene.n_vertices
-        origins, dirs = cam.rays()
-        isect = make_intersector(scene.to_trimesh())
-        tri, ray, loc = isect.intersects_id(origins, dirs, multiple_hits=False,
-                                            return_locations=True)
-        self.faces = scene.faces[tri]
-        bary = trimesh.triangles.points_to_barycentric(scene.vertices[self.faces], loc) \
-            if len(tri) else np.zeros((0, 3))
-        bary = np.clip(bary, 0.0, 1.0)
-        self.bary = bary / np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
-        self.ray = ray
-        mask = np.zeros(self.width * self.height, dtype=bool)
-        mask[ray] = True
-        self.mask = mask.reshape(self.height, self.width)
-
-    def __call__(self, colors):
-        c = np.asarray(colors, dtype=np.float64)
-        if c.ndim == 1:
-            c = np.repeat(c[:, None], 3, axis=1)
-        if c.shape != (self.n_vertices, 3):
-            raise ValueError(f"colors must be (P, 3) = ({self.n_vertices}, 3), got {c.shape}")
-        c = np.maximum(c, 0.0)
-        out = np.zeros((self.width * self.height, 3))
-        out[self.ray] = np.einsum("rk,rkc->rc", self.bary, c[self.faces])
-        return out.reshape(self.height, self.width, 3)
-
-
 def image_record(img, truth_img, mask, est=None, truth=None):
     """Metrics of one rendered image against the ground-truth image (relative L2 and PSNR over
     the object's pixels, SSIM over the whole image) and, given per-vertex values, the relative

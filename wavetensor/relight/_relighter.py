@@ -38,7 +38,6 @@ M's entries at round-off (``|M| <= 64 eps max|M|``, SPEC §3) are dropped.
 """
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
@@ -239,11 +238,10 @@ def stack_csr(mats):
 
 
 def _threads():
-    env = os.environ.get("WAVETENSOR_THREADS", "")
-    try:
-        return max(1, int(env)) if env else max(1, os.cpu_count() or 1)
-    except ValueError:
-        raise ValueError(f"WAVETENSOR_THREADS={env!r} is not an integer") from None
+    # the one thread setting of the package (wavetensor.set_threads / WAVETENSOR_THREADS)
+    from wavetensor._config import get_threads
+
+    return get_threads()
 
 
 def _csr64(X):
@@ -411,32 +409,6 @@ class WaveletRelighter:
         return sp.csr_array(sp.vstack(parts, format="csr"))
 
     @classmethod
-    def from_scene(cls, scene, n, brdf="lambert", families=DEFAULT_FAMILIES, v_budget=None,
-                   t_budget=None, levels=None, layout="nonstandard", tensor=None,
-                   progress=True, chunk=2048, boundary="periodic", **visibility_kw):
-        """Ray-cast V and evaluate T for every vertex of ``scene`` in chunks of vertices,
-        keeping only the truncated coefficients (the pixel-domain arrays are never all held)."""
-        from wavetensor.relight._brdf import transport
-        from wavetensor.relight._visibility import visibility
-
-        self = cls.__new__(cls)
-        self._setup((6, n, n), families, levels, layout, tensor, boundary)
-        self.v_budget, self.t_budget = v_budget, t_budget
-        view = scene.view_directions()
-        vparts, tparts = [], []
-        from tqdm.auto import tqdm
-        for s in tqdm(range(0, scene.n_vertices, chunk), desc="precompute", disable=not progress,
-                      leave=False):
-            idx = np.arange(s, min(scene.n_vertices, s + chunk))
-            V = visibility(scene, n, vertices=idx, progress=False, **visibility_kw)
-            T = transport(brdf, scene.normals, view, n, vertices=idx)
-            vparts.append(self._encode(V, self.families[0], v_budget, "v_budget"))
-            tparts.append(self._encode(T, self.families[1], t_budget, "t_budget"))
-        self.Vc = sp.csr_array(sp.vstack(vparts, format="csr"))
-        self.Tc = sp.csr_array(sp.vstack(tparts, format="csr"))
-        return self
-
-    @classmethod
     def from_coefficients(cls, Vc, Tc, shape, families=DEFAULT_FAMILIES, v_budget=None,
                           t_budget=None, levels=None, layout="nonstandard", tensor=None,
                           boundary="periodic"):
@@ -485,7 +457,7 @@ class WaveletRelighter:
                         levels=self.levels, layout=self.layout, boundary=self.boundary).T
         return truncate_global(c, budget)
 
-    def relight(self, L, l_budget=None, chunk=None, method="tensor"):
+    def relight(self, L, l_budget=None, method="tensor"):
         """Relit radiance per vertex.
 
         Parameters
@@ -494,8 +466,6 @@ class WaveletRelighter:
             Lighting in the pixel domain.
         l_budget : int or None
             Lighting coefficients kept (global, shared by the channels; None: all).
-        chunk : int, optional
-            Ignored (kept for compatibility: the bilinear kernel needs no vertex chunks).
         method : {"tensor", "basis", "haar"}
             How M = sum_k C_ijk L_k is formed (see the module docstring): ``"tensor"`` through
             the binding tensor (the method), ``"basis"`` by the factored contraction
@@ -676,14 +646,6 @@ class WaveletRelighter:
         k = vals.shape[0]
         data = vals.reshape(k, C, 6).transpose(2, 0, 1).reshape(6 * k, C)
         return _prune(indptr, indices, np.ascontiguousarray(data), self.N)
-
-    def bilinear(self, M, chunk=None):
-        """B_p = V_p^T M T_p for every vertex, for one (N, N) sparse matrix M (or a
-        :class:`ChannelMatrix`, giving (P, C))."""
-        if not isinstance(M, ChannelMatrix):
-            return bilinear_channels(self._rows64("V"), self._rows64("T"),
-                                     stack_csr([M]))[:, 0]
-        return bilinear_channels(self._rows64("V"), self._rows64("T"), M)
 
 
 def haar_triple_product(V, T, L, shape, levels=None):

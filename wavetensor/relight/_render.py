@@ -20,7 +20,8 @@ import numpy as np
 
 from wavetensor.relight._envmap import linear_to_srgb, srgb_to_linear, tonemap, write_image
 
-__all__ = ["render", "render_pyvista", "render_raycast", "comparison_figure", "save_render"]
+__all__ = ["Imager", "render", "render_pyvista", "render_raycast", "comparison_figure",
+           "save_render"]
 
 
 def _colors(scene, colors):
@@ -100,35 +101,68 @@ def _clipping_range(scene):
     return (max(d.min() * 0.5, 1e-6), d.max() * 1.5)
 
 
-def render_raycast(scene, colors, window_size=None, background=0.0):
-    """Render by ray casting with barycentric interpolation (float64, no quantisation).
+class Imager:
+    """Ray-cast the scene's camera once; :meth:`__call__` turns per-vertex radiance into an
+    image by barycentric interpolation (float64, no quantisation).
 
-    Parameters and returns as :func:`render_pyvista` (no ``scale``).
+    The primary rays go through the pixel centres (Embree through trimesh); the hit triangles
+    and barycentric weights are kept, so every later image costs one gather.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene, drawn from its camera.
+    image_size : tuple of int, optional
+        (width, height) instead of the camera's.
     """
-    import trimesh
 
-    from wavetensor.relight._visibility import make_intersector
-
-    c = _colors(scene, colors)
-    W, H = _window(scene, window_size)
-    cam = scene.camera
-    if (W, H) != cam.image_size:
+    def __init__(self, scene, image_size=None):
         from dataclasses import replace
-        cam = replace(cam, image_size=(W, H))
-    origins, dirs = cam.rays()
-    isect = make_intersector(scene.to_trimesh())
-    tri, ray, loc = isect.intersects_id(origins, dirs, multiple_hits=False, return_locations=True)
-    out = np.empty((H * W, 3), dtype=np.float64)
-    out[:] = background
-    mask = np.zeros(H * W, dtype=bool)
-    if len(tri):
-        faces = scene.faces[tri]
-        bary = trimesh.triangles.points_to_barycentric(scene.vertices[faces], loc)
+
+        import trimesh
+
+        from wavetensor.relight._visibility import make_intersector
+
+        cam = scene.camera
+        if image_size is not None:
+            cam = replace(cam, image_size=(int(image_size[0]), int(image_size[1])))
+        self.width, self.height = cam.image_size
+        self.n_vertices = scene.n_vertices
+        origins, dirs = cam.rays()
+        isect = make_intersector(scene.to_trimesh())
+        tri, ray, loc = isect.intersects_id(origins, dirs, multiple_hits=False,
+                                            return_locations=True)
+        self.faces = scene.faces[tri]
+        bary = trimesh.triangles.points_to_barycentric(scene.vertices[self.faces], loc) \
+            if len(tri) else np.zeros((0, 3))
         bary = np.clip(bary, 0.0, 1.0)
-        bary /= bary.sum(axis=1, keepdims=True)
-        out[ray] = np.einsum("rk,rkc->rc", bary, c[faces])
+        self.bary = bary / np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
+        self.ray = ray
+        mask = np.zeros(self.width * self.height, dtype=bool)
         mask[ray] = True
-    return out.reshape(H, W, 3), mask.reshape(H, W)
+        self.mask = mask.reshape(self.height, self.width)
+
+    def __call__(self, colors, background=0.0):
+        """The (H, W, 3) linear image of per-vertex radiance ``colors`` ((P,) or (P, 3))."""
+        c = np.asarray(colors, dtype=np.float64)
+        if c.ndim == 1:
+            c = np.repeat(c[:, None], 3, axis=1)
+        if c.shape != (self.n_vertices, 3):
+            raise ValueError(f"colors must be (P, 3) = ({self.n_vertices}, 3), got {c.shape}")
+        c = np.maximum(c, 0.0)
+        out = np.empty((self.width * self.height, 3))
+        out[:] = background
+        out[self.ray] = np.einsum("rk,rkc->rc", self.bary, c[self.faces])
+        return out.reshape(self.height, self.width, 3)
+
+
+
+def render_raycast(scene, colors, window_size=None, background=0.0):
+    """Render by ray casting with barycentric interpolation (float64, no quantisation): one
+    :class:`Imager` call.  Parameters and returns as :func:`render_pyvista` (no ``scale``)."""
+    c = _colors(scene, colors)
+    imager = Imager(scene, _window(scene, window_size))
+    return imager(c, background), imager.mask
 
 
 def render(scene, colors, method="pyvista", **kwargs):

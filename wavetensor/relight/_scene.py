@@ -281,11 +281,6 @@ class Scene:
         mesh = trimesh.Trimesh(np.asarray(pd.points, dtype=np.float64), faces, process=True)
         return cls.from_trimesh(mesh, name=name, normalize=normalize, up=up)
 
-    @classmethod
-    def procedural(cls, size=64):
-        """The built-in scene, see :func:`procedural_scene`."""
-        return procedural_scene(size)
-
 
 # ---------------------------------------------------------------------------------------------
 # procedural scene
