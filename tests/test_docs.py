@@ -43,6 +43,15 @@ def test_api_reference_is_current():
     assert fresh == _read("docs", "api.md"), "run: python tools/generate_api_docs.py"
 
 
+@pytest.mark.app
+def test_relighting_guide_example_runs():
+    """The Python example of docs/relighting.md (load, precompute, relight, metrics) runs."""
+    pytest.importorskip("trimesh")
+    code = re.findall(r"```python\n(.*?)```", _read("docs", "relighting.md"), flags=re.S)
+    assert code, "docs/relighting.md has a python example"
+    exec(compile(code[0], "docs/relighting.md", "exec"), {})
+
+
 def test_readme_example_runs():
     code = re.findall(r"```python\n(.*?)```", _read("README.md"), flags=re.S)
     assert code, "README has a python example"
@@ -51,11 +60,52 @@ def test_readme_example_runs():
 
 @pytest.mark.parametrize("module", ["wavetensor._families", "wavetensor._transforms",
                                     "wavetensor._tensor", "wavetensor._connection",
-                                    "wavetensor._quadrature"])
+                                    "wavetensor._quadrature", "wavetensor.relight"])
 def test_docstring_examples(module):
     """The numpydoc Examples sections run (against the installed package)."""
     import doctest
     import importlib
 
+    if module == "wavetensor.relight":
+        pytest.importorskip("trimesh")
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def _public_callables():
+    import importlib
+    import inspect
+
+    out = []
+    for module in ("wavetensor", "wavetensor.relight"):
+        try:
+            mod = importlib.import_module(module)
+        except ImportError:           # the app extras are missing: the core is still checked
+            continue
+        for name in mod.__all__:
+            obj = getattr(mod, name)
+            if name.startswith("__") or (inspect.isclass(obj) and issubclass(obj, BaseException)):
+                continue
+            if inspect.isfunction(obj) or inspect.isclass(obj):
+                out.append((f"{module}.{name}", obj))
+    return out
+
+
+def test_public_api_has_complete_numpydoc_sections():
+    """Every public function documents its Parameters (if it takes any) and Returns; every
+    public class its Parameters or Attributes."""
+    import inspect
+
+    problems = []
+    for qualname, obj in _public_callables():
+        doc = inspect.getdoc(obj) or ""
+        params = [p for p in inspect.signature(obj).parameters if p not in ("self", "cls")]
+        if inspect.isclass(obj):
+            if params and not re.search(r"^(Parameters|Attributes)\n-{5,}", doc, re.M):
+                problems.append(f"{qualname}: no Parameters/Attributes section")
+            continue
+        if params and not re.search(r"^Parameters\n-{10}", doc, re.M):
+            problems.append(f"{qualname}: no Parameters section")
+        if not re.search(r"^Returns\n-{7}", doc, re.M):
+            problems.append(f"{qualname}: no Returns section")
+    assert not problems, "\n".join(problems)

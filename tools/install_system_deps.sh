@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
 # System libraries for off-screen rendering (PyVista/VTK through EGL or OSMesa).
-# Idempotent: installs only what is missing; needs root (or sudo) and apt.
-set -euo pipefail
+#
+# Idempotent: installs only what is missing, through apt, as root or with password-less sudo.
+# It never blocks the command after it: without apt, root or sudo (or when apt fails) it prints
+# what to install and exits 0 — the core library needs none of these, only the pictures and
+# the relighting views do.
+set -uo pipefail
 pkgs=(libegl1 libgl1-mesa-dri libosmesa6 libgl1 libxrender1)
 missing=()
 for p in "${pkgs[@]}"; do
@@ -11,11 +15,21 @@ if [ ${#missing[@]} -eq 0 ]; then
   echo "system libraries present: ${pkgs[*]}"
   exit 0
 fi
-if ! command -v apt-get >/dev/null 2>&1; then
-  echo "apt-get not found; install these GL libraries with your package manager: ${missing[*]}" >&2
+advise() {
+  echo "install_system_deps: $1; off-screen rendering needs these GL libraries:" >&2
+  echo "  ${missing[*]}" >&2
+  echo "  (Debian/Ubuntu: sudo apt-get install ${missing[*]}); continuing without them" >&2
   exit 0
-fi
+}
+command -v apt-get >/dev/null 2>&1 || advise "apt-get not found"
 SUDO=""
-[ "$(id -u)" -eq 0 ] || SUDO="sudo"
-$SUDO apt-get update -qq
-DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+if [ "$(id -u)" -ne 0 ]; then
+  if command -v sudo >/dev/null 2>&1 && sudo -n true >/dev/null 2>&1; then
+    SUDO="sudo -n"
+  else
+    advise "not root and no password-less sudo"
+  fi
+fi
+$SUDO apt-get update -qq || advise "apt-get update failed"
+DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends \
+  "${missing[@]}" || advise "apt-get install failed"

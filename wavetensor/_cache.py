@@ -35,7 +35,6 @@ import hashlib
 import io
 import json
 import os
-import sys
 import warnings
 import zipfile
 import zlib
@@ -76,20 +75,17 @@ class CacheFileError(ValueError):
 def cache_dir() -> Path:
     """The user cache directory: ``$WAVETENSOR_CACHE``, else the platform's cache folder.
 
-    Linux and other POSIX: ``$XDG_CACHE_HOME/wavetensor`` (default ``~/.cache/wavetensor``);
-    macOS: ``~/Library/Caches/wavetensor``; Windows: ``%LOCALAPPDATA%\\wavetensor\\Cache``.
+    The platform folder is ``platformdirs.user_cache_dir("wavetensor")``: on Linux
+    ``$XDG_CACHE_HOME/wavetensor`` (default ``~/.cache/wavetensor``), on macOS
+    ``~/Library/Caches/wavetensor``, on Windows ``%LOCALAPPDATA%\\wavetensor\\Cache``.
     The directory is created on the first write, not here.
     """
     env = os.environ.get(ENV_VAR)
     if env:
         return Path(env).expanduser()
-    if sys.platform == "win32":
-        base = os.environ.get("LOCALAPPDATA") or os.path.expanduser("~\\AppData\\Local")
-        return Path(base) / "wavetensor" / "Cache"
-    if sys.platform == "darwin":
-        return Path.home() / "Library" / "Caches" / "wavetensor"
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "wavetensor"
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("wavetensor", appauthor=False))
 
 
 def _user_dir(override=None) -> Path:

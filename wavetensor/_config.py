@@ -27,7 +27,13 @@ def parse_bytes(text) -> int:
 
 
 def get_memory_budget() -> int:
-    """Bytes a single materialisation may use (``WAVETENSOR_MEMORY_BUDGET`` or 4 GiB)."""
+    """Bytes a single materialisation may use (``WAVETENSOR_MEMORY_BUDGET`` or 4 GiB).
+
+    Returns
+    -------
+    int
+        The budget in bytes.
+    """
     if _budget is not None:
         return _budget
     env = os.environ.get("WAVETENSOR_MEMORY_BUDGET")
@@ -35,7 +41,17 @@ def get_memory_budget() -> int:
 
 
 def set_memory_budget(nbytes) -> None:
-    """Set the materialisation budget for this process (``None`` restores the default)."""
+    """Set the materialisation budget for this process (``None`` restores the default).
+
+    Parameters
+    ----------
+    nbytes : int, str or None
+        Bytes, or a size such as ``"512M"`` or ``"4G"``; ``None`` restores the default.
+
+    Returns
+    -------
+    None
+    """
     global _budget
     _budget = None if nbytes is None else parse_bytes(nbytes)
 
@@ -70,6 +86,10 @@ def set_threads(n=None) -> None:
     ----------
     n : int or None
         Thread count (>= 1).
+
+    Returns
+    -------
+    None
     """
     global _threads
     if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):

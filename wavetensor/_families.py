@@ -60,6 +60,11 @@ class Family:
 def families() -> list[str]:
     """Canonical names of all supported orthogonal wavelet families.
 
+    Returns
+    -------
+    list of str
+        Haar, then the Daubechies, Symlet and Coiflet families, in PyWavelets' names.
+
     Examples
     --------
     >>> import wavetensor as wt
@@ -82,6 +87,16 @@ def canonical(name) -> str:
     ------
     ValueError
         For unknown or non-orthogonal wavelets; the message lists what is accepted.
+
+    Parameters
+    ----------
+    name : str
+        A canonical name (``"db3"``) or an alias of SPEC §2.1 (``"D6"``, ``"H"``, ...).
+
+    Returns
+    -------
+    str
+        The canonical (PyWavelets) name.
 
     Examples
     --------
@@ -109,6 +124,17 @@ def canonical(name) -> str:
 
 def get_family(name) -> Family:
     """The :class:`Family` for a name or alias.
+
+    Parameters
+    ----------
+    name : str
+        A canonical name or alias.
+
+    Returns
+    -------
+    Family
+        Filters (repaired where the published table is not orthonormal to 1e-15), aliases,
+        vanishing moments and the recorded defects.
 
     Examples
     --------

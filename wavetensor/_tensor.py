@@ -121,6 +121,34 @@ class BindingTensor:
                     self.order, t.J, *self._store_args(), *self._combos.arrays())
         return self._nnz
 
+    def summary(self, seconds=None) -> dict:
+        """What the tensor is and what building it cost, as plain JSON-ready values.
+
+        Parameters
+        ----------
+        seconds : float, optional
+            Build time to record.
+
+        Returns
+        -------
+        dict
+            Families, grid, layout, levels, mode, size, nonzeros, branch counts, multiply-adds
+            and what the cache did (``wavetensor build --json`` prints this).
+        """
+        st = self.stats
+        info = self.cache_info or {}
+        return {
+            "families": list(self.families), "shape": list(self.grid), "layout": self.layout,
+            "levels": self.levels, "mode": self.mode, "tol": self.tol, "order": self.order,
+            "size": self.shape[0], "nnz": int(self.nnz), "branches": int(st["branches"]),
+            "entries": int(st["entries"]), "candidates": int(st["candidates"]),
+            "ops": int(st["ops"]), "combinations": int(st["combinations"]),
+            "pruned_max": st["pruned_max"], "seconds": seconds,
+            "cache": {"status": info.get("status"), "path": info.get("path"),
+                      "location": info.get("location"), "computed": info.get("computed", 0),
+                      "problems": list(info.get("problems", []))},
+        }
+
     @property
     def stats(self) -> dict:
         """Work counters (see docs/engine.md).
@@ -534,6 +562,26 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
 def product_integral(factors, families, shape, layout="nonstandard", levels=None,
                      mode="discrete"):
     """Σ C_{i…} F_i G_j H_k … for coefficient vectors in their own bases.
+
+    Parameters
+    ----------
+    factors : sequence of array_like
+        One coefficient vector (N,) per factor, each in its family's canonical order.
+    families : sequence of str
+        One family per factor (2, 3 or 4).
+    shape : int or tuple
+        The grid, ``(n,)``, ``(n, n)`` or ``(6, n, n)``.
+    layout : {"nonstandard", "standard"}
+        2-D basis (ignored in 1-D).
+    levels : int, optional
+        Decomposition levels (default log2 n).
+    mode : {"discrete", "continuous"}
+        Pixel-exact sums or exact integrals (see :func:`binding_tensor`).
+
+    Returns
+    -------
+    float
+        The product integral.
 
     Examples
     --------

@@ -137,7 +137,7 @@ def forward(x, family, grid=None, levels=None, layout="nonstandard", boundary="p
     boundary : {"periodic", "interval"}
         ``"periodic"`` (SPEC §2.1): the periodized DWT, PyWavelets' ``mode="periodization"``.
         ``"interval"``: boundary-adapted wavelets that do not wrap at the grid (or cube-face)
-        edges, see :mod:`wavetensor._interval`; Haar is the same in both.
+        edges, see ``docs/interval.md``; Haar is the same in both.
 
     Returns
     -------
@@ -165,6 +165,26 @@ def forward(x, family, grid=None, levels=None, layout="nonstandard", boundary="p
 def inverse(c, family, shape, levels=None, layout="nonstandard", boundary="periodic"):
     """Inverse of :func:`forward`: coefficients ``batch + (N,)`` to signals ``batch + shape``.
 
+    Parameters
+    ----------
+    c : array_like, shape batch + (N,)
+        Coefficients in the canonical order.
+    family : str
+        Family name or alias.
+    shape : int or tuple
+        The grid, ``(n,)``, ``(n, n)`` or ``(6, n, n)``.
+    levels : int, optional
+        Decomposition levels (default log2 n).
+    layout : {"nonstandard", "standard"}
+        2-D basis (ignored in 1-D).
+    boundary : {"periodic", "interval"}
+        Periodized or boundary-adapted wavelets.
+
+    Returns
+    -------
+    ndarray, shape batch + shape
+        The signals, float64.
+
     Examples
     --------
     >>> import numpy as np, wavetensor as wt
@@ -188,6 +208,26 @@ def basis_matrix(family, shape, levels=None, layout="nonstandard", dtype=np.floa
     """Orthogonal matrix W whose row i is the basis function Ψ_i sampled on the grid.
 
     ``forward(x) == W @ x.ravel()`` and ``W @ W.T == I`` to round-off.
+
+    Parameters
+    ----------
+    family : str
+        Family name or alias (``"db3"``, ``"D6"``, ...).
+    shape : int or tuple
+        Grid ``(n,)``, ``(n, n)`` or ``(6, n, n)``; n a power of two.
+    levels : int, optional
+        Decomposition levels (default log2 n).
+    layout : {"nonstandard", "standard"}
+        2-D basis (ignored in 1-D).
+    dtype : numpy dtype
+        float64 (default) or float32.
+    boundary : {"periodic", "interval"}
+        Periodized or boundary-adapted wavelets.
+
+    Returns
+    -------
+    ndarray, shape (N, N)
+        N = the number of grid points; row i is Ψ_i in the canonical order (SPEC §2.1).
 
     Examples
     --------

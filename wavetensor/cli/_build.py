@@ -117,25 +117,9 @@ def register(subparsers):
     return parser
 
 
-def summary(T, seconds):
-    st = T.stats
-    info = T.cache_info or {}
-    return {
-        "families": list(T.families), "shape": list(T.grid), "layout": T.layout,
-        "levels": T.levels, "mode": T.mode, "tol": T.tol, "order": T.order,
-        "size": T.shape[0], "nnz": int(T.nnz), "branches": int(st["branches"]),
-        "entries": int(st["entries"]), "candidates": int(st["candidates"]),
-        "ops": int(st["ops"]), "combinations": int(st["combinations"]),
-        "pruned_max": st["pruned_max"], "seconds": seconds,
-        "cache": {"status": info.get("status"), "path": info.get("path"),
-                  "location": info.get("location"), "computed": info.get("computed", 0),
-                  "problems": list(info.get("problems", []))},
-    }
-
-
 def run(args):
     T, seconds = build(args, progress=not args.json)
-    out = summary(T, seconds)
+    out = T.summary(seconds)
     if args.materialise:
         t0 = time.perf_counter()
         T.coords  # noqa: B018 - materialise

@@ -108,7 +108,21 @@ class Glossy:
 
 
 def make_brdf(spec="lambert", **params):
-    """A BRDF from a name (``"lambert"``, ``"glossy"``/``"phong"``, ``"blinn"``) or an object."""
+    """A BRDF from a name (``"lambert"``, ``"glossy"``/``"phong"``, ``"blinn"``) or an object.
+
+    Parameters
+    ----------
+    spec : str or BRDF
+        ``"lambert"``, ``"glossy"`` (alias ``"phong"``), ``"blinn"``, or a BRDF object
+        (returned as is).
+    **params
+        Passed to the BRDF (e.g. ``exponent``, ``specular``, ``diffuse``, ``albedo``).
+
+    Returns
+    -------
+    Lambert or Glossy
+        The BRDF.
+    """
     if not isinstance(spec, str):
         return spec
     if spec == "lambert":

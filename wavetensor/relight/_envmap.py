@@ -142,6 +142,16 @@ def cube_solid_angles(n):
 
     Uses the closed form for the solid angle subtended by the rectangle [0, x] x [0, y] on the
     plane at unit distance, ``atan2(x y, sqrt(x^2 + y^2 + 1))``, combined over the four corners.
+
+    Parameters
+    ----------
+    n : int
+        Face side.
+
+    Returns
+    -------
+    ndarray, shape (6, n, n)
+        Solid angle of each pixel in steradians.
     """
     n = _check_n(n)
     e = 2.0 * np.arange(n + 1) / n - 1.0
@@ -394,6 +404,11 @@ def write_image(path, rgb, tonemap_method="reinhard", exposure=0.0):
     tonemap_method : {"reinhard", "exposure", "linear"}
     exposure : float
         Stops applied before tone mapping (8-bit outputs only).
+
+    Returns
+    -------
+    str
+        The path written.
     """
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()
@@ -567,6 +582,18 @@ def sky_envmap(n, supersample=4):
 
     Returns a (6, n, n, 3) linear radiance cube map (every pixel is the solid-angle mean over
     ``supersample``\\ :sup:`2` samples).  Band-limited: suited to smooth wavelets.
+
+    Parameters
+    ----------
+    n : int
+        Face side.
+    supersample : int
+        Samples per pixel side.
+
+    Returns
+    -------
+    ndarray, shape (6, n, n, 3)
+        Linear radiance.
     """
     n = _check_n(n)
     warm, cool = _dir_from_angles(35.0, 40.0), _dir_from_angles(15.0, -120.0)
@@ -586,6 +613,22 @@ def sun_envmap(n, supersample=8, sun_radius_deg=3.0, sun_radiance=300.0):
 
     Returns a (6, n, n, 3) linear radiance cube map; pixels on the disc or softbox edges hold
     the exact-ish covered fraction (``supersample``\\ :sup:`2` solid-angle weighted samples).
+
+    Parameters
+    ----------
+    n : int
+        Face side.
+    supersample : int
+        Samples per pixel side.
+    sun_radius_deg : float
+        Angular radius of the sun disc.
+    sun_radiance : float
+        Radiance of the disc.
+
+    Returns
+    -------
+    ndarray, shape (6, n, n, 3)
+        Linear radiance.
     """
     n = _check_n(n)
     sun = _dir_from_angles(40.0, 30.0)
@@ -653,6 +696,18 @@ def load_envmap(spec, n):
     ``"sky"``, ``"sun"``, ``"constant"``: procedural built-ins; ``"skimage:<name>"``: a
     scikit-image picture as a panorama (:func:`skimage_envmap`); anything else: a file read
     by :func:`read_envmap`.
+
+    Parameters
+    ----------
+    spec : str
+        A built-in name, ``"skimage:<name>"`` or an image path (lat-long 2:1 or cube cross 4:3).
+    n : int
+        Face side of the cube map, a power of two.
+
+    Returns
+    -------
+    ndarray, shape (6, n, n, 3)
+        Linear radiance.
     """
     if isinstance(spec, str) and spec in _BUILTINS:
         return _BUILTINS[spec](n)

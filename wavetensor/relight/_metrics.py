@@ -45,7 +45,19 @@ def _data_range(ref, data_range):
 
 
 def relative_l2(est, ref, mask=None):
-    """||est - ref|| / ||ref|| (inf when ref is zero and est is not, 0 when both are)."""
+    """||est - ref|| / ||ref|| (inf when ref is zero and est is not, 0 when both are).
+
+    Parameters
+    ----------
+    est, ref : array_like
+        Estimate and reference, same shape.
+    mask : array_like of bool, optional
+        Elements (e.g. the object's pixels) over which to measure.
+
+    Returns
+    -------
+    float
+    """
     est, ref = _masked(*_pair(est, ref), mask)
     num, den = np.linalg.norm(est - ref), np.linalg.norm(ref)
     if den == 0:
@@ -111,6 +123,13 @@ def image_metrics(est, ref, mask=None, data_range=None):
 
 def vertex_metrics(est, ref, data_range=None):
     """Metrics of per-vertex radiance (P, C) against the ground truth (P, C).
+
+    Parameters
+    ----------
+    est, ref : array_like, shape (P, C)
+        Relit and ground-truth radiance per vertex.
+    data_range : float, optional
+        Peak value for PSNR (default the reference's maximum).
 
     Returns
     -------

@@ -169,13 +169,19 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
         same key.
     keep_pixels : sequence of int
         Resolution factors k whose pixel-domain factors are kept (0: full resolution,
-        k: downsampled to n / 2**k, see :func:`wavetensor.relight._pixel.downsample`).
+        k: downsampled to n / 2**k, see ``downsample`` in ``wavetensor/relight/_pixel.py``).
     chunk : int
         Vertices per chunk.
     progress : bool
         tqdm progress bar on stderr.
     epsilon : float, optional
-        Ray offset (see :func:`wavetensor.relight._visibility.visibility`).
+        Ray offset (see :func:`wavetensor.relight.visibility`).
+
+    Returns
+    -------
+    Precomputed
+        Truncated coefficient rows ``Vc``, ``Tc`` (dicts keyed by basis), the ground truth of
+        every map in ``lights``, the lighting-only sums, kept pixel factors and timings.
     """
     from wavetensor.relight._brdf import transport
     from wavetensor.relight._pixel import downsample

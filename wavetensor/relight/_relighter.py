@@ -321,8 +321,8 @@ class WaveletRelighter:
     Parameters
     ----------
     V, T : (P, 6, n, n) arrays
-        Pixel-domain visibility and transport (see :mod:`wavetensor.relight._visibility` and
-        :mod:`wavetensor.relight._brdf`).
+        Pixel-domain visibility and transport (see :func:`wavetensor.relight.visibility` and
+        :func:`wavetensor.relight.transport`).
     families : (str, str, str)
         Bases of (V, T, L); aliases allowed (``"D6"``).
     v_budget, t_budget : int or None
@@ -334,7 +334,7 @@ class WaveletRelighter:
         A precomputed ``wt.binding_tensor(families, shape=(6, n, n), ...)``.
     boundary : {"periodic", "interval"}
         Basis on each cube face (all three factors): the periodized bases of SPEC §2.1, or
-        the boundary-adapted bases of :mod:`wavetensor._interval` that do not wrap at the
+        the boundary-adapted bases of ``docs/interval.md`` that do not wrap at the
         face edges.  Binding tensors exist for the periodized bases, so with ``"interval"``
         M is formed by the factored contraction (``method="basis"``, the same numbers) or,
         for Haar (which is the same in both), by the closed form.
@@ -654,6 +654,21 @@ def haar_triple_product(V, T, L, shape, levels=None):
 
     Returns (P,) or (P, C).  A convenience wrapper; :class:`WaveletRelighter`
     with ``method="haar"`` is the vectorised relighting path.
+
+    Parameters
+    ----------
+    V, T : array_like or sparse, shape (P, N)
+        Haar coefficient rows of visibility and transport.
+    L : array_like, shape (N,) or (N, C)
+        Haar coefficients of the lighting.
+    shape : tuple
+        The grid, e.g. ``(6, n, n)``.
+    levels : int, optional
+        Decomposition levels (default log2 n).
+
+    Returns
+    -------
+    ndarray, shape (P,) or (P, C)
     """
     from wavetensor._haar_triple import HaarTriple
 

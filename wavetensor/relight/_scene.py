@@ -368,6 +368,20 @@ def load_scene(spec="knot", size=64, up="y"):
 
     ``"knot"`` (alias ``"procedural"``) is :func:`procedural_scene`; a name in
     :data:`PYVISTA_MESHES` loads PyVista's bundled mesh; anything else is a mesh file path.
+
+    Parameters
+    ----------
+    spec : str
+        ``"knot"``, a PyVista bundled mesh name or a mesh file (.obj .ply .stl .off .glb).
+    size : int
+        Resolution of the built-in knot (64: 12,417 vertices).
+    up : {"y", "z", "x"}
+        Up axis of a mesh file.
+
+    Returns
+    -------
+    Scene
+        Normalised mesh with per-vertex normals and a default camera.
     """
     if isinstance(spec, Scene):
         return spec
