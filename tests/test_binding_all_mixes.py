@@ -10,6 +10,9 @@ import pytest
 
 import wavetensor as wt
 
+# About 35 s in all on two cores: slow (CI runs them; `pytest -m 'not slow'` skips them).
+pytestmark = pytest.mark.slow
+
 FAMS = ("haar", "db2", "db3", "coif1", "sym5", "coif5")
 TRIPLES = list(itertools.product(FAMS, repeat=3))
 
