@@ -1,21 +1,7 @@
 """``wavetensor bench``: speed versus accuracy of the relighting methods.
 
-On the demo scene (12,417 vertices, 6 x 32 x 32 cube maps) and both built-in maps, every method
-is run at several budgets and timed over several frames (the lighting turns 20 degrees per
-frame; medians reported):
-
-* pixel domain at full resolution (the ground truth) and at n/2, n/4 (downsampled factors);
-* Haar triple product (Ng et al. 2004: all factors Haar, closed form);
-* D6 triple product (D6 lighting and transport, Haar visibility) through the binding tensor,
-  and the same numbers through the factored contraction (tensor-free, see
-  :mod:`wavetensor.relight._relighter`);
-* D6 on the interval per cube face (boundary-adapted, no wrap; factored contraction);
-* mixed bases (Haar visibility, D6 transport, Coif5 lighting; factored contraction).
-
-The wavelet budgets are equal for the three factors (V and T per vertex, L global).  Writes
-``relight.json`` and the chart ``speed_accuracy.png`` (relative L2 image error against time per
-frame and against numbers stored per vertex, Pareto fronts marked), and reports whether D6's
-triple-product evaluation is within 3x of Haar's at equal budgets, with what bounds it.
+Parses the options, calls :func:`wavetensor.relight.bench` (which documents what is run and
+written) and prints its summary.
 """
 from __future__ import annotations
 

@@ -1,15 +1,7 @@
 """``wavetensor demo``: the paper's relighting comparison (Figures 8-10) on built-in defaults.
 
-A self-shadowing scene (torus knot over a ground plane, 12,417 vertices), the smooth ``sky`` and
-the sharp ``sun`` maps on 6 x 32 x 32 cube maps, glossy BRDF.  For each map and each lighting
-budget (16, 64, 128): the ground truth, Haar for all three factors evaluated by Ng et al.'s
-closed form, D6 (db3) lighting and transport with Haar visibility on periodized faces through
-the binding tensor, and the same on boundary-adapted (interval) faces through the factored
-contraction; and Haar / Coif5 / Sym5 lighting with the rest fixed, both ways (Figure 10).
-Writes the figures, ``metrics.json`` (per map, method and budget: relative L2, PSNR, SSIM,
-time per frame), the speed-versus-accuracy chart, and every panel as EXR and PNG, and tests the
-paper's claim that D6 lighting beats Haar on the smooth map at 64 and 128 coefficients (with
-D6 on the interval; the periodized result is reported beside it).
+Parses the options, calls :func:`wavetensor.relight.demo` (which documents what is run and
+written) and prints its summary.
 """
 from __future__ import annotations
 

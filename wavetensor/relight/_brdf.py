@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from wavetensor.relight._defaults import CHUNK_ELEMENTS
 from wavetensor.relight._envmap import cube_directions, cube_solid_angles
 
 __all__ = ["Lambert", "Glossy", "transport", "make_brdf"]
 
-_CHUNK_ELEMENTS = 1 << 22
+_CHUNK_ELEMENTS = CHUNK_ELEMENTS
 
 
 def _as_albedo(value, P, what):

@@ -16,11 +16,12 @@ from __future__ import annotations
 import numpy as np
 
 from wavetensor._validation import log2_exact
+from wavetensor.relight._defaults import CHUNK_ELEMENTS
 from wavetensor.relight._envmap import cube_solid_angles
 
 __all__ = ["ground_truth", "downsample", "reduced_resolution"]
 
-_CHUNK_ELEMENTS = 1 << 22
+_CHUNK_ELEMENTS = CHUNK_ELEMENTS
 
 
 def _check_cube(x, what, batch):

@@ -31,6 +31,7 @@ import scipy.sparse as sp
 from wavetensor._families import canonical
 from wavetensor._interval import check_boundary
 from wavetensor._transforms import forward, inverse
+from wavetensor.relight._defaults import VERTEX_CHUNK
 from wavetensor.relight._relighter import truncate_global, truncate_rows
 from wavetensor.relight._render import Imager  # noqa: F401  (re-exported for the jobs)
 
@@ -39,7 +40,7 @@ __all__ = ["basis_spec", "basis_key", "Precomputed", "precompute", "rotate_envma
            "transport_importance", "lighting_diagnosis", "evaluate_wavelet", "evaluate_pixel",
            "crop_box"]
 
-_CHUNK = 1024
+_CHUNK = VERTEX_CHUNK
 
 
 def basis_spec(spec):

@@ -48,6 +48,7 @@ from wavetensor._families import canonical
 from wavetensor._interval import check_boundary
 from wavetensor._transforms import forward, inverse
 from wavetensor._validation import check_finite, check_grid
+from wavetensor.relight._defaults import CHUNK_ELEMENTS
 
 __all__ = ["WaveletRelighter", "ChannelMatrix", "truncate_rows", "truncate_global",
            "stack_channels", "stack_csr", "bilinear_channels", "DEFAULT_FAMILIES", "METHODS"]
@@ -58,7 +59,7 @@ DEFAULT_FAMILIES = ("haar", "db3", "db3")
 #: Ways of contracting the lighting (see the module docstring).
 METHODS = ("tensor", "basis", "haar")
 
-_CHUNK_ELEMENTS = 1 << 22
+_CHUNK_ELEMENTS = CHUNK_ELEMENTS
 _ROUNDOFF = 64 * np.finfo(np.float64).eps
 
 

@@ -27,6 +27,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
+from wavetensor.relight._defaults import FRAME_ROTATION_DEG, VERTEX_CHUNK
 from wavetensor.relight._inputs import resolve_brdf, resolve_scene
 from wavetensor.relight._outputs import write_json
 
@@ -34,8 +35,7 @@ __all__ = ["bench", "retruncate"]
 
 MAPS = ("sky", "sun")
 TENSOR_MAX_BUDGET = 128          # the tensor route is timed up to this lighting budget
-#: Vertices per precomputation chunk.
-CHUNK = 1024
+CHUNK = VERTEX_CHUNK
 
 
 def retruncate(X, budget):
@@ -154,7 +154,7 @@ def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5
     imager = Imager(scene, image_size)
     shape = (6, n, n)
     frames = frames
-    rot = {m: [rotate_envmap(lights[m], 20.0 * f) for f in range(max(frames,
+    rot = {m: [rotate_envmap(lights[m], FRAME_ROTATION_DEG * f) for f in range(max(frames,
                                                                      tensor_frames))]
            for m in maps}
     truth_img = {m: imager(pre.truth[m]) for m in maps}

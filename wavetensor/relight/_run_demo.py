@@ -17,6 +17,7 @@ import os
 import sys
 import time
 
+from wavetensor.relight._defaults import FRAME_ROTATION_DEG, VERTEX_CHUNK
 from wavetensor.relight._inputs import resolve_brdf, resolve_scene
 from wavetensor.relight._outputs import write_json, write_view
 
@@ -31,8 +32,7 @@ CLAIM_BUDGETS = (64, 128)
 RANKINGS = ("magnitude", "transport_weighted")
 
 
-#: Vertices per precomputation chunk.
-CHUNK = 1024
+CHUNK = VERTEX_CHUNK
 
 
 def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=128,
@@ -115,7 +115,7 @@ def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=12
     os.makedirs(img_dir, exist_ok=True)
 
     maps = {"sky": sky_envmap(n), "sun": sun_envmap(n)}
-    rotations = {k: [rotate_envmap(L, 20.0 * f) for f in range(frames)]
+    rotations = {k: [rotate_envmap(L, FRAME_ROTATION_DEG * f) for f in range(frames)]
                  for k, L in maps.items()}
     # lighting-only truncations (V, T exact), ranked by magnitude and transport-weighted
     importance = transport_importance(scene, n, brdf, LO_BASES)

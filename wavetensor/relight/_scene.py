@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wavetensor._validation import check_input_file
+from wavetensor.relight._defaults import IMAGE_SIZE
 
 __all__ = ["Camera", "Scene", "PYVISTA_MESHES", "load_scene", "procedural_scene",
            "default_camera"]
@@ -55,7 +56,7 @@ class Camera:
     focal_point: np.ndarray
     up: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
     view_angle: float = 30.0
-    image_size: tuple = (480, 360)
+    image_size: tuple = IMAGE_SIZE
 
     def __post_init__(self):
         self.position = np.asarray(self.position, dtype=np.float64).reshape(3)
@@ -103,7 +104,7 @@ class Camera:
 
 
 def default_camera(vertices, elevation=25.0, azimuth=35.0, view_angle=30.0,
-                   image_size=(480, 360), margin=0.92):
+                   image_size=IMAGE_SIZE, margin=0.92):
     """A camera looking at the bounding-box centre from (elevation, azimuth) degrees (azimuth
     from +Z towards +X), as close as it can be with every vertex inside ``margin`` of the
     frame."""
