@@ -191,9 +191,18 @@ void wt_branch_free(wt_branch_result *res)
 
 /* ------------------------------------------------------------------ emission */
 
+/* Scale of branch b's sliding step: its anchor's level, or log2n for an explicit
+ * branch (banchor < 0: every entry tabulated with all its translations, one copy;
+ * interval bases, whose boundary functions are not translates of one another). */
+static int slide_scale(const wt_branch_store *st, int64_t b)
+{
+    const int32_t a = st->banchor[b];
+    return a < 0 ? st->log2n : st->bscale[b * st->d + a];
+}
+
 static uint64_t branch_size(const wt_branch_store *st, int64_t b)
 {
-    const int sA = st->bscale[b * st->d + st->banchor[b]];
+    const int sA = slide_scale(st, b);
     return (uint64_t)st->bcount[b] << (st->log2n - sA);
 }
 
@@ -225,7 +234,7 @@ static void plan_slide(const wt_branch_store *st, int64_t b, const int32_t *perm
 {
     const int d = st->d;
     const int32_t *sc = st->bscale + b * d;
-    const int sA = sc[st->banchor[b]];
+    const int sA = slide_scale(st, b);
     p->nA = 1L << (st->log2n - sA);
     for (int f = 0; f < d; ++f) {
         p->cpos[f] = perm[f];
@@ -376,7 +385,7 @@ static void part_counts(const wt_branch_store *st, int64_t b, int c0, size_t *cn
 {
     const int d = st->d;
     const int32_t *sc = st->bscale + b * d;
-    const int sA = sc[st->banchor[b]];
+    const int sA = slide_scale(st, b);
     const size_t lift = (size_t)1 << (sA - sc[c0]);
     const size_t nt = (size_t)1 << (st->log2n - sc[c0]);
     const int32_t *tr = st->trans + st->bstart[b] * d;

@@ -54,7 +54,8 @@ void wt_branch_free(wt_branch_result *res);
 
 /* Branch store: branch b has entries [bstart[b], bstart[b] + bcount[b]) in
  * trans (entries x d) and vals; bscale[b*d + c] is the scale of canonical
- * function c and banchor[b] its anchor. */
+ * function c and banchor[b] its anchor; banchor[b] < 0 marks an explicit branch
+ * (all translations tabulated, no sliding: interval bases). */
 typedef struct {
     int d;
     int log2n;                 /* grid size n = 2^log2n (1-D) */

@@ -15,14 +15,73 @@ import numpy as np
 
 from wavetensor._transforms import inverse
 
-__all__ = ["Block2D", "blocks_1d", "blocks_2d_nonstandard", "prototype", "support_arc"]
+__all__ = ["Block2D", "blocks_1d", "blocks_2d_nonstandard", "prototype", "support_arc",
+           "item_family", "split_item_family", "is_explicit", "item_rows", "INTERVAL_TAG"]
 
 PHI, PSI = 0, 1
+
+#: Suffix of an item family on the interval (SPEC §2.1 writes a basis ``family:interval``).
+INTERVAL_TAG = ":interval"
+
+
+def item_family(family: str, boundary: str) -> str:
+    """The family string of a 1-D item: ``family`` or ``family:interval``.
+
+    Haar on the interval is the periodized Haar basis bit for bit (it never wraps), so its
+    items stay ``"haar"`` and keep sliding; every other family on the interval is tagged.
+    """
+    if boundary == "periodic" or family == "haar":
+        return family
+    return family + INTERVAL_TAG
+
+
+def split_item_family(spec: str) -> tuple[str, str]:
+    """``"db3:interval"`` -> ``("db3", "interval")``; ``"db3"`` -> ``("db3", "periodic")``."""
+    if spec.endswith(INTERVAL_TAG):
+        return spec[: -len(INTERVAL_TAG)], "interval"
+    return spec, "periodic"
+
+
+def is_explicit(key) -> bool:
+    """Whether a branch key holds an interval item: such branches are tabulated explicitly
+    (boundary functions are not translates of one another, so nothing slides)."""
+    return any(f.endswith(INTERVAL_TAG) for f, _, _ in key)
+
+
+@lru_cache(maxsize=1024)
+def item_rows(spec: str, kind: int, level: int, n: int):
+    """All n >> level functions of a 1-D item, transposed: a CSR (n, n >> level) matrix.
+
+    Row x lists the functions nonzero at sample x (column = translation, i.e. position
+    within the item's canonical block) with their values: the rows of
+    ``basis_matrix(family, n, levels=level, boundary=...)`` that make up the block.  The
+    level-l functions do not depend on how many coarser levels follow, so one matrix per
+    (item, n) serves every ``levels``.
+    """
+    import scipy.sparse as sp
+
+    from wavetensor._transforms import basis_matrix
+
+    family, boundary = split_item_family(spec)
+    m = n >> level
+    W = basis_matrix(family, n, levels=level, boundary=boundary)
+    lo = 0 if kind == PHI else m
+    out = sp.csr_matrix(np.ascontiguousarray(W[lo:lo + m].T))
+    out.sort_indices()
+    return out
 
 
 @lru_cache(maxsize=4096)
 def prototype(family: str, kind: int, level: int, n: int) -> np.ndarray:
-    """Samples of the 1-D function (kind, level) at translation 0 on the n-grid."""
+    """Samples of the 1-D function (kind, level) at translation 0 on the n-grid.
+
+    ``family`` may be an interval item family (``"db3:interval"``): its translation 0 is
+    the first function of the block (a boundary function).
+    """
+    if family.endswith(INTERVAL_TAG):
+        row = np.asarray(item_rows(family, kind, level, n)[:, 0].toarray()).ravel()
+        row.setflags(write=False)
+        return row
     coeffs = np.zeros(n)
     # Level-l decomposition: [φ_l (n/2^l) | ψ_l (n/2^l) | finer details].
     coeffs[0 if kind == PHI else n >> level] = 1.0

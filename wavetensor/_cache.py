@@ -1,7 +1,9 @@
 """The versioned tensor cache (SPEC §5).
 
-One ``.npz`` file per tensor entry, i.e. per (mode, layout, families, shape,
-levels, dtype, tol).  A file holds the serialized 1-D branch table the tensor
+One ``.npz`` file per tensor entry, i.e. per (mode, layout, boundary, families,
+shape, levels, dtype, tol).  ``boundary`` enters the parameters only when it is
+``"interval"``: an entry without it is periodic, so entries written before the
+interval bases existed keep their names and stay valid.  A file holds the serialized 1-D branch table the tensor
 is built from (see :meth:`wavetensor._engine.BranchTable.to_arrays`); the
 tensor itself is rebuilt from it by the ordinary block-combination step, which
 then computes nothing (or only the branches a stored entry lacks: *lazy*).
@@ -44,12 +46,13 @@ from pathlib import Path
 import numpy as np
 
 from wavetensor._atomic import atomic_write
-from wavetensor._blocks import blocks_1d
+from wavetensor._blocks import blocks_1d, item_family
 from wavetensor._engine import BranchTable, Combos, build_combos, scale_bound
 from wavetensor._families import filter_hash
 from wavetensor._version import __version__
 
 __all__ = ["SCHEMA_VERSION", "CacheWarning", "cache_dir", "shipped_dir", "entry_params",
+           "entry_boundary",
            "entry_name", "list_entries", "verify", "clear", "load_file", "write_file",
            "build_table"]
 
@@ -108,15 +111,29 @@ def shipped_dir() -> Path | None:
 # ---------------------------------------------------------------------------------------
 # Entry parameters and names
 # ---------------------------------------------------------------------------------------
-def entry_params(families, grid, layout, levels, mode, tol, dtype="float64") -> dict:
+def entry_params(families, grid, layout, levels, mode, tol, dtype="float64",
+                 boundary="periodic") -> dict:
     """The parameters that identify an entry (JSON-serialisable, canonical).
 
-    The layout of a 1-D grid is irrelevant and recorded as ``"1d"``.
+    The layout of a 1-D grid is irrelevant and recorded as ``"1d"``.  ``boundary`` is
+    recorded only when it is ``"interval"`` (a missing key means periodic), so periodic
+    entries keep the parameters, names and hashes they had before interval bases.  Haar
+    on the interval is the periodic Haar basis: an all-Haar interval entry is the
+    periodic entry.
     """
     grid = tuple(int(s) for s in grid)
-    return {"mode": str(mode), "layout": "1d" if len(grid) == 1 else str(layout),
-            "families": [str(f) for f in families], "shape": list(grid),
-            "levels": int(levels), "dtype": str(dtype), "tol": float(tol)}
+    out = {"mode": str(mode), "layout": "1d" if len(grid) == 1 else str(layout),
+           "families": [str(f) for f in families], "shape": list(grid),
+           "levels": int(levels), "dtype": str(dtype), "tol": float(tol)}
+    if boundary != "periodic" and any(item_family(str(f), boundary) != str(f)
+                                      for f in families):
+        out["boundary"] = str(boundary)
+    return out
+
+
+def entry_boundary(params) -> str:
+    """The boundary of an entry's parameters (``"periodic"`` when the key is absent)."""
+    return str(params.get("boundary", "periodic"))
 
 
 def _params_json(params) -> str:
@@ -126,7 +143,10 @@ def _params_json(params) -> str:
 def entry_name(params) -> str:
     """Deterministic file name: readable parameters plus a hash of all of them."""
     digest = hashlib.sha256(_params_json(params).encode()).hexdigest()[:16]
-    return (f"{params['mode']}-{params['layout']}-{'_'.join(params['families'])}-"
+    layout = params["layout"]
+    if entry_boundary(params) != "periodic":
+        layout = f"{layout}-{entry_boundary(params)}"
+    return (f"{params['mode']}-{layout}-{'_'.join(params['families'])}-"
             f"{'x'.join(map(str, params['shape']))}-L{params['levels']}-{digest}.npz")
 
 
@@ -368,7 +388,7 @@ def _discard_bad(path, params, lock):
 
 
 def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cache_dir=None,
-                progress=None):
+                progress=None, boundary="periodic"):
     """The branch table and block combinations of a tensor, through the cache.
 
     Parameters are those of :func:`wavetensor.binding_tensor` (validated).  ``progress``,
@@ -391,17 +411,19 @@ def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cac
     """
     grid_kind = len(grid) if len(grid) < 3 else 2
     info = {"status": "off", "path": None, "location": None, "computed": 0, "problems": []}
+    # The engine's item families: "db3:interval" on the interval (Haar stays "haar").
+    specs = tuple(item_family(f, boundary) for f in families)
 
     def fresh_table():
-        return BranchTable(n, mode, tol * scale_bound(families, n, levels, mode))
+        return BranchTable(n, mode, tol * scale_bound(specs, n, levels, mode))
 
     if not cache:
         table = fresh_table()
-        combos, starts = _combos(table, families, grid_kind, n, levels, layout, progress)
+        combos, starts = _combos(table, specs, grid_kind, n, levels, layout, progress)
         info["computed"] = len(table.items)
         return table, combos, starts, info
 
-    params = entry_params(families, grid, layout, levels, mode, tol)
+    params = entry_params(families, grid, layout, levels, mode, tol, boundary=boundary)
     name = entry_name(params)
     path = _user_dir(cache_dir) / name
     found = _try_load(path, params, info)
@@ -428,7 +450,7 @@ def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cac
                     return (*found, info)
         table = found[0] if found is not None else fresh_table()
         loaded = len(table.items)
-        combos, starts = _combos(table, families, grid_kind, n, levels, layout, progress)
+        combos, starts = _combos(table, specs, grid_kind, n, levels, layout, progress)
         info["computed"] = len(table.items) - loaded
         stored = writable and _store(path, table, params, n, levels, combos, starts, info)
         if info["status"] == "hit":

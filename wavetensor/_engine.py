@@ -6,6 +6,14 @@ paper's *mirroring* (C is symmetric under permuting factors), holding the
 coarsest item at translation 0 is *sliding*, enumerating only overlapping
 supports is the *hierarchy*, and the drop threshold is the declared pruning.
 2-D and cube-map tensors are products of two 1-D branches (separability).
+
+Interval bases (``boundary="interval"``, item families ``"db3:interval"``): a branch
+key that holds an interval item is *explicit*: every entry is tabulated with all its
+translations (anchor −1, one copy, nothing slides), computed as the exact sum
+Σ_x Π_q W_q[t_q, x] over the sparse sampled rows of the items
+(:func:`wavetensor._blocks.item_rows`).  Keys of periodic items only (Haar, which is the
+same basis on the interval) still slide.  The emitters treat an explicit branch as a
+sliding one whose anchor step is the whole grid.
 """
 from __future__ import annotations
 
@@ -13,11 +21,20 @@ import itertools
 
 import numpy as np
 
-from wavetensor._blocks import blocks_1d, blocks_2d_nonstandard, prototype, support_arc
+from wavetensor._blocks import (
+    blocks_1d,
+    blocks_2d_nonstandard,
+    is_explicit,
+    item_rows,
+    prototype,
+    split_item_family,
+    support_arc,
+)
 from wavetensor._connection import stencil
 from wavetensor._ext import _binding_ext
 
-__all__ = ["DEFAULT_TOL", "BranchTable", "Combos", "build_combos", "scale_bound"]
+__all__ = ["DEFAULT_TOL", "BranchTable", "Combos", "build_combos", "scale_bound",
+           "explicit_branch"]
 
 EPS = np.finfo(np.float64).eps
 DEFAULT_TOL = 64 * float(EPS)
@@ -90,13 +107,56 @@ class BranchTable:
         self.trans.append(np.zeros((0, d), dtype=np.int32))
         self.vals.append(np.zeros(0))
         self.scales.append(scale)
-        self.anchors.append(int(np.argmax(scale)))
+        self.anchors.append(-1 if is_explicit(key) else int(np.argmax(scale)))
         self.dropped.append(0.0)
         self.pending.add(bid)
         self._store = None
         return bid
 
+    def slide_scales(self):
+        """Per branch, the scale of its sliding step: the anchor's level, or J for an
+        explicit branch (one copy)."""
+        return np.array([self.J if a < 0 else int(s[a]) for s, a in zip(self.scales, self.anchors)],
+                        dtype=np.int64)
+
     def _compute(self, key, bid=None):
+        n, d = self.n, len(key)
+        if is_explicit(key):
+            if self.mode != "discrete":
+                raise ValueError("continuous binding coefficients of interval bases are not "
+                                 "available (their boundary functions have no connection "
+                                 "coefficients); use mode='discrete'")
+            scale = np.array([l for _, _, l in key], dtype=np.intc)
+            trans, vals, computed, max_dropped, sumsq, ops = explicit_branch(key, n, self.drop)
+            anchor = -1
+        else:
+            trans, vals, computed, max_dropped, sumsq, ops, scale, anchor = \
+                self._compute_sliding(key)
+        if bid is None:
+            bid = len(self.items)
+            self.ids[key] = bid
+            self.items.append(key)
+            self.trans.append(trans)
+            self.vals.append(vals)
+            self.scales.append(scale.astype(np.int32))
+            self.anchors.append(anchor)
+            self.dropped.append(0.0)
+        else:                                   # fill a lazy placeholder
+            self.trans[bid], self.vals[bid] = trans, vals
+            self.pending.discard(bid)
+        copies = 1 if anchor < 0 else n >> int(scale[anchor])
+        st = self.stats
+        st["branches"] += 1
+        st["candidates"] += int(computed)
+        st["entries"] += int(vals.size)
+        st["ops"] += int(ops)
+        st["pruned_max"] = max(st["pruned_max"], float(max_dropped))
+        st["pruned_sumsq"] += float(sumsq) * copies
+        self.dropped[bid] = float(sumsq) * copies
+        self._store = None
+        return bid
+
+    def _compute_sliding(self, key):
         n, d = self.n, len(key)
         protos = np.ascontiguousarray(np.stack([prototype(f, k, l, n) for f, k, l in key]))
         scale = np.array([l for _, _, l in key], dtype=np.intc)
@@ -111,29 +171,7 @@ class BranchTable:
         trans, vals, computed, max_dropped, sumsq, ops = _binding_ext.compute_branch(
             protos, scale, sup_lo, sup_len, anchor, st_off, st_w, radius,
             self.factor ** (d - 2), self.drop)
-        if bid is None:
-            bid = len(self.items)
-            self.ids[key] = bid
-            self.items.append(key)
-            self.trans.append(trans)
-            self.vals.append(vals)
-            self.scales.append(scale.astype(np.int32))
-            self.anchors.append(anchor)
-            self.dropped.append(0.0)
-        else:                                   # fill a lazy placeholder
-            self.trans[bid], self.vals[bid] = trans, vals
-            self.pending.discard(bid)
-        copies = n >> int(scale[anchor])
-        st = self.stats
-        st["branches"] += 1
-        st["candidates"] += int(computed)
-        st["entries"] += int(vals.size)
-        st["ops"] += int(ops)
-        st["pruned_max"] = max(st["pruned_max"], float(max_dropped))
-        st["pruned_sumsq"] += float(sumsq) * copies
-        self.dropped[bid] = float(sumsq) * copies
-        self._store = None
-        return bid
+        return trans, vals, computed, max_dropped, sumsq, ops, scale, anchor
 
     def store(self):
         """Concatenated arrays for the C emitter (cached until a branch is added)."""
@@ -167,8 +205,9 @@ class BranchTable:
         branch_of = np.repeat(np.arange(nb), counts)
         local = np.arange(counts.sum()) - np.repeat(starts, counts)
         out = []
+        slide = self.slide_scales()
         for c in range(d):
-            lifts = (1 << (scales[np.arange(nb), anchors] - scales[:, c])).astype(np.int64)
+            lifts = (1 << (slide - scales[:, c])).astype(np.int64)
             rbase = np.concatenate([[0], np.cumsum(lifts + 1)[:-1]]).astype(np.int64)
             res = trans[:, c].astype(np.int64) & (lifts[branch_of] - 1) if nb else np.zeros(0, np.int64)
             slot = rbase[branch_of] + res if nb else res
@@ -412,6 +451,51 @@ def build_combos(table, families, grid_kind, n, levels, layout):
     return combos, starts
 
 
+def explicit_branch(key, n, drop):
+    """Every entry of an explicit (non-sliding) branch: Σ_x Π_q W_q[t_q, x], exactly.
+
+    ``key`` is a sorted tuple of items ``(family, kind, level)``; each item's functions are
+    the sparse sampled rows of :func:`wavetensor._blocks.item_rows`.  For every sample x
+    all combinations of the functions nonzero at x are formed (the work is Σ_x Π_q c_q(x),
+    c_q(x) the functions of item q at x: proportional to the overlapping supports), and
+    their products summed per translation tuple in order of x.
+
+    Returns ``(trans int32 (count, d), vals, candidates, max_dropped, sumsq_dropped, ops)``
+    as the C branch kernel does; entries are lexicographically sorted by translation.
+    """
+    d = len(key)
+    mats = [item_rows(f, k, lev, n) for f, k, lev in key]
+    xs = np.arange(n, dtype=np.int64)
+    val = np.ones(n)
+    ts = []
+    for M in mats:
+        ptr = M.indptr.astype(np.int64)
+        cnt = (ptr[1:] - ptr[:-1])[xs]
+        src = np.repeat(np.arange(xs.size, dtype=np.int64), cnt)
+        within = np.arange(src.size, dtype=np.int64) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        e = ptr[xs][src] + within
+        xs = xs[src]
+        val = val[src] * M.data[e]
+        ts = [t[src] for t in ts] + [M.indices[e].astype(np.int64)]
+    ops = int(val.size) * (d - 1)
+    sizes = [M.shape[1] for M in mats]
+    code = ts[0].copy()
+    for t, m in zip(ts[1:], sizes[1:]):
+        code = code * m + t
+    uniq, inv = np.unique(code, return_inverse=True)
+    sums = np.bincount(inv.ravel(), weights=val, minlength=uniq.size)
+    trans = np.empty((uniq.size, d), dtype=np.int64)
+    rest = uniq
+    for q in range(d - 1, -1, -1):
+        trans[:, q] = rest % sizes[q]
+        rest = rest // sizes[q]
+    keep = np.abs(sums) > drop
+    gone = sums[~keep]
+    max_dropped = float(np.abs(gone).max()) if gone.size else 0.0
+    return (np.ascontiguousarray(trans[keep], dtype=np.int32), np.ascontiguousarray(sums[keep]),
+            int(uniq.size), max_dropped, float(gone @ gone), ops)
+
+
 def scale_bound(families, n, levels, mode):
     """A-priori bound S on max|C| used to make the pruning tolerance relative.
 
@@ -420,9 +504,14 @@ def scale_bound(families, n, levels, mode):
     """
     peak = 0.0
     for fam in set(families):
+        explicit = split_item_family(fam)[1] != "periodic"
         for lev in range(0, levels + 1):
             for kind in ((0,) if lev == 0 else (0, 1)):
-                peak = max(peak, float(np.abs(prototype(fam, kind, lev, n)).max()))
+                if explicit:        # boundary functions differ: the largest of the block
+                    vals = item_rows(fam, kind, lev, n).data
+                    peak = max(peak, float(np.abs(vals).max()) if vals.size else 0.0)
+                else:
+                    peak = max(peak, float(np.abs(prototype(fam, kind, lev, n)).max()))
     if mode == "continuous":
         peak *= 2.0 ** ((n.bit_length() - 1) / 2 * (len(families) - 2))
     return peak

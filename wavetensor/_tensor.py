@@ -8,9 +8,11 @@ import scipy.sparse as sp
 
 from wavetensor import _cache
 from wavetensor._config import MemoryBudgetError, get_memory_budget
+from wavetensor._blocks import item_family
 from wavetensor._engine import DEFAULT_TOL, BranchTable, build_combos, scale_bound
 from wavetensor._ext import _binding_ext
 from wavetensor._families import canonical
+from wavetensor._interval import check_boundary
 from wavetensor._validation import check_finite, check_grid, check_layout, check_levels
 
 __all__ = ["BindingTensor", "binding_tensor", "product_integral"]
@@ -33,7 +35,7 @@ class BindingTensor:
         ``(N,) * d`` with N the number of basis functions of the grid.
     families : tuple of str
         Canonical family of each factor.
-    grid, layout, levels, mode, tol
+    grid, layout, levels, mode, tol, boundary
         The parameters the tensor was built with.
     stats : dict
         Work counters: branches, unique branch entries, candidates evaluated,
@@ -44,8 +46,10 @@ class BindingTensor:
 
     cache_info = None
 
-    def __init__(self, families, grid, layout, levels, mode, tol, table, combos, block_starts):
+    def __init__(self, families, grid, layout, levels, mode, tol, table, combos, block_starts,
+                 boundary="periodic"):
         self.families = tuple(families)
+        self.boundary = boundary
         self.grid = tuple(grid)
         self.layout = layout
         self.levels = levels
@@ -65,7 +69,8 @@ class BindingTensor:
     def __repr__(self):
         fam = ", ".join(self.families)
         return (f"BindingTensor(families=({fam}), grid={self.grid}, layout={self.layout!r}, "
-                f"levels={self.levels}, mode={self.mode!r}, nnz={self.nnz})")
+                f"levels={self.levels}, mode={self.mode!r}, boundary={self.boundary!r}, "
+                f"nnz={self.nnz})")
 
     def _ensure(self, combos):
         """Compute the pending (lazy) branches that these combination arrays use."""
@@ -156,8 +161,8 @@ class BindingTensor:
         if dropped is None or len(dropped) != len(t.vals):
             return None
         dropped = np.asarray(dropped)
-        kept = np.array([float(v @ v) * (t.n >> int(s[a])) for v, s, a
-                         in zip(t.vals, t.scales, t.anchors)])
+        kept = np.array([float(v @ v) * (t.n >> int(s)) for v, s
+                         in zip(t.vals, t.slide_scales())])
         rb = np.asarray(self._combos.rbranch, dtype=np.int64)
         cb = np.asarray(self._combos.cbranch, dtype=np.int64)
         if rb.size == 0:
@@ -458,7 +463,8 @@ def _check_families(families):
 
 
 def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="discrete",
-                   tol=DEFAULT_TOL, cache=True, cache_dir=None, lazy=False, progress=None):
+                   tol=DEFAULT_TOL, cache=True, cache_dir=None, lazy=False, progress=None,
+                   boundary="periodic"):
     """Binding coefficients C_{ijk} for a mix of orthogonal wavelet families.
 
     Parameters
@@ -491,6 +497,13 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
         the cache.
     progress : callable, optional
         ``progress(done, total)`` is called as branches are computed (for a progress bar).
+    boundary : {"periodic", "interval"}
+        Basis of every factor on each axis / face (SPEC §2.1): periodized, or the
+        boundary-adapted interval wavelets of :mod:`wavetensor._interval`.  The tensor is
+        the same discrete sum Σ_x W_a W_b W_c, exact; branches holding an interval
+        function are tabulated explicitly (nothing slides), Haar-only branches slide as
+        in the periodic case (Haar is the same basis).  ``mode="continuous"`` is refused
+        for interval bases.
 
     Returns
     -------
@@ -515,25 +528,36 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
     tol = float(tol)
     if not (tol >= 0 and math.isfinite(tol)):
         raise ValueError(f"tol = {tol} must be a finite number >= 0")
+    boundary = check_boundary(boundary)
+    specs = tuple(item_family(f, boundary) for f in fams)
+    if mode == "continuous" and specs != fams:
+        raise ValueError("mode='continuous' is not available with boundary='interval': the "
+                         "exact integrals need connection coefficients of every scaling "
+                         "function, and the boundary functions have no two-scale relation "
+                         "with the family's filter; use mode='discrete' (exact on the pixel "
+                         "grid), or boundary='periodic'")
     if lazy:
         # Branches are computed only when a request touches them, so there is no
         # complete entry to store: lazy tensors bypass the cache.
-        table = BranchTable(n, mode, tol * scale_bound(fams, n, levels, mode), lazy=True)
-        combos, starts = build_combos(table, fams, len(grid) if len(grid) < 3 else 2, n, levels,
+        table = BranchTable(n, mode, tol * scale_bound(specs, n, levels, mode), lazy=True)
+        combos, starts = build_combos(table, specs, len(grid) if len(grid) < 3 else 2, n, levels,
                                       layout)
         info = {"status": "lazy", "path": None, "location": None, "computed": 0, "problems": []}
     else:
         table, combos, starts, info = _cache.build_table(fams, grid, n, levels, layout, mode, tol,
                                                          cache=cache, cache_dir=cache_dir,
-                                                         progress=progress)
-    T = BindingTensor(fams, grid, layout, levels, mode, tol, table, combos, starts)
+                                                         progress=progress, boundary=boundary)
+    T = BindingTensor(fams, grid, layout, levels, mode, tol, table, combos, starts,
+                      boundary=boundary)
     T.cache_info = info
     return T
 
 
 def product_integral(factors, families, shape, layout="nonstandard", levels=None,
-                     mode="discrete"):
+                     mode="discrete", boundary="periodic"):
     """Σ C_{i…} F_i G_j H_k … for coefficient vectors in their own bases.
+
+    ``boundary`` as in :func:`binding_tensor` (the coefficients must be of that basis).
 
     Examples
     --------
@@ -548,7 +572,7 @@ def product_integral(factors, families, shape, layout="nonstandard", levels=None
     fams = _check_families(families)
     if len(factors) != len(fams):
         raise ValueError(f"{len(factors)} factors given for {len(fams)} families")
-    T = binding_tensor(fams, shape, layout=layout, levels=levels, mode=mode)
+    T = binding_tensor(fams, shape, layout=layout, levels=levels, mode=mode, boundary=boundary)
     vecs = []
     for i, v in enumerate(factors):
         v = np.asarray(v, dtype=np.float64).ravel()
