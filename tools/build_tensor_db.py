@@ -7,7 +7,12 @@ same engine always produces byte-identical files:
 
 * families: haar³, db2³, db3³, (haar, db3, db3), (haar, coif5, sym5);
 * grids: 1-D 64 and 256; 2-D nonstandard 8×8, 16×16, 32×32; cube map 6×8×8;
-* discrete mode, full depth, the default tolerance.
+* discrete mode, full depth, the default tolerance;
+* on the interval (``boundary="interval"``, SPEC §2.1): the relighting's and the demo's
+  triples (haar, db3, x) for x in db3, haar, coif5, sym5 on the 6×32×32 cube map (the
+  default ``wavetensor relight`` / demo size), db3³ and (haar, db3, db3) on 6×8×8, 16×16
+  and 6×16×16.  Interval branches are tabulated explicitly (no sliding), so these files
+  are 2-4× their periodic counterparts.
 
 Files that are no longer listed are deleted.  Bump ``wavetensor._cache.SCHEMA_VERSION``
 when the engine's output or the file layout changes, then rerun this script.
@@ -29,7 +34,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 import wavetensor as wt  # noqa: E402
-from wavetensor import _binding_ext, _cache  # noqa: E402
+from wavetensor import _cache  # noqa: E402
+from wavetensor._ext import _binding_ext  # noqa: E402
 from wavetensor._engine import DEFAULT_TOL  # noqa: E402
 from wavetensor._validation import check_grid  # noqa: E402
 
@@ -37,21 +43,26 @@ DB = os.path.join(ROOT, "tensors")
 FAMILIES = [("haar", "haar", "haar"), ("db2", "db2", "db2"), ("db3", "db3", "db3"),
             ("haar", "db3", "db3"), ("haar", "coif5", "sym5")]
 SHAPES = [(64,), (256,), (8, 8), (16, 16), (32, 32), (6, 8, 8)]
+INTERVAL = ([(("haar", "db3", x), (6, 32, 32)) for x in ("db3", "haar", "coif5", "sym5")]
+            + [(f, s) for s in ((6, 8, 8), (16, 16), (6, 16, 16))
+               for f in (("haar", "db3", "db3"), ("db3", "db3", "db3"))])
 LIMIT_BYTES = 20 * 2**20
 
 
 def entries():
     for shape in SHAPES:
         for fams in FAMILIES:
-            yield fams, shape, "nonstandard", None, "discrete", DEFAULT_TOL
+            yield fams, shape, "nonstandard", None, "discrete", DEFAULT_TOL, "periodic"
+    for fams, shape in INTERVAL:
+        yield fams, shape, "nonstandard", None, "discrete", DEFAULT_TOL, "interval"
 
 
-def build_entry(folder, fams, shape, layout, levels, mode, tol):
+def build_entry(folder, fams, shape, layout, levels, mode, tol, boundary="periodic"):
     grid, n, J = check_grid(shape)
     levels = J if levels is None else levels
     table, combos, starts, _ = _cache.build_table(fams, grid, n, levels, layout, mode, tol,
-                                                  cache=False)
-    params = _cache.entry_params(fams, grid, layout, levels, mode, tol)
+                                                  cache=False, boundary=boundary)
+    params = _cache.entry_params(fams, grid, layout, levels, mode, tol, boundary=boundary)
     name = _cache.entry_name(params)
     path = os.path.join(folder, name)
     _cache.write_file(path, table, params, n, levels, compress=True, combos=combos,
