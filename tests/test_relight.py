@@ -167,8 +167,24 @@ def test_interval_bases_untruncated_equal_ground_truth(factors, families):
     fam_t = wt.canonical(families[1])
     c = wt.forward(T[:1], fam_t, grid=(6, N_SIDE, N_SIDE), boundary="interval")
     assert np.allclose(rl.Tc[[0]].toarray(), c, atol=1e-14)
-    with pytest.raises(ValueError, match="method='basis'"):
-        rl.relight(L, method="tensor")
+    # the interval binding tensor gives the same numbers (issue #11)
+    assert _per_vertex_rel(rl.relight(L, method="tensor"), ref) < 1e-10
+    assert rl.tensor.boundary == "interval"
+
+
+@pytest.mark.parametrize("families", [("haar", "db3", "db3"), ("D4", "haar", "sym4")])
+@pytest.mark.parametrize("budgets", [(None, None, 20), (12, 10, 7)], ids=str)
+def test_interval_tensor_and_factored_routes_agree(factors, families, budgets):
+    """Truncated V, T and L on interval faces: M through the interval binding tensor and
+    through the factored contraction are the same matrix, so B agrees to round-off."""
+    _, V, T = factors
+    L = E.sun_envmap(N_SIDE) + E.sky_envmap(N_SIDE)
+    bv, bt, bl = budgets
+    rl = W.WaveletRelighter(V, T, families, bv, bt, boundary="interval")
+    a = rl.relight(L, bl, method="tensor")
+    b = rl.relight(L, bl, method="basis")
+    scale = np.abs(b).max()
+    assert np.abs(a - b).max() <= 1e-12 * scale
 
 
 def test_interval_haar_is_the_haar_closed_form(factors):
@@ -183,7 +199,7 @@ def test_interval_haar_is_the_haar_closed_form(factors):
 def test_interval_refuses_a_periodized_tensor(factors):
     _, V, T = factors
     rl = W.WaveletRelighter(V[:2], T[:2])
-    with pytest.raises(ValueError, match="periodized"):
+    with pytest.raises(ValueError, match="tensor boundary 'periodic' differs"):
         W.WaveletRelighter(V, T, tensor=rl.tensor, boundary="interval")
     with pytest.raises(ValueError, match="boundary='edge'"):
         W.WaveletRelighter(V, T, boundary="edge")

@@ -77,12 +77,12 @@ def route_for(families, route, boundary="periodic"):
         if route == "haar" and not all_haar:
             raise ValueError(f"method 'haar' (Ng et al.'s closed form) needs families "
                              f"haar,haar,haar, got {','.join(families)}")
-        if route == "tensor" and boundary != "periodic" and not all_haar:
-            raise ValueError("method 'tensor': binding tensors are built for the periodized "
-                             "bases; with boundary 'interval' use method 'basis' (or 'auto')")
         return route
     if all_haar:
         return "haar"
+    # Interval binding tensors exist (explicit branches), but their coarse levels are whole-
+    # face polynomial modes: the tensor is far denser than the periodic one, so the factored
+    # contraction (the same numbers) is the faster default there.
     return "tensor" if boundary == "periodic" else "basis"
 
 

@@ -337,9 +337,10 @@ class WaveletRelighter:
     boundary : {"periodic", "interval"}
         Basis on each cube face (all three factors): the periodized bases of SPEC §2.1, or
         the boundary-adapted bases of :mod:`wavetensor._interval` that do not wrap at the
-        face edges.  Binding tensors exist for the periodized bases, so with ``"interval"``
-        M is formed by the factored contraction (``method="basis"``, the same numbers) or,
-        for Haar (which is the same in both), by the closed form.
+        face edges.  Either works with every route: ``method="tensor"`` uses the interval
+        binding tensor (``wt.binding_tensor(..., boundary="interval")``, cached like the
+        periodic ones), ``"basis"`` the factored contraction (the same numbers), and Haar
+        (the same basis in both) the closed form.
 
     Attributes
     ----------
@@ -374,10 +375,11 @@ class WaveletRelighter:
         self.families = tuple(canonical(f) for f in families)
         self.levels, self.layout = levels, layout
         self.boundary = check_boundary(boundary)
-        if tensor is not None and self.boundary != "periodic":
-            raise ValueError("tensor: binding tensors are built for the periodized bases; "
-                             "with boundary='interval' use method='basis' (no tensor needed)")
         if tensor is not None:
+            tb = getattr(tensor, "boundary", "periodic")
+            if tb != self.boundary and self.families != ("haar", "haar", "haar"):
+                raise ValueError(f"tensor boundary {tb!r} differs from boundary "
+                                 f"{self.boundary!r}")
             if tuple(tensor.shape) != (self.N,) * 3:
                 raise ValueError(f"tensor shape {tensor.shape} does not match the cube map "
                                  f"{self.shape} (N = {self.N})")
@@ -394,7 +396,8 @@ class WaveletRelighter:
         if self._tensor is None:
             import wavetensor as wt
             self._tensor = wt.binding_tensor(self.families, shape=self.shape, layout=self.layout,
-                                             levels=self.levels, mode="discrete")
+                                             levels=self.levels, mode="discrete",
+                                             boundary=self.boundary)
         return self._tensor
 
     def _encode(self, X, family, budget, what):
@@ -511,8 +514,6 @@ class WaveletRelighter:
                              f"(factored contraction) or 'haar' (Ng et al. closed form)")
         if method == "haar":
             self._check_haar()
-        if method == "tensor":
-            self._check_tensor_route()
         t0 = time.perf_counter()
         Lc = self.lighting_coefficients(L, l_budget)
         scalar = Lc.ndim == 1
@@ -551,12 +552,6 @@ class WaveletRelighter:
             cache["counts_key"] = key
         return cache["counts"]
 
-    def _check_tensor_route(self):
-        if self.boundary != "periodic" and self.families != ("haar", "haar", "haar"):
-            raise ValueError(f"method='tensor': binding tensors are built for the periodized "
-                             f"bases, not boundary={self.boundary!r}; use method='basis' (the "
-                             f"factored contraction, the same numbers)")
-
     def _check_haar(self):
         if self.families != ("haar", "haar", "haar") or self.layout != "nonstandard":
             raise ValueError(f"method='haar' (Ng et al.'s closed form) needs all three factors "
@@ -569,7 +564,6 @@ class WaveletRelighter:
         Lc = np.asarray(Lc, dtype=np.float64)
         Lc = Lc[:, None] if Lc.ndim == 1 else Lc
         if method == "tensor":
-            self._check_tensor_route()
             # All channels in one expansion of the tensor when the dense per-face
             # accumulators fit the memory budget; otherwise channel by channel, splitting
             # the lighting support as needed (see contract).

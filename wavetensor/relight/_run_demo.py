@@ -19,6 +19,7 @@ import time
 
 from wavetensor.relight._inputs import resolve_brdf, resolve_scene
 from wavetensor.relight._outputs import write_json, write_view
+from wavetensor.relight._reference import reference_error
 
 __all__ = ["demo"]
 
@@ -320,6 +321,9 @@ def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=12
                                        "during precomputation"},
         "timing": {"precompute_s": t_pre, **pre.timing},
         "maps": results, "claim": claim, "speed": speed, "pareto": fronts,
+        # The ground truth's own error (n against 2n on a vertex sample, SPEC §6).
+        "reference": {mp: reference_error(scene, n, brdf, fn) for mp, fn in
+                      (("sky", sky_envmap), ("sun", sun_envmap))},
         "figures": {k: os.path.relpath(v, out) for k, v in (
             ("fig8", figs["sky"]), ("fig9", figs["sun"]), ("fig10", figs["mixed"]),
             ("speed_accuracy", chart))},

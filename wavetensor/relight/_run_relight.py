@@ -24,10 +24,18 @@ __all__ = ["relight", "relight_adaptive"]
 DEFAULT_FAMILIES = ("haar", "db3", "db3")
 
 
+#: Default wavelets on each cube face: boundary-adapted (SPEC §2.1).  Smooth maps are not
+#: periodic across a face, so periodized smooth wavelets pay for a jump at every face edge
+#: (sky at n = 32, 16/64/128 lighting coefficients: D6 periodized 0.217/0.091/0.056, D6 on
+#: the interval 0.083/0.017/0.015, Haar 0.111/0.024/0.020; docs/interval.md).  Haar is the
+#: same basis either way.
+DEFAULT_BOUNDARY = "interval"
+
+
 def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_budget=128,
-            t_budget=128, l_budget=(16, 64, 128), boundary="periodic", method="auto",
+            t_budget=128, l_budget=(16, 64, 128), boundary=DEFAULT_BOUNDARY, method="auto",
             brdf="glossy", exponent=32.0, size=64, up="y", image_size=None,
-            out="wavetensor-relight", progress=True):
+            out="wavetensor-relight", progress=True, reference_sample=192):
     """Relight ``scene`` under ``envmap`` with wavelet triple products; write views and metrics.
 
     Parameters
@@ -46,10 +54,14 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         Coefficients kept per vertex (``None``: all).
     l_budget : sequence of int or None
         Lighting budgets, one image each.
-    boundary : {"periodic", "interval"}
-        Wavelets on each cube face.
+    boundary : {"interval", "periodic"}
+        Wavelets on each cube face.  Default ``"interval"`` (boundary-adapted, no wrap at
+        the face edges), which smooth maps need (see :data:`DEFAULT_BOUNDARY`); Haar is the
+        same either way.
     method : {"auto", "tensor", "basis", "haar"}
-        Contraction route.
+        Contraction route (``auto``: Haar closed form for haar³, the binding tensor for
+        periodic bases, the factored contraction for interval bases, whose tensors exist
+        but are denser).
     brdf : str or BRDF
         ``lambert``, ``glossy`` or ``blinn`` (with lobe ``exponent``), or a BRDF object.
     exponent : float
@@ -64,16 +76,21 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         Output folder.
     progress : bool
         Progress bars on stderr.
+    reference_sample : int
+        Vertices on which the ground truth's own error is measured (against 2n); 0 skips it.
 
     Returns
     -------
     dict
         The summary written to ``out/metrics.json``: settings, per-budget errors (relative L2,
-        PSNR, SSIM) and median time per frame, and the paths of the written views.
+        PSNR, SSIM) and median time per frame, the paths of the written views, and
+        ``reference``: the ground truth's own error (:func:`~wavetensor.relight._reference.
+        reference_error`, n against 2n on a vertex sample).
     """
     from tqdm import tqdm
 
     from wavetensor.relight._precompute import Imager, basis_key, image_record, precompute
+    from wavetensor.relight._reference import reference_error
     from wavetensor.relight._relighter import WaveletRelighter
 
     t_start = time.perf_counter()
@@ -119,6 +136,8 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         "ground_truth_frame_s": pre.timing["pixel_frame_s"],
         "image_size": [imager.width, imager.height],
         "views": views, "results": results,
+        "reference": (reference_error(scene, n, brdf, envmap, sample=reference_sample)
+                      if reference_sample else None),
         "paths": "relative to the folder of metrics.json",
         "wall_s": time.perf_counter() - t_start,
     }
