@@ -36,7 +36,7 @@ def _image_ok(path):
 def test_relight_writes_views_and_metrics(tmp_path, capsys):
     out = tmp_path / "relit"
     cap = _run(["relight", *TINY, "--envmap", "sun", "--families", "haar,D6,coif1",
-                "--v-budget", "all", "--t-budget", "all", "--l-budget", "8,all",
+                "--boundary", "periodic", "--v-budget", "all", "--t-budget", "all", "--l-budget", "8,all",
                 "--out", str(out), "--json"], capsys)
     doc = json.loads(cap.out)
     assert doc["families"] == ["haar", "db3", "coif1"] and doc["method"] == "tensor"
@@ -63,10 +63,30 @@ def test_relight_interval_uses_the_factored_route(tmp_path, capsys):
     assert doc["results"][0]["relative_l2"] < 1e-10     # nothing truncated: exact
 
 
+def test_relight_defaults_to_interval_faces_and_reports_the_reference(tmp_path, capsys):
+    cap = _run(["relight", *TINY, "--l-budget", "16", "--out", str(tmp_path), "--json"], capsys)
+    doc = json.loads(cap.out)
+    assert doc["boundary"] == "interval" and doc["method"] == "basis"
+    ref = doc["reference"]
+    assert ref["n"] == 8 and ref["against_n"] == 16 and ref["relative_l2"] > 0
+
+
+def test_relight_interval_tensor_route_matches_the_factored_route(tmp_path, capsys):
+    docs = {}
+    for m in ("tensor", "basis"):
+        cap = _run(["relight", *TINY, "--method", m, "--l-budget", "16,all",
+                    "--out", str(tmp_path / m), "--json"], capsys)
+        docs[m] = json.loads(cap.out)
+    assert docs["tensor"]["method"] == "tensor"
+    for a, b in zip(docs["tensor"]["results"], docs["basis"]["results"]):
+        assert a["vertex_relative_l2"] == pytest.approx(b["vertex_relative_l2"], rel=1e-9,
+                                                        abs=1e-13)
+
+
 def test_relight_haar_uses_the_closed_form(tmp_path, capsys):
     cap = _run(["relight", *TINY, "--families", "H,H,H", "--brdf", "lambert",
                 "--l-budget", "16", "--out", str(tmp_path)], capsys)
-    assert "(haar, periodic)" in cap.out and "rel. L2" in cap.out
+    assert "(haar, interval)" in cap.out and "rel. L2" in cap.out   # Haar: the same basis
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert doc["method"] == "haar" and doc["brdf"].startswith("Lambert")
 
@@ -137,11 +157,8 @@ def test_bench_tiny(tmp_path, capsys):
     (["relight", *TINY, "--scene", "missing.obj"], "does not exist"),
     (["relight", *TINY, "--scene", "teapot"], "unsupported mesh type"),
     (["relight", *TINY, "--method", "haar"], "needs families haar,haar,haar"),
-    (["relight", *TINY, "--boundary", "interval", "--method", "tensor"],
-     "use method 'basis'"),
     (["relight", *TINY, "--boundary", "wrap"], "invalid choice: 'wrap'"),
-    (["relight", *TINY, "--boundary", "interval", "--target-error", "0.1"],
-     "periodized bases only"),
+    (["relight", *TINY, "--target-error", "0.0001"], "below what the reference can resolve"),
     (["relight", *TINY, "--exponent", "-1"], "exponent must be positive"),
     (["relight", "--size", "64", "--n", "32", "--v-budget", "all", "--t-budget", "all"],
      "over the memory budget"),

@@ -35,8 +35,8 @@ sys.path.insert(0, ROOT)
 
 import wavetensor as wt  # noqa: E402
 from wavetensor import _cache  # noqa: E402
-from wavetensor._ext import _binding_ext  # noqa: E402
 from wavetensor._engine import DEFAULT_TOL  # noqa: E402
+from wavetensor._ext import _binding_ext  # noqa: E402
 from wavetensor._validation import check_grid  # noqa: E402
 
 DB = os.path.join(ROOT, "tensors")

@@ -3,8 +3,9 @@
 One ``.npz`` file per tensor entry, i.e. per (mode, layout, boundary, families,
 shape, levels, dtype, tol).  ``boundary`` enters the parameters only when it is
 ``"interval"``: an entry without it is periodic, so entries written before the
-interval bases existed keep their names and stay valid.  A file holds the serialized 1-D branch table the tensor
-is built from (see :meth:`wavetensor._engine.BranchTable.to_arrays`); the
+interval bases existed keep their names and stay valid.  A file holds the
+serialized 1-D branch table the tensor is built from (see
+:meth:`wavetensor._engine.BranchTable.to_arrays`); the
 tensor itself is rebuilt from it by the ordinary block-combination step, which
 then computes nothing (or only the branches a stored entry lacks: *lazy*).
 

@@ -120,7 +120,7 @@ class BranchTable:
                         dtype=np.int64)
 
     def _compute(self, key, bid=None):
-        n, d = self.n, len(key)
+        n = self.n
         if is_explicit(key):
             if self.mode != "discrete":
                 raise ValueError("continuous binding coefficients of interval bases are not "

@@ -7,8 +7,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from wavetensor import _cache
-from wavetensor._config import MemoryBudgetError, get_memory_budget
 from wavetensor._blocks import item_family
+from wavetensor._config import MemoryBudgetError, get_memory_budget
 from wavetensor._engine import DEFAULT_TOL, BranchTable, build_combos, scale_bound
 from wavetensor._ext import _binding_ext
 from wavetensor._families import canonical

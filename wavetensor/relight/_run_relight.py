@@ -147,13 +147,17 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
 
 def relight_adaptive(scene="knot", envmap="sky", target_error=0.01, *, n=32,
                      families=DEFAULT_FAMILIES, v_budget=128, t_budget=128,
-                     l_budget=(16, 64, 128), boundary="periodic", brdf="glossy", exponent=32.0,
-                     size=64, up="y", out="wavetensor-relight", progress=True):
+                     l_budget=(16, 64, 128), boundary=DEFAULT_BOUNDARY, brdf="glossy",
+                     exponent=32.0, size=64, up="y", out="wavetensor-relight", progress=True,
+                     **search):
     """Scene-adaptive modelling: the cheapest model that reaches ``target_error``.
 
-    Searches resolution (up to ``n``), levels, bases and budgets for the least time per frame
-    at the target relative L2 error of the relit vertex radiance, verifies the choice on the
-    whole scene and compares it with the fixed model given by the other arguments.
+    Searches resolution (up to ``n``), levels, bases (periodic and interval) and budgets, and
+    the pixel domain at n, n/2 and n/4 (no wavelets), for the least time per frame at the
+    target relative L2 error of the relit vertex radiance, verifies the choice on the whole
+    scene against the reference and compares it with the fixed model given by the other
+    arguments.  The reference (the pixel sum at n) has its own error measured against 2n; a
+    target it cannot resolve raises the reference to 2n, or is refused with ValueError.
 
     Parameters
     ----------
@@ -165,18 +169,19 @@ def relight_adaptive(scene="knot", envmap="sky", target_error=0.01, *, n=32,
         Output folder (``adaptive.json``).
     progress : bool
         Progress bars on stderr.
+    **search
+        Passed to :func:`wavetensor.relight._adaptive.choose_model` (``sample``,
+        ``family_sets``, ``level_options``, ``boundaries``, ``pixel_steps``, ...).
 
     Returns
     -------
     dict
         The document written to ``out/adaptive.json``: the chosen and the fixed model with
-        their verified errors, times and memory, and the search record.
+        their verified errors, times and memory, the reference and its own error, and the
+        search record (candidates of every kind).
     """
-    from wavetensor.relight._adaptive import Model, adapt
+    from wavetensor.relight._adaptive import Model, ReferenceTooCoarse, adapt
 
-    if boundary != "periodic":
-        raise ValueError("target_error searches the periodized bases only; drop boundary "
-                         "(or relight with boundary 'interval' without target_error)")
     if not 0 < target_error < 1:
         raise ValueError(f"target_error {target_error}: give a relative error in (0, 1), "
                          f"e.g. 0.01")
@@ -186,17 +191,31 @@ def relight_adaptive(scene="knot", envmap="sky", target_error=0.01, *, n=32,
     def light(m):
         return resolve_envmap(envmap, m)
     J = n.bit_length() - 1
-    fixed = Model(n, J, tuple(families), v_budget or 6 * n * n, t_budget or 6 * n * n,
-                  max(b or 6 * n * n for b in l_budget))
+    from wavetensor._families import canonical
+
+    fams = tuple(canonical(f) for f in families)
+    fixed = Model(n, J, fams, v_budget or 6 * n * n, t_budget or 6 * n * n,
+                  max(b or 6 * n * n for b in l_budget),
+                  boundary="periodic" if fams == ("haar",) * 3 else boundary)
     t0 = time.perf_counter()
-    model, result, reference, fixed = adapt(scene, light, target_error, brdf=brdf,
-                                            reference_n=n, progress=progress, fixed=fixed)
+    try:
+        model, result, reference, fixed = adapt(scene, light, target_error, brdf=brdf,
+                                                reference_n=n, progress=progress, fixed=fixed,
+                                                **search)
+    except ReferenceTooCoarse as exc:
+        raise ValueError(f"{exc} (the reference was raised to n = {exc.reference['n']} "
+                         f"already)") from None
     search_s = time.perf_counter() - t0
     if model is None:
         raise ValueError(f"no model reaches {target_error:g} at n <= {n}: raise n or relax "
                          f"target_error")
+    ref = dict(result.reference or {})
+    ref["verified_on"] = (f"chosen and fixed models: every one of the {scene.n_vertices} "
+                          f"vertices, against the ground truth at n = {result.reference_n}")
     summary = {"scene": scene.name, "vertices": scene.n_vertices, "envmap": envmap,
                "target_error": target_error, "search_s": search_s,
+               "reference": ref,
+               "candidates_by_kind": result.to_json()["candidates_by_kind"],
                "chosen": model.to_json(), "fixed_default": fixed.to_json(),
                "meets_target": bool(model.error <= target_error),
                "faster_than_default": bool(model.time_per_frame_s < fixed.time_per_frame_s),
