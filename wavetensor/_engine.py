@@ -18,6 +18,7 @@ sliding one whose anchor step is the whole grid.
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 
@@ -482,8 +483,15 @@ def explicit_branch(key, n, drop):
     code = ts[0].copy()
     for t, m in zip(ts[1:], sizes[1:]):
         code = code * m + t
-    uniq, inv = np.unique(code, return_inverse=True)
-    sums = np.bincount(inv.ravel(), weights=val, minlength=uniq.size)
+    space = math.prod(sizes)
+    if space <= max(1 << 22, 4 * code.size):
+        # Small translation space: accumulate densely (no sort).
+        hits = np.bincount(code, minlength=space)
+        uniq = np.flatnonzero(hits)
+        sums = np.bincount(code, weights=val, minlength=space)[uniq]
+    else:
+        uniq, inv = np.unique(code, return_inverse=True)
+        sums = np.bincount(inv.ravel(), weights=val, minlength=uniq.size)
     trans = np.empty((uniq.size, d), dtype=np.int64)
     rest = uniq
     for q in range(d - 1, -1, -1):

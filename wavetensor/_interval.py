@@ -378,8 +378,20 @@ def interval_steps(family, n, levels):
 
     The sampled polynomials of degree < vanishing moments (on pixel centres) lie in every
     scaling space while the interval is long enough for them; their images are carried from
-    level to level so that the boundary rows of coarser levels keep them too.
+    level to level so that the boundary rows of coarser levels keep them too.  Step i
+    depends only on the steps before it, so every ``levels`` shares the first steps of the
+    full-depth construction (built once per (family, n)).
     """
+    J = int(n).bit_length() - 1
+    if not 0 <= levels <= J:
+        raise ValueError(f"levels = {levels} is outside 0..{J} for n = {n}")
+    return _all_steps(family, n)[:levels]
+
+
+@lru_cache(maxsize=64)
+def _all_steps(family, n):
+    """The full-depth construction (log2 n steps) behind :func:`interval_steps`."""
+    levels = int(n).bit_length() - 1
     fam = get_family(family)
     lo_r = np.asarray(fam.dec_lo, dtype=np.float64)[::-1].copy()
     hi_r = np.asarray(fam.dec_hi, dtype=np.float64)[::-1].copy()
