@@ -60,13 +60,14 @@ def item_rows(spec: str, kind: int, level: int, n: int):
     """
     import scipy.sparse as sp
 
-    from wavetensor._transforms import basis_matrix
-
     family, boundary = split_item_family(spec)
     m = n >> level
-    W = basis_matrix(family, n, levels=level, boundary=boundary)
     lo = 0 if kind == PHI else m
-    out = sp.csr_matrix(np.ascontiguousarray(W[lo:lo + m].T))
+    # Only the block's rows of W: the synthesis of its m unit coefficient vectors.
+    unit = np.zeros((m, n))
+    unit[np.arange(m), lo + np.arange(m)] = 1.0
+    rows = inverse(unit, family, shape=(n,), levels=level, boundary=boundary)
+    out = sp.csr_matrix(np.ascontiguousarray(rows.T))
     out.sort_indices()
     return out
 

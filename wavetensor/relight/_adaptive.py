@@ -54,6 +54,8 @@ __all__ = ["Model", "AdaptiveResult", "choose_model", "DEFAULT_FAMILY_SETS", "KI
 KINDS = ("periodic", "interval", "pixel")
 #: A target is resolvable when the reference's own error is at most target / RESOLVE_FACTOR.
 RESOLVE_FACTOR = 3.0
+#: Vertices (of the search sample) on which the reference's own error is measured.
+REFERENCE_SAMPLE = 192
 #: Pixel-domain candidates at the largest resolution n and at n / 2**s for these s.
 PIXEL_STEPS = (0, 1, 2)
 
@@ -268,18 +270,19 @@ def choose_model(scene, envmap, target_error, brdf="lambert", reference_n=32, re
                  "relative_l2": None}
     if check_reference:
         m = 2 * reference_n
-        V2 = visibility(scene, m, vertices=idx, progress=False).astype(np.float64)
-        B2 = ground_truth(V2, transport(brdf, scene.normals, view, m, vertices=idx),
+        sub = np.sort(rng.choice(idx.size, size=min(REFERENCE_SAMPLE, idx.size), replace=False))
+        V2 = visibility(scene, m, vertices=idx[sub], progress=False).astype(np.float64)
+        B2 = ground_truth(V2, transport(brdf, scene.normals, view, m, vertices=idx[sub]),
                           np.asarray(light(m), dtype=np.float64))
         del V2
-        ref_err = _rel_error(B_ref, B2)
-        reference.update(against_n=m, relative_l2=ref_err,
+        ref_err = _rel_error(B_ref[sub], B2)
+        reference.update(against_n=m, relative_l2=ref_err, reference_sample=int(sub.size),
                          resolvable_target=RESOLVE_FACTOR * ref_err)
         if target_error < RESOLVE_FACTOR * ref_err:
             raise ReferenceTooCoarse(
                 f"target_error {target_error:g} is below what the reference can resolve: the "
                 f"ground truth at n = {reference_n} is itself off by {ref_err:.3g} (against "
-                f"n = {m} on {idx.size} vertices); give a target of at least "
+                f"n = {m} on {sub.size} vertices); give a target of at least "
                 f"{RESOLVE_FACTOR * ref_err:.3g} or a larger n", reference)
     candidates = []
     jobs = [(n, lv, fams, b) for n in resolutions for lv in level_options
