@@ -484,7 +484,7 @@ def explicit_branch(key, n, drop):
     for t, m in zip(ts[1:], sizes[1:]):
         code = code * m + t
     space = math.prod(sizes)
-    if space <= max(1 << 22, 4 * code.size):
+    if space <= max(1 << 12, 4 * code.size):
         # Small translation space: accumulate densely (no sort).
         hits = np.bincount(code, minlength=space)
         uniq = np.flatnonzero(hits)
