@@ -203,3 +203,19 @@ def test_interval_refuses_a_periodized_tensor(factors):
         W.WaveletRelighter(V, T, tensor=rl.tensor, boundary="interval")
     with pytest.raises(ValueError, match="boundary='edge'"):
         W.WaveletRelighter(V, T, boundary="edge")
+
+
+def test_reference_error_of_the_ground_truth(factors):
+    """The pixel truth at n against 2n (and 4n) on a sample: a small positive number, and an
+    honest None for a map given as an array at one size."""
+    from wavetensor.relight._reference import reference_error
+    scene = factors[0]
+    brdf = Bm.Glossy(8.0, specular=0.5, diffuse=0.4)
+    r2 = reference_error(scene, 4, brdf, "sky", sample=32)
+    r4 = reference_error(scene, 4, brdf, "sky", factor=4, sample=32)
+    assert r2["against_n"] == 8 and r4["against_n"] == 16
+    assert 0 < r2["relative_l2"] < 0.5 and 0 < r4["relative_l2"] < 0.5
+    arr = reference_error(scene, 4, brdf, E.sky_envmap(4))
+    assert arr["relative_l2"] is None and "array" in arr["note"]
+    with pytest.raises(ValueError, match="factor"):
+        reference_error(scene, 4, brdf, "sky", factor=3)
