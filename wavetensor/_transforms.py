@@ -1,7 +1,7 @@
 """Orthonormal wavelet transforms in the canonical coefficient order (SPEC §2.1).
 
 ``boundary="periodic"`` (the default, SPEC §2.1) is the periodized DWT; ``boundary="interval"``
-uses the boundary-adapted bases of :mod:`wavetensor._interval` (no wrap at the grid edges),
+uses the boundary-adapted bases of ``wavetensor/_interval.py`` (no wrap at the grid edges),
 in the same canonical order.
 """
 from __future__ import annotations
