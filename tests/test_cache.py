@@ -485,7 +485,8 @@ def test_shipped_entries_equal_fresh_builds():
         table, combos, starts, _ = _cache.load_file(folder / e["file"], p)
         fresh = wt.binding_tensor(p["families"], tuple(p["shape"]), cache=False,
                                   layout=p["layout"] if p["layout"] != "1d" else "nonstandard",
-                                  levels=p["levels"], mode=p["mode"], tol=p["tol"])
+                                  levels=p["levels"], mode=p["mode"], tol=p["tol"],
+                                  boundary=p.get("boundary", "periodic"))
         a, b = table.to_arrays(), fresh._table.to_arrays()
         assert a.keys() == b.keys()
         for key in a:

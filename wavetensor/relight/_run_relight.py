@@ -207,7 +207,9 @@ def relight_adaptive(scene="knot", envmap="sky", target_error=0.01, *, n=32,
                          f"already)") from None
     search_s = time.perf_counter() - t0
     if model is None:
-        raise ValueError(f"no model reaches {target_error:g} at n <= {n}: raise n or relax "
+        raise ValueError(f"no model reaches {target_error:g} at n <= {n} against the "
+                         f"reference at n = {result.reference_n} (its own error "
+                         f"{(result.reference or {}).get('relative_l2')}): raise n or relax "
                          f"target_error")
     ref = dict(result.reference or {})
     ref["verified_on"] = (f"chosen and fixed models: every one of the {scene.n_vertices} "
