@@ -34,18 +34,28 @@ import contextlib
 import hashlib
 import io
 import json
+import math
 import os
+import stat
 import sys
+import time
 import warnings
 import zipfile
-import zlib
 from pathlib import Path
 
 import numpy as np
 
-from wavetensor._atomic import atomic_write
+from wavetensor._atomic import TMP_SUFFIX, atomic_write
 from wavetensor._blocks import blocks_1d
-from wavetensor._engine import BranchTable, Combos, build_combos, scale_bound
+from wavetensor._config import get_memory_budget
+from wavetensor._engine import (
+    BranchTable,
+    Combos,
+    build_combos,
+    check_build_budget,
+    scale_bound,
+)
+from wavetensor._entry_check import check_entry
 from wavetensor._families import filter_hash
 from wavetensor._version import __version__
 
@@ -192,24 +202,103 @@ def write_file(path, table, params, n, levels, compress=False, combos=None,
     return path
 
 
-def _read_arrays(path) -> dict:
-    """All arrays of an .npz file; CacheFileError for anything that is not a sound archive."""
+#: Largest cache file read (bytes): a bound against absurd files; real entries are far smaller.
+MAX_FILE_BYTES = 1 << 34
+_ALLOWED_KINDS = "biufU"
+
+
+def _open_regular(path):
+    """Open ``path`` for reading if it is a regular file (never a FIFO, device or folder).
+
+    The open is non-blocking, so a FIFO at the path cannot hang the reader; ``/dev/zero``
+    and other devices are refused before a byte is read.  FileNotFoundError if absent.
+    """
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    fd = os.open(path, flags)
     try:
-        with zipfile.ZipFile(path) as zf:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise CacheFileError("not a regular file (a FIFO, device or folder is never read)")
+        if st.st_size > MAX_FILE_BYTES:
+            raise CacheFileError(f"{st.st_size} bytes, above the {MAX_FILE_BYTES} byte limit "
+                                 f"of a cache file")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def _read_member(zf, info):
+    """One ``.npy`` member, its header checked against the member's size before allocating."""
+    fmt = np.lib.format
+    with zf.open(info) as member:
+        version = fmt.read_magic(member)
+        if version == (1, 0):
+            shape, fortran, dtype = fmt.read_array_header_1_0(member)
+        elif version == (2, 0):
+            shape, fortran, dtype = fmt.read_array_header_2_0(member)
+        else:
+            raise CacheFileError(f"{info.filename}: .npy version {version} is not written here")
+        if dtype.hasobject or dtype.kind not in _ALLOWED_KINDS or dtype.fields is not None:
+            raise CacheFileError(f"{info.filename}: dtype {dtype} is not a plain number or "
+                                 f"string type")
+        if any(not isinstance(s, int) or s < 0 for s in shape):
+            raise CacheFileError(f"{info.filename}: bad shape {shape}")
+        nbytes = math.prod(shape) * dtype.itemsize
+        header = member.tell()
+        if header + nbytes != info.file_size:
+            raise CacheFileError(f"{info.filename}: header says {shape} x {dtype.itemsize} "
+                                 f"bytes, the member holds {info.file_size - header}")
+        data = bytearray(member.read(nbytes))
+        if len(data) != nbytes or member.read(1):
+            raise CacheFileError(f"{info.filename}: member size differs from its header")
+    return np.frombuffer(data, dtype=dtype).reshape(shape, order="F" if fortran else "C")
+
+
+def _read_arrays(path) -> dict:
+    """All arrays of an .npz file; CacheFileError for anything that is not a sound archive.
+
+    Only a regular file is opened; every member's ``.npy`` header (shape x itemsize) is
+    checked against the member's stored size before anything is allocated, and the sum of
+    the members' sizes against the memory budget.  Any exception while reading becomes a
+    CacheFileError (FileNotFoundError and NotADirectoryError pass: the entry is absent).
+    """
+    try:
+        with _open_regular(path) as fh, zipfile.ZipFile(fh) as zf:
+            infos = zf.infolist()
+            total = sum(i.file_size for i in infos)
+            budget = get_memory_budget()
+            if total > budget:
+                raise CacheFileError(f"its members claim {total} bytes, above the memory "
+                                     f"budget ({budget} bytes)")
             arrays = {}
-            for info in zf.infolist():
-                if not info.filename.endswith(".npy"):
+            for info in infos:
+                if not info.filename.endswith(".npy") or info.filename[:-4] in arrays:
                     raise CacheFileError(f"unexpected member {info.filename!r}")
-                with zf.open(info) as member:
-                    arrays[info.filename[:-4]] = np.lib.format.read_array(
-                        member, allow_pickle=False)
+                arrays[info.filename[:-4]] = _read_member(zf, info)
             return arrays
     except (CacheFileError, FileNotFoundError, NotADirectoryError):
         raise
-    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, KeyError, OSError,
-            NotImplementedError, UnicodeDecodeError) as exc:
+    except Exception as exc:  # noqa: BLE001 - any failure to read means: do not use it
         raise CacheFileError(f"not a readable .npz archive ({type(exc).__name__}: {exc})") \
             from None
+
+
+def _params_sane(p):
+    try:
+        fams, shape = p["families"], p["shape"]
+        return (isinstance(fams, list) and 2 <= len(fams) <= 4
+                and all(isinstance(f, str) for f in fams)
+                and isinstance(shape, list) and 1 <= len(shape) <= 3
+                and all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in shape)
+                and isinstance(p["levels"], int) and 0 <= p["levels"] <= 30
+                and shape[-1] & (shape[-1] - 1) == 0 and (1 << p["levels"]) <= shape[-1]
+                and p["mode"] in ("discrete", "continuous")
+                and isinstance(p["tol"], float) and math.isfinite(p["tol"]) and p["tol"] >= 0)
+    except (KeyError, TypeError):
+        return False
 
 
 def _str(arrays, key):
@@ -219,16 +308,20 @@ def _str(arrays, key):
     return str(a)
 
 
-def load_file(path, params=None):
+def load_file(path, params=None, check_values=True):
     """Read and check one cache file; return ``(table, combos, starts, params)``.
 
     ``combos`` and ``starts`` are None when the file stores no block combinations
-    or when they reference branches the file lacks (they are then rebuilt lazily).
+    (they are then rebuilt, computing any branch the table lacks).
 
-    Checks, in order: a readable archive, a wavetensor cache file (``meta/schema``
-    present), the schema version, the checksum, the filter hash, the parameters
-    (equal to ``params`` when given) and the consistency of the branch arrays.
-    Raises :class:`CacheFileError` saying what is wrong; FileNotFoundError if absent.
+    Checks, in order: a regular file and a readable archive whose ``.npy`` headers match
+    their sizes, a wavetensor cache file (``meta/schema`` present), the schema version,
+    the checksum, the parameters (equal to ``params`` when given), the filter hash, and
+    then every array against what the parameters imply
+    (:func:`wavetensor._entry_check.check_entry`: dtypes, shapes, index ranges,
+    permutations, finite values and, with ``check_values``, a randomised check of the
+    values).  Raises :class:`CacheFileError` saying what is wrong; FileNotFoundError if
+    absent.
     """
     arrays = _read_arrays(path)
     if "meta/schema" not in arrays:
@@ -250,6 +343,8 @@ def load_file(path, params=None):
         stored = json.loads(_str(arrays, "meta/params"))
     except json.JSONDecodeError:
         raise CacheFileError("meta/params is not valid JSON") from None
+    if not isinstance(stored, dict) or not _params_sane(stored):
+        raise CacheFileError("meta/params does not describe an entry")
     if params is not None and stored != params:
         raise CacheFileError(f"it holds another entry ({_params_json(stored)}, expected "
                              f"{_params_json(params)})")
@@ -259,6 +354,13 @@ def load_file(path, params=None):
         raise CacheFileError(f"meta/params names unusable families ({exc})") from None
     if _str(arrays, "meta/filter_hash") != fh:
         raise CacheFileError("it was built with different filters (filter hash mismatch)")
+    try:
+        drop = float(stored["tol"]) * scale_bound(tuple(stored["families"]),
+                                                  int(stored["shape"][-1]),
+                                                  int(stored["levels"]), stored["mode"])
+        check_entry(arrays, stored, drop_expected=drop, values=check_values)
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise CacheFileError(f"{exc}") from None
     table_arrays = {}
     for key, value in arrays.items():
         group, _, name = key.partition("/")
@@ -269,22 +371,14 @@ def load_file(path, params=None):
     except (KeyError, ValueError, TypeError, IndexError) as exc:
         raise CacheFileError(f"inconsistent branch table ({type(exc).__name__}: {exc})") \
             from None
-    n = stored["shape"][-1]
-    if table.n != n or table.mode != stored["mode"]:
-        raise CacheFileError("the branch table does not match the entry parameters")
     combos = starts = None
-    if "combos/d" in arrays and "levels/block_starts" in arrays:
+    if "combos/d" in arrays:
         sub = {k.partition("/")[2]: v for k, v in arrays.items() if k.startswith("combos/")}
         try:
-            combos = Combos.from_arrays(sub)
+            combos = Combos.from_arrays(sub, nbranches=len(table.items))
         except (KeyError, ValueError, TypeError) as exc:
             raise CacheFileError(f"inconsistent block combinations ({exc})") from None
         starts = np.asarray(arrays["levels/block_starts"], dtype=np.int64)
-        if combos.d != len(stored["families"]):
-            raise CacheFileError("the block combinations do not match the entry parameters")
-        nb = len(table.items)
-        if len(combos.rbranch) and (combos.rbranch.max() >= nb or combos.cbranch.max() >= nb):
-            combos = starts = None     # the table lacks branches: rebuild lazily
     return table, combos, starts, stored
 
 
@@ -295,10 +389,18 @@ def _warn(message):
     warnings.warn(message, CacheWarning, stacklevel=5)
 
 
-def _try_load(path, params, info):
+def _try_load(path, params, info, manifest_sha=None):
     """``(table, combos, starts)`` from a valid file at ``path``, or None (absent, or
-    reported with a CacheWarning)."""
+    reported with a CacheWarning).  Every exception while reading is caught and reported.
+
+    ``manifest_sha``: for a database entry, the SHA-256 its manifest lists (the file is
+    used only if it matches).
+    """
     try:
+        if manifest_sha is not None:
+            sha = _sha256(path)
+            if sha != manifest_sha:
+                raise CacheFileError(f"SHA-256 differs from {MANIFEST}")
         loaded = load_file(path, params)
     except (FileNotFoundError, NotADirectoryError):
         return None
@@ -306,11 +408,42 @@ def _try_load(path, params, info):
         _warn(f"cache file {path} cannot be used: {exc}; it is ignored and replaced")
         info["problems"].append(f"{path}: {exc}")
         return None
-    except OSError as exc:
-        _warn(f"cache file {path} cannot be read ({exc}); it is ignored and replaced")
-        info["problems"].append(f"{path}: {exc}")
+    except Exception as exc:  # noqa: BLE001 - any failure to read: report it, rebuild
+        _warn(f"cache file {path} cannot be read ({type(exc).__name__}: {exc}); it is "
+              f"ignored and replaced")
+        info["problems"].append(f"{path}: {type(exc).__name__}: {exc}")
         return None
     return loaded[:3]
+
+
+def _manifest_sha(folder, name):
+    """The SHA-256 the folder's manifest lists for ``name``; "" when it lists none."""
+    manifest = _manifest(folder) or {}
+    for e in manifest.get("entries", []) if isinstance(manifest, dict) else []:
+        if isinstance(e, dict) and e.get("file") == name:
+            return str(e.get("sha256", ""))
+    return ""
+
+
+#: A temporary file of another entry older than this (seconds) is an orphan of a crash.
+STALE_TMP_SECONDS = 3600.0
+
+
+def _tmp_files(folder):
+    return sorted(Path(folder).glob(f".*.npz.*{TMP_SUFFIX}"))
+
+
+def _sweep_tmp(path):
+    """Under ``path``'s lock: delete its orphaned temporary files (a writer holds the lock
+    while writing, so any that exist are left by a crash) and stale ones of other entries."""
+    now = time.time()
+    for tmp in _tmp_files(path.parent):
+        try:
+            mine = tmp.name.startswith(f".{path.name}.")
+            if mine or now - tmp.stat().st_mtime > STALE_TMP_SECONDS:
+                tmp.unlink()
+        except OSError:
+            pass
 
 
 class _Lock:
@@ -335,6 +468,7 @@ class _Lock:
                   f"in memory")
             return False
         self.lock = lock
+        _sweep_tmp(self.path)
         return True
 
     def release(self):
@@ -391,6 +525,7 @@ def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cac
     """
     grid_kind = len(grid) if len(grid) < 3 else 2
     info = {"status": "off", "path": None, "location": None, "computed": 0, "problems": []}
+    check_build_budget(families, grid_kind, n, levels, layout, mode)
 
     def fresh_table():
         return BranchTable(n, mode, tol * scale_bound(families, n, levels, mode))
@@ -410,7 +545,7 @@ def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cac
     else:
         ship = shipped_dir()
         if ship is not None and (ship / name).is_file():
-            found = _try_load(ship / name, params, info)
+            found = _try_load(ship / name, params, info, _manifest_sha(ship, name))
             if found is not None:
                 info.update(status="hit", path=str(ship / name), location="shipped")
     lock = _Lock(path, info)
@@ -496,39 +631,70 @@ def _locations(cache_dir=None, shipped=True):
 
 
 def _read_meta(path):
-    """Parameters and sizes from a file, without checking it (for listings)."""
+    """Parameters and sizes from a file, without checking it (for listings).
+
+    Returns ``(params, sizes, error)``; ``params`` is None and ``error`` says why when the
+    file cannot be read.  Never raises.
+    """
+    sizes = {"branches": 0, "entries": 0}
     try:
-        with zipfile.ZipFile(path) as zf:
-            with zf.open("meta/params.npy") as member:
-                params = json.loads(str(np.lib.format.read_array(member, allow_pickle=False)))
-            with zf.open("table/stats_values.npy") as member:
-                stats = np.lib.format.read_array(member, allow_pickle=False)
-            with zf.open("table/stats_names.npy") as member:
-                names = [str(s) for s in np.lib.format.read_array(member, allow_pickle=False)]
-        st = dict(zip(names, stats.tolist()))
-        return params, {"branches": int(st.get("branches", 0)),
-                        "entries": int(st.get("entries", 0))}
-    except Exception:   # noqa: BLE001 - a listing must not fail on one bad file
-        return None, {}
+        with _open_regular(path) as fh, zipfile.ZipFile(fh) as zf:
+            members = {i.filename: i for i in zf.infolist()}
+            got = {}
+            for key in ("meta/params", "table/stats_values", "table/stats_names"):
+                if key + ".npy" not in members:
+                    raise CacheFileError(f"{key} is missing")
+                got[key] = _read_member(zf, members[key + ".npy"])
+        params = json.loads(_str(got, "meta/params"))
+        if not isinstance(params, dict):
+            raise CacheFileError("meta/params is not an object")
+        names = [str(v) for v in np.atleast_1d(got["table/stats_names"])]
+        st = dict(zip(names, np.atleast_1d(got["table/stats_values"]).tolist()))
+        sizes = {"branches": int(st.get("branches", 0)), "entries": int(st.get("entries", 0))}
+        return params, sizes, None
+    except Exception as exc:   # noqa: BLE001 - a listing must not fail on one bad file
+        return None, sizes, f"unreadable: {exc}"
+
+
+def _size(path):
+    try:
+        return path.stat().st_size
+    except OSError:
+        return 0
+
+
+def _orphans(cache_dir=None):
+    user = _user_dir(cache_dir)
+    try:
+        return _tmp_files(user) if user.is_dir() else []
+    except OSError:
+        return []
 
 
 def list_entries(cache_dir=None, shipped=True) -> list[dict]:
     """All entries (user directory first, then the shipped database), unchecked.
 
-    Each dict has ``path``, ``name``, ``location`` (``"user"``/``"shipped"``), ``bytes``,
-    ``params`` (None when unreadable), ``branches`` and ``entries`` (branch entries).
+    Each dict has ``path``, ``name``, ``location`` (``"user"``/``"shipped"``), ``kind``
+    (``"entry"``, or ``"orphan"`` for a temporary file a crashed writer left in the user
+    directory), ``bytes``, ``params`` (None when unreadable), ``error`` (why it is
+    unreadable, or None), ``branches`` and ``entries`` (branch entries).
     """
     out = []
     for where, path in _locations(cache_dir, shipped):
-        params, sizes = _read_meta(path)
-        out.append({"path": str(path), "name": path.name, "location": where,
-                    "bytes": path.stat().st_size, "params": params, **sizes})
+        params, sizes, error = _read_meta(path)
+        out.append({"path": str(path), "name": path.name, "location": where, "kind": "entry",
+                    "bytes": _size(path), "params": params, "error": error, **sizes})
+    for path in _orphans(cache_dir):
+        out.append({"path": str(path), "name": path.name, "location": "user",
+                    "kind": "orphan", "bytes": _size(path), "params": None,
+                    "error": "orphaned temporary file of a crashed writer ('cache clear' "
+                             "removes it)", "branches": 0, "entries": 0})
     return out
 
 
 def _sha256(path):
     digest = hashlib.sha256()
-    with open(path, "rb") as fh:
+    with _open_regular(path) as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             digest.update(chunk)
     return digest.hexdigest()
@@ -537,7 +703,8 @@ def _sha256(path):
 def verify(cache_dir=None, shipped=True) -> list[dict]:
     """Check every entry; one dict per file: ``path``, ``location``, ``status``, ``message``.
 
-    ``status`` is ``"ok"`` or ``"bad"``; ``message`` says what is wrong (corrupt,
+    ``status`` is ``"ok"``, ``"bad"`` or ``"orphan"`` (a temporary file a crashed writer
+    left; not an entry, removed by :func:`clear`); ``message`` says what is wrong (corrupt,
     truncated, foreign, wrong schema version, misnamed, or for the shipped database a
     SHA-256 that differs from ``manifest.json`` or a file the manifest does not list).
     Files listed in the manifest but absent are reported too.
@@ -553,16 +720,26 @@ def verify(cache_dir=None, shipped=True) -> list[dict]:
             if entry_name(params) != path.name:
                 status, message = "bad", (f"file name does not match its parameters "
                                           f"(expected {entry_name(params)})")
-        except (CacheFileError, OSError) as exc:
+        except CacheFileError as exc:
             status, message = "bad", str(exc)
+        except Exception as exc:  # noqa: BLE001 - report every unreadable file
+            status, message = "bad", f"unreadable ({type(exc).__name__}: {exc})"
         if status == "ok" and where == "shipped":
             entry = listed.get(path.name)
             if entry is None:
                 status, message = "bad", f"not listed in {MANIFEST}"
-            elif entry.get("sha256") != _sha256(path):
-                status, message = "bad", f"SHA-256 differs from {MANIFEST}"
+            else:
+                try:
+                    if entry.get("sha256") != _sha256(path):
+                        status, message = "bad", f"SHA-256 differs from {MANIFEST}"
+                except Exception as exc:  # noqa: BLE001
+                    status, message = "bad", f"unreadable ({type(exc).__name__}: {exc})"
         out.append({"path": str(path), "name": path.name, "location": where,
                     "status": status, "message": message, "params": params})
+    for path in _orphans(cache_dir):
+        out.append({"path": str(path), "name": path.name, "location": "user",
+                    "status": "orphan", "message": "orphaned temporary file of a crashed "
+                    "writer ('cache clear' removes it)", "params": None})
     if ship is not None:
         if manifest is None:
             out.append({"path": str(ship / MANIFEST), "name": MANIFEST, "location": "shipped",
@@ -584,9 +761,9 @@ def clear(cache_dir=None) -> list[str]:
     removed = []
     if not user.is_dir():
         return removed
-    for pattern in ("*.npz", "*.npz.lock", ".*.npz.*.tmp"):
+    for pattern in ("*.npz", "*.npz.lock", f".*.npz.*{TMP_SUFFIX}"):
         for path in sorted(user.glob(pattern)):
-            with contextlib.suppress(FileNotFoundError):
+            with contextlib.suppress(OSError):
                 path.unlink()
                 removed.append(str(path))
     return removed

@@ -17,7 +17,8 @@ from wavetensor._blocks import blocks_1d, blocks_2d_nonstandard, prototype, supp
 from wavetensor._connection import stencil
 from wavetensor._ext import _binding_ext
 
-__all__ = ["DEFAULT_TOL", "BranchTable", "Combos", "build_combos", "scale_bound"]
+__all__ = ["DEFAULT_TOL", "BranchTable", "Combos", "build_combos", "scale_bound",
+           "estimate_build", "check_build_budget"]
 
 EPS = np.finfo(np.float64).eps
 DEFAULT_TOL = 64 * float(EPS)
@@ -426,3 +427,99 @@ def scale_bound(families, n, levels, mode):
     if mode == "continuous":
         peak *= 2.0 ** ((n.bit_length() - 1) / 2 * (len(families) - 2))
     return peak
+
+
+def _support_length(filter_len, level, n, radius=0):
+    """Length of the periodised support of a level-``level`` function (filter length L)."""
+    return min(n, (filter_len - 1) * ((1 << level) - 1) + 1 + 2 * radius)
+
+
+def _key_sets(factor_items):
+    """All sorted keys (multisets) with item f drawn from ``factor_items[f]``."""
+    keys = {()}
+    for items in factor_items:
+        keys = {tuple(sorted(k + (it,))) for k in keys for it in items}
+    return keys
+
+
+def estimate_build(families, grid_kind, n, levels, layout, mode):
+    """Memory and size estimate of building a tensor, computed without building anything.
+
+    Counts the distinct branches exactly (sorted item tuples) and bounds each branch's
+    candidate entries by the overlap walk of the C kernel with analytic support lengths
+    (``(L - 1)(2^s - 1) + 1`` samples at level s), so the estimate is an upper bound on the
+    entries kept (about n * levels^2 per branch set in 1-D).  Bytes include the prototypes
+    (one n-vector per item), the branch arrays (trans + values, with the growth and
+    concatenation copies) and the Python block-combination lists.
+
+    Returns
+    -------
+    dict
+        ``bytes``, ``branches``, ``entries`` (upper bound), ``combinations``, ``items``.
+    """
+    from wavetensor._families import get_family
+
+    d = len(families)
+    flen = {f: get_family(f).filter_length for f in set(families)}
+    radius = max(flen.values()) - 1 if mode == "continuous" else 0
+    kinds_1d = [(0, levels)] + [(1, lev) for lev in range(levels, 0, -1)]
+    if grid_kind == 1 or layout == "standard":
+        per_factor = [[(f, k, lev) for k, lev in kinds_1d] for f in families]
+        sets = [per_factor]
+        nblocks = len(kinds_1d)
+        ncombo = nblocks ** d if grid_kind == 1 else nblocks ** (2 * d)
+    else:
+        rows = [(0, levels)] + [(k, lev) for lev in range(levels, 0, -1) for k in (1, 0, 1)]
+        cols = [(0, levels)] + [(k, lev) for lev in range(levels, 0, -1) for k in (0, 1, 1)]
+        sets = [[[(f, k, lev) for k, lev in sorted(set(rows))] for f in families],
+                [[(f, k, lev) for k, lev in sorted(set(cols))] for f in families]]
+        ncombo = len(rows) ** d
+    keys = set()
+    for per_factor in sets:
+        keys |= _key_sets(per_factor)
+    entries = 0
+    for key in keys:
+        lens = [_support_length(flen[f], lev, n, radius) for f, _, lev in key]
+        scales = [lev for _, _, lev in key]
+        anchor = int(np.argmax(scales))
+        narrow, count = lens[anchor], 1
+        for q in range(d):
+            if q == anchor:
+                continue
+            step = 1 << scales[q]
+            count *= min(n // step, -(-(narrow + lens[q]) // step))
+            narrow = min(narrow, lens[q])
+        entries += count
+    items = {it for key in keys for it in key} | {(f, k, lev) for f in set(families)
+                                                 for k, lev in kinds_1d}
+    nbytes = (3 * entries * (4 * d + 8) + 2 * 8 * n * len(items)
+              + ncombo * (8 * (8 * d + 56) + 64 * d))
+    return {"bytes": int(nbytes), "branches": len(keys), "entries": int(entries),
+            "combinations": int(ncombo), "items": len(items)}
+
+
+def check_build_budget(families, grid_kind, n, levels, layout, mode, lazy=False):
+    """Raise MemoryBudgetError, before any work, if building would exceed the memory budget.
+
+    Uses :func:`estimate_build` (an upper bound; well under a second even for absurd
+    sizes).  ``lazy``: only the block combinations are built up front, so only they count.
+
+    Returns
+    -------
+    dict
+        The estimate.
+    """
+    from wavetensor._config import MemoryBudgetError, get_memory_budget
+
+    est = estimate_build(families, grid_kind, n, levels, layout, mode)
+    need = est["combinations"] * (8 * (8 * len(families) + 56) + 64 * len(families)) \
+        if lazy else est["bytes"]
+    budget = get_memory_budget()
+    if need > budget:
+        raise MemoryBudgetError(
+            f"building this tensor needs about {need / 2**30:.1f} GiB ({est['branches']} "
+            f"branches, up to {est['entries']} branch entries, {est['combinations']} block "
+            f"combinations), above the memory budget of {budget / 2**30:.2f} GiB; use a "
+            f"smaller grid or fewer levels, or raise the budget with "
+            f"wavetensor.set_memory_budget / WAVETENSOR_MEMORY_BUDGET")
+    return est

@@ -8,7 +8,13 @@ import scipy.sparse as sp
 
 from wavetensor import _cache
 from wavetensor._config import MemoryBudgetError, get_memory_budget
-from wavetensor._engine import DEFAULT_TOL, BranchTable, build_combos, scale_bound
+from wavetensor._engine import (
+    DEFAULT_TOL,
+    BranchTable,
+    build_combos,
+    check_build_budget,
+    scale_bound,
+)
 from wavetensor._ext import _binding_ext
 from wavetensor._families import canonical
 from wavetensor._validation import check_finite, check_grid, check_layout, check_levels
@@ -518,6 +524,8 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
     if lazy:
         # Branches are computed only when a request touches them, so there is no
         # complete entry to store: lazy tensors bypass the cache.
+        check_build_budget(fams, len(grid) if len(grid) < 3 else 2, n, levels, layout, mode,
+                           lazy=True)
         table = BranchTable(n, mode, tol * scale_bound(fams, n, levels, mode), lazy=True)
         combos, starts = build_combos(table, fams, len(grid) if len(grid) < 3 else 2, n, levels,
                                       layout)

@@ -11,6 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from wavetensor._config import MemoryBudgetError, get_memory_budget
 from wavetensor._ext import _transform_ext
 from wavetensor._families import canonical, get_family
 from wavetensor._interval import check_boundary, interval_steps
@@ -187,7 +188,9 @@ def basis_matrix(family, shape, levels=None, layout="nonstandard", dtype=np.floa
                  boundary="periodic"):
     """Orthogonal matrix W whose row i is the basis function Ψ_i sampled on the grid.
 
-    ``forward(x) == W @ x.ravel()`` and ``W @ W.T == I`` to round-off.
+    ``forward(x) == W @ x.ravel()`` and ``W @ W.T == I`` to round-off.  Refused with
+    :class:`wavetensor.MemoryBudgetError` before allocating when the dense matrix (and the
+    identity it is synthesised from) would exceed the memory budget.
 
     Examples
     --------
@@ -198,6 +201,14 @@ def basis_matrix(family, shape, levels=None, layout="nonstandard", dtype=np.floa
     """
     shape, _, _ = check_grid(shape, "shape")
     size = math.prod(shape)
+    need = 2 * np.dtype(dtype).itemsize * size * size      # the identity and the result
+    budget = get_memory_budget()
+    if need > budget:
+        raise MemoryBudgetError(
+            f"basis_matrix of a grid of {size} samples is a dense {size} x {size} matrix: "
+            f"about {need / 2**30:.1f} GiB with its workspace, above the memory budget of "
+            f"{budget / 2**30:.2f} GiB; use forward/inverse on vectors instead, or raise the "
+            f"budget with wavetensor.set_memory_budget / WAVETENSOR_MEMORY_BUDGET")
     eye = np.eye(size, dtype=dtype)
     # Row i of W is the synthesis of the i-th unit coefficient vector.
     return inverse(eye, family, shape, levels=levels, layout=layout,

@@ -3,7 +3,8 @@
 py.install_sources(
   ['__init__.py', '__main__.py', '_version.py', 'py.typed', '_atomic.py', '_config.py',
    '_validation.py', '_families.py', '_filter_data.py', '_transforms.py', '_interval.py',
-   '_connection.py', '_blocks.py', '_engine.py', '_tensor.py', '_cache.py', '_quadrature.py',
+   '_connection.py', '_blocks.py', '_engine.py', '_tensor.py', '_cache.py', '_entry_check.py',
+   '_quadrature.py',
    '_haar_triple.py', '_slice_plot.py'],
   subdir: 'wavetensor')
 

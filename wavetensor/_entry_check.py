@@ -1,0 +1,356 @@
+"""Structural and numerical checks of a cache entry's arrays, before any C kernel sees them.
+
+The cache's SHA-256 checksum detects accidental damage only: anyone who can write to the
+cache folder can also recompute it.  So every entry is treated as untrusted input and
+checked here, in Python, against what its own parameters imply (docs/cache.md):
+
+* every array has exactly the dtype and number of dimensions the writer uses, and float
+  arrays hold finite values only;
+* the branch table: every key has ``d`` items, sorted, with family index, kind and level
+  in range; ``scales`` and ``anchors`` follow from the keys; offsets start at 0, never
+  decrease and end at the entry count; every translation lies in ``0 .. n/2^scale - 1``
+  with the anchor's at 0; every kept value exceeds the drop threshold, which must equal
+  ``tol * scale_bound`` of the parameters;
+* the block combinations (when stored): exactly the block tuples of the layout, in order,
+  each referencing existing branches through a permutation that maps every factor to the
+  item its block requires, with the starts and multipliers of that block;
+* the values: a randomised identity (Freivalds' trick) per branch in discrete mode --
+  ``Σ_e v_e Π_q a_q[t_eq] = Σ_x g_A(x) Π_q (a_q ⊛ g_q)(x)`` for fresh random vectors
+  ``a_q`` -- which any changed, duplicated or moved value fails unless the change is below
+  the pruning threshold; in continuous mode the same identity with the connection stencil
+  (above :data:`CONTINUOUS_WORK` a random subset of the branches).
+
+Every check raises ``ValueError`` naming the array and what is wrong.
+"""
+from __future__ import annotations
+
+import secrets
+from functools import lru_cache
+
+import numpy as np
+
+from wavetensor._blocks import blocks_1d, blocks_2d_nonstandard, prototype
+
+__all__ = ["check_entry"]
+
+EPS = float(np.finfo(np.float64).eps)
+
+_I32, _I64, _F64 = np.dtype(np.int32), np.dtype(np.int64), np.dtype(np.float64)
+# key -> (dtype kind or exact dtype, ndim)
+_SPEC = {
+    "table/n": (_I64, 0), "table/mode": ("U", 0), "table/drop": (_F64, 0),
+    "table/factor": (_F64, 0), "table/stats_names": ("U", 1), "table/stats_values": (_F64, 1),
+    "branch/families": ("U", 1), "branch/keys": (_I32, 2), "branch/key_offsets": (_I64, 1),
+    "branch/trans": (_I32, 2), "branch/vals": (_F64, 1), "branch/offsets": (_I64, 1),
+    "branch/scales": (_I32, 2), "branch/anchors": (_I32, 1), "branch/dropped": (_F64, 1),
+    "combos/d": (_I64, 0), "levels/blocks_1d": (_I64, 2), "levels/block_starts": (_I64, 1),
+}
+_COMBO_1 = ("rbranch", "cbranch")
+_COMBO_2 = ("rperm", "cperm", "rstart", "mult", "cstart", "blocks")
+for _name in _COMBO_1:
+    _SPEC[f"combos/{_name}"] = (_I32, 1)
+for _name in _COMBO_2:
+    _SPEC[f"combos/{_name}"] = (_I32, 2)
+_REQUIRED = [k for k in _SPEC if k.startswith(("table/", "branch/"))] + ["levels/blocks_1d"]
+
+
+def _fail(message):
+    raise ValueError(message)
+
+
+def _check_types(arrays):
+    for key, a in arrays.items():
+        if not isinstance(a, np.ndarray) or a.dtype.hasobject or a.dtype.kind not in "biufU":
+            _fail(f"{key} has dtype {getattr(a, 'dtype', type(a))}, not a plain number or "
+                  f"string array")
+        if a.dtype.kind == "f" and a.size and not np.all(np.isfinite(a)):
+            _fail(f"{key} holds NaN or infinite values")
+    for key in _REQUIRED:
+        if key not in arrays:
+            _fail(f"{key} is missing")
+    for key, (dtype, ndim) in _SPEC.items():
+        if key not in arrays:
+            continue
+        a = arrays[key]
+        ok = a.dtype.kind == "U" if dtype == "U" else a.dtype == dtype
+        if not ok or a.ndim != ndim:
+            want = "str" if dtype == "U" else str(dtype)
+            _fail(f"{key} is {a.dtype} with {a.ndim} dimensions; the writer stores {want} "
+                  f"with {ndim}")
+
+
+def _check_table(arrays, params, drop_expected):
+    d = len(params["families"])
+    n = int(params["shape"][-1])
+    levels = int(params["levels"])
+    if int(arrays["table/n"]) != n:
+        _fail(f"table/n = {int(arrays['table/n'])}, the parameters say {n}")
+    if str(arrays["table/mode"]) != params["mode"]:
+        _fail("table/mode differs from the parameters")
+    if drop_expected is not None and float(arrays["table/drop"]) != drop_expected:
+        _fail(f"table/drop = {float(arrays['table/drop'])!r}, the parameters imply "
+              f"{drop_expected!r}")
+    stats = arrays["table/stats_values"]
+    if stats.shape != arrays["table/stats_names"].shape or np.any(stats < 0):
+        _fail("table/stats_values does not match table/stats_names or is negative")
+    fams = [str(f) for f in arrays["branch/families"]]
+    if fams != sorted(set(fams)) or not set(fams) <= set(params["families"]):
+        _fail("branch/families is not a sorted subset of the entry's families")
+    anchors = arrays["branch/anchors"]
+    nb = anchors.size
+    keys, koff = arrays["branch/keys"], arrays["branch/key_offsets"]
+    if keys.shape != (nb * d, 3) or not np.array_equal(koff, np.arange(nb + 1) * d):
+        _fail(f"branch/keys {keys.shape} and branch/key_offsets do not give {nb} keys of "
+              f"{d} items")
+    K = keys.reshape(nb, d, 3).astype(np.int64)
+    if nb:
+        if K[..., 0].min() < 0 or K[..., 0].max() >= len(fams):
+            _fail("branch/keys holds a family index out of range")
+        if not np.isin(K[..., 1], (0, 1)).all():
+            _fail("branch/keys holds a kind other than 0 (scaling) and 1 (wavelet)")
+        if K[..., 2].min() < 0 or K[..., 2].max() > levels or np.any((K[..., 1] == 1)
+                                                                     & (K[..., 2] < 1)):
+            _fail(f"branch/keys holds a level outside 0..{levels}")
+        code = (K[..., 0] * 2 + K[..., 1]) * (levels + 1) + K[..., 2]
+        if np.any(np.diff(code, axis=1) < 0):
+            _fail("branch/keys holds a key whose items are not sorted")
+        if np.unique(code, axis=0).shape[0] != nb:
+            _fail("branch/keys holds the same key twice")
+    scales = arrays["branch/scales"]
+    if scales.shape != (nb, d) or not np.array_equal(scales, K[..., 2]):
+        _fail("branch/scales does not follow from the keys' levels")
+    if nb and not np.array_equal(anchors, np.argmax(K[..., 2], axis=1)):
+        _fail("branch/anchors is not the coarsest item of each key")
+    vals, trans, off = arrays["branch/vals"], arrays["branch/trans"], arrays["branch/offsets"]
+    ne = vals.size
+    if off.shape != (nb + 1,) or off[0] != 0 or off[-1] != ne or np.any(np.diff(off) < 0):
+        _fail(f"branch/offsets does not run from 0 to the {ne} entries without decreasing")
+    if trans.shape != (ne, d):
+        _fail(f"branch/trans has shape {trans.shape}, expected ({ne}, {d})")
+    if "branch/dropped" in arrays and (arrays["branch/dropped"].shape != (nb,)
+                                       or np.any(arrays["branch/dropped"] < 0)):
+        _fail("branch/dropped does not hold one non-negative value per branch")
+    if ne:
+        owner = np.repeat(np.arange(nb), np.diff(off))
+        lim = (np.int64(n) >> scales.astype(np.int64))[owner]
+        if np.any(trans < 0) or np.any(trans >= lim):
+            _fail("branch/trans holds a translation outside 0 .. n/2^scale - 1")
+        if np.any(trans[np.arange(ne), anchors[owner]] != 0):
+            _fail("branch/trans holds an anchor translation other than 0")
+        if np.any(np.abs(vals) <= float(arrays["table/drop"])):
+            _fail("branch/vals holds a value at or below the drop threshold")
+    return fams, K
+
+
+def _expected_combos(params, famidx):
+    """Per combination and factor: the row/column items, rstart, mult, cstart (vectorised)."""
+    d = len(params["families"])
+    grid, levels, layout = params["shape"], int(params["levels"]), params["layout"]
+    n = int(grid[-1])
+    fi = np.asarray(famidx, dtype=np.int64)
+    if len(grid) == 1 or layout == "standard":
+        b1 = np.array(blocks_1d(levels, n), dtype=np.int64)     # kind, level, start, count
+        nb1 = len(b1)
+        nblocks = nb1 if len(grid) == 1 else nb1 * nb1
+    else:
+        b2 = blocks_2d_nonstandard(levels, n)
+        nblocks = len(b2)
+    if len(grid) >= 2 and layout == "standard":
+        # for each row tuple (itertools.product order), every column tuple
+        tup = np.indices((nb1,) * d).reshape(d, -1).T
+        r = np.repeat(tup, len(tup), axis=0)
+        c = np.tile(tup, (len(tup), 1))
+        blocks = r * nb1 + c
+        f = np.broadcast_to(fi, blocks.shape)
+        row = np.stack([f, b1[r, 0], b1[r, 1]], -1)
+        col = np.stack([f, b1[c, 0], b1[c, 1]], -1)
+        return blocks, row, col, b1[r, 2], np.full_like(blocks, n), b1[c, 2]
+    blocks = np.indices((nblocks,) * d).reshape(d, -1).T        # itertools.product order
+    if len(grid) == 1:
+        row = np.stack([np.broadcast_to(fi, blocks.shape), b1[blocks, 0], b1[blocks, 1]], -1)
+        return blocks, row, None, b1[blocks, 2], np.ones_like(blocks), np.zeros_like(blocks)
+    t = np.array([(b.row_kind, b.col_kind, b.level, b.start, b.side) for b in b2], np.int64)
+    f = np.broadcast_to(fi, blocks.shape)
+    row = np.stack([f, t[blocks, 0], t[blocks, 2]], -1)
+    col = np.stack([f, t[blocks, 1], t[blocks, 2]], -1)
+    return blocks, row, col, np.zeros_like(blocks), t[blocks, 4], t[blocks, 3]
+
+
+def _is_perm(p, d):
+    return p.shape[1] == d and np.array_equal(np.sort(p, axis=1),
+                                              np.broadcast_to(np.arange(d), p.shape))
+
+
+def _check_combos(arrays, params, fams, K, periodic):
+    d = len(params["families"])
+    if int(arrays["combos/d"]) != d:
+        _fail(f"combos/d = {int(arrays['combos/d'])}, the entry has {d} factors")
+    c = {name: arrays[f"combos/{name}"].astype(np.int64) for name in _COMBO_1 + _COMBO_2}
+    count = c["rbranch"].shape[0]
+    for name, a in c.items():
+        if a.shape[0] != count or (a.ndim == 2 and a.shape[1] != d):
+            _fail(f"combos/{name} has shape {a.shape}, expected ({count}{', %d' % d if a.ndim == 2 else ''})")
+    nb = K.shape[0]
+    one_d = len(params["shape"]) == 1
+    if count and (c["rbranch"].min() < 0 or c["rbranch"].max() >= nb):
+        _fail("combos/rbranch references a branch the table lacks")
+    if one_d:
+        if np.any(c["cbranch"] != -1) or np.any(c["cperm"] != 0):
+            _fail("combos/cbranch or combos/cperm is set on a 1-D grid")
+    elif count and (c["cbranch"].min() < 0 or c["cbranch"].max() >= nb):
+        _fail("combos/cbranch references a branch the table lacks")
+    if not _is_perm(c["rperm"], d) or (not one_d and not _is_perm(c["cperm"], d)):
+        _fail("combos/rperm or combos/cperm holds a row that is not a permutation")
+    if not periodic:
+        return
+    famidx = [fams.index(f) if f in fams else -1 for f in params["families"]]
+    blocks, row, col, rstart, mult, cstart = _expected_combos(params, famidx)
+    if c["blocks"].shape != blocks.shape or not np.array_equal(c["blocks"], blocks):
+        _fail("combos/blocks is not the list of the layout's block tuples")
+    for name, want in (("rstart", rstart), ("mult", mult), ("cstart", cstart)):
+        if not np.array_equal(c[name], want):
+            _fail(f"combos/{name} differs from what the blocks require")
+    got = K[c["rbranch"][:, None], c["rperm"]]
+    if not np.array_equal(got, row):
+        _fail("combos/rbranch or combos/rperm maps a factor to the wrong item")
+    if col is not None:
+        got = K[c["cbranch"][:, None], c["cperm"]]
+        if not np.array_equal(got, col):
+            _fail("combos/cbranch or combos/cperm maps a factor to the wrong item")
+
+
+def _check_levels(arrays, params):
+    grid, levels = params["shape"], int(params["levels"])
+    n = int(grid[-1])
+    want = np.array(blocks_1d(levels, n), dtype=np.int64).reshape(-1, 4)
+    if not np.array_equal(arrays["levels/blocks_1d"], want):
+        _fail("levels/blocks_1d differs from the canonical blocks of the parameters")
+    if "levels/block_starts" in arrays:
+        if len(grid) >= 2 and params["layout"] != "standard":
+            starts = [b.start for b in blocks_2d_nonstandard(levels, n)]
+        else:
+            starts = [b[2] for b in blocks_1d(levels, n)]
+        if not np.array_equal(arrays["levels/block_starts"], np.asarray(starts, np.int64)):
+            _fail("levels/block_starts differs from the canonical block starts")
+
+
+@lru_cache(maxsize=4096)
+def _spectra(family, kind, level, n):
+    g = prototype(family, kind, level, n)
+    return np.fft.rfft(g), np.fft.rfft(np.abs(g))
+
+
+def _weighted(fams, K, b, A, n, rng, trans_b):
+    """Random weights per non-anchor factor: (entry weights, G_q, |G|_q per factor, l1)."""
+    weight = np.ones(trans_b.shape[0])
+    G, Gabs, l1 = [], [], 1.0
+    for q in range(K.shape[1]):
+        fam, kind, lev = fams[K[b, q, 0]], int(K[b, q, 1]), int(K[b, q, 2])
+        if q == A:
+            g = prototype(fam, kind, lev, n)
+            G.append(g)
+            Gabs.append(np.abs(g))
+            continue
+        a = rng.standard_normal(n >> lev)
+        weight *= a[trans_b[:, q]]
+        u = np.zeros(n)
+        u[:: 1 << lev] = a
+        ua = np.zeros(n)
+        ua[:: 1 << lev] = np.abs(a)
+        spec, spec_abs = _spectra(fam, kind, lev, n)
+        G.append(np.fft.irfft(np.fft.rfft(u) * spec, n))
+        Gabs.append(np.fft.irfft(np.fft.rfft(ua) * spec_abs, n))
+        l1 *= float(np.abs(a).sum())
+    return weight, G, Gabs, l1
+
+
+#: Largest stencil terms x samples x factors checked per entry in continuous mode; above it
+#: a random subset of branches is checked (the rest, and their cost, are left out).
+CONTINUOUS_WORK = 2e8
+
+
+def _check_values(arrays, fams, K, n, mode, rng):
+    """Freivalds' identity per branch with fresh random weights (see the module docstring).
+
+    Discrete: ``Σ_e v_e Π_q a_q[t_eq] = Σ_x Π_q G_q(x)``, ``G_q = a_q ⊛ g_q`` (upsampled by
+    the factor's step) and ``G_A = g_A``.  Continuous: the same with the connection
+    stencil, ``factor · Σ_k w_k Σ_x Π_q G_q(x + l_kq)``.
+    """
+    from wavetensor._connection import stencil
+
+    vals, trans, off = arrays["branch/vals"], arrays["branch/trans"], arrays["branch/offsets"]
+    anchors = arrays["branch/anchors"]
+    drop = float(arrays["table/drop"])
+    d, J = K.shape[1], n.bit_length() - 1
+    nb = K.shape[0]
+    order = np.arange(nb)
+    factor = float(arrays["table/factor"]) ** (d - 2)
+    if mode == "continuous":
+        work = sum(stencil(tuple(fams[f] for f in K[b, :, 0]))[0].shape[0] for b in
+                   range(nb)) * n * d
+        if work > CONTINUOUS_WORK:
+            order = rng.permutation(nb)[: max(1, int(nb * CONTINUOUS_WORK / work))]
+    p = np.arange(n)
+    for b in order:
+        lo, hi = int(off[b]), int(off[b + 1])
+        weight, G, Gabs, l1 = _weighted(fams, K, b, int(anchors[b]), n, rng, trans[lo:hi])
+        if mode == "discrete":
+            rhs_val = float(np.prod(G, axis=0).sum())
+            rhs_abs = float(np.prod(Gabs, axis=0).sum())
+        else:
+            offs, w, _ = stencil(tuple(fams[f] for f in K[b, :, 0]))
+            lq = np.concatenate([np.zeros((offs.shape[0], 1), np.int64), offs], axis=1)
+            prod = np.ones((offs.shape[0], n))
+            prod_abs = np.ones((offs.shape[0], n))
+            for q in range(d):
+                idx = (p[None, :] + lq[:, q:q + 1]) & (n - 1)
+                prod *= G[q][idx]
+                prod_abs *= Gabs[q][idx]
+            rhs_val = factor * float(w @ prod.sum(axis=1))
+            rhs_abs = abs(factor) * float(np.abs(w) @ prod_abs.sum(axis=1))
+        terms = vals[lo:hi] * weight
+        lhs = float(terms.sum())
+        bound = drop * l1 + 1e3 * EPS * (d + J) * (float(np.abs(terms).sum()) + rhs_abs)
+        if not abs(lhs - rhs_val) <= bound:
+            _fail(f"branch {int(b)}: its values fail the randomised consistency check "
+                  f"(|{lhs:.6g} - {rhs_val:.6g}| > {bound:.2g}); they are not the binding "
+                  f"coefficients of its key")
+
+
+def check_entry(arrays, params, drop_expected=None, values=True, seed=None):
+    """Check a cache entry's arrays against its parameters; ValueError if anything is off.
+
+    Parameters
+    ----------
+    arrays : dict of str to numpy.ndarray
+        The entry's arrays, as read from the file.
+    params : dict
+        The entry's parameters (``meta/params``), already known to be the expected ones.
+    drop_expected : float, optional
+        ``tol * scale_bound(...)``: the drop threshold the parameters imply.
+    values : bool
+        Also check the values (randomised identity, see the module docstring).
+    seed : int, optional
+        Seed of the random weights (default: fresh entropy, so that a forger cannot
+        tune an entry to them).
+
+    Returns
+    -------
+    None
+    """
+    _check_types(arrays)
+    periodic = params.get("boundary", "periodic") == "periodic"
+    fams, K = _check_table(arrays, params, drop_expected)
+    _check_levels(arrays, params)
+    has = [k for k in arrays if k.startswith("combos/")]
+    if has:
+        missing = [f"combos/{k}" for k in ("d",) + _COMBO_1 + _COMBO_2
+                   if f"combos/{k}" not in arrays]
+        if missing or "levels/block_starts" not in arrays:
+            _fail(f"{(missing or ['levels/block_starts'])[0]} is missing")
+        _check_combos(arrays, params, fams, K, periodic)
+    if values and periodic and K.shape[0]:
+        rng = np.random.default_rng(secrets.randbits(64) if seed is None else seed)
+        n = int(params["shape"][-1])
+        _check_values(arrays, fams, K, n, params["mode"], rng)
+
