@@ -258,7 +258,7 @@ def test_pickled_content_is_never_loaded(cache):
     fresh = wt.binding_tensor(*SMALL, cache=False)
     _, path = _entry()
     np.savez(path, **{"meta/schema": np.array([{"evil": 1}], dtype=object)})
-    _reload_expect(path, "not a readable .npz", fresh)
+    _reload_expect(path, "dtype object is not a plain", fresh)
 
 
 def test_other_entry_under_this_name(cache):
