@@ -10,13 +10,17 @@
 """
 from __future__ import annotations
 
+import contextlib
 import os
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
 from wavetensor._blocks import blocks_1d, blocks_2d_nonstandard
 
-__all__ = ["block_boundaries", "signed_log", "slice_matrix", "render_slice", "render_cloud"]
+__all__ = ["block_boundaries", "signed_log", "slice_matrix", "render_slice", "render_cloud",
+           "check_output_path"]
 
 MAX_SIDE = 4096          # largest slice side rendered (16 M cells)
 DECADES = 6              # magnitudes below max * 10^-DECADES share the palest shade
@@ -185,6 +189,45 @@ def _frame_camera(p, N, window, apply=True):
     return (1.15 * N - left) / (2 * ps * W / H)
 
 
+def check_output_path(out):
+    """Check an image path before any work: a ``.png`` file name in an existing folder.
+
+    Parameters
+    ----------
+    out : str or path-like
+        Where the picture goes.
+
+    Returns
+    -------
+    pathlib.Path
+        The path.  ValueError naming the problem and the fix otherwise.
+    """
+    path = Path(out)
+    if path.is_dir():
+        raise ValueError(f"out = {str(out)!r} is a folder; give a file name such as "
+                         f"{str(path / 'slice.png')!r}")
+    if path.suffix.lower() != ".png":
+        raise ValueError(f"out = {str(out)!r} must end in .png")
+    if not path.parent.is_dir():
+        raise ValueError(f"out = {str(out)!r}: folder {str(path.parent)!r} does not exist; "
+                         f"create it first")
+    return path
+
+
+def _screenshot(p, out):
+    """Render to a temporary file beside ``out`` and rename it: never a half-written PNG."""
+    path = check_output_path(out)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        p.screenshot(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
 def render_slice(T, axis, index, out, *, window=(1000, 820), scale="log", decades=DECADES,
                  title=None, cmap="RdBu_r"):
     """Write a PNG of the slice ``axis = index`` of ``T`` (order 3) or of ``T`` (order 2).
@@ -242,7 +285,7 @@ def render_slice(T, axis, index, out, *, window=(1000, 820), scale="log", decade
                                    justification_horizontal="center",
                                    justification_vertical="center")
         _frame_camera(p, N, window)
-        p.screenshot(str(out))
+        _screenshot(p, out)
     finally:
         p.close()
     vals = S[nz]
@@ -291,7 +334,7 @@ def render_cloud(T, out, *, window=(900, 900), scale="log", decades=DECADES,
         p.add_text(title, position="upper_edge", font_size=11, color="black")
         p.view_isometric()
         p.camera.zoom(0.85)
-        p.screenshot(str(out))
+        _screenshot(p, out)
     finally:
         p.close()
     return {"path": str(out), "nnz": int(nnz), "points": int(data.size)}

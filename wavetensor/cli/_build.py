@@ -29,10 +29,13 @@ def parse_shape(text):
 
 def parse_families(text):
     """``"haar,db3,db3"`` -> list of names (checked later, with the order)."""
-    names = [part.strip() for part in str(text).split(",") if part.strip()]
-    if not names:
+    parts = [part.strip() for part in str(text).split(",")]
+    if not any(parts):
         raise argparse.ArgumentTypeError("give at least one family, e.g. haar,db3,db3")
-    return names
+    if not all(parts):
+        raise argparse.ArgumentTypeError(f"{text!r} has an empty family name; give one name "
+                                         f"per factor, e.g. haar,db3,db3")
+    return parts
 
 
 def add_tensor_arguments(parser, default_order=None):

@@ -46,21 +46,31 @@ def run(args):
         print(f"user cache:  {user}")
         print(f"shipped:     {shipped or '(none)'}")
         for r in rows:
-            print(f"{r['location']:8s} {r['bytes'] / 1024:9.1f} KiB  {r['branches']:6d} br  "
-                  f"{_describe(r['params'])}  {r['name']}")
-        total = sum(r["bytes"] for r in rows)
-        print(f"{len(rows)} entries, {total / 2**20:.2f} MiB")
+            what = _describe(r["params"]) if r.get("error") is None else r["error"]
+            tag = r["location"] if r.get("kind", "entry") == "entry" else "orphan"
+            print(f"{tag:8s} {r['bytes'] / 1024:9.1f} KiB  {r['branches']:6d} br  "
+                  f"{what}  {r['name']}")
+        entries = [r for r in rows if r.get("kind", "entry") == "entry"]
+        total = sum(r["bytes"] for r in entries)
+        bad = sum(1 for r in entries if r.get("error"))
+        orphans = len(rows) - len(entries)
+        print(f"{len(entries)} entries, {total / 2**20:.2f} MiB"
+              + (f", {bad} unreadable" if bad else "")
+              + (f"; {orphans} orphaned temporary files ('cache clear' removes them)"
+                 if orphans else ""))
         return 0
     if args.action == "verify":
         rows = _cache.verify(args.cache_dir, shipped=not args.no_shipped)
-        bad = [r for r in rows if r["status"] != "ok"]
+        bad = [r for r in rows if r["status"] == "bad"]
         if args.json:
             print_json({**where, "ok": not bad, "files": rows})
         else:
             for r in rows:
                 print(f"{r['status']:3s} {r['location']:8s} {r['name']}"
                       + (f": {r['message']}" if r["message"] else ""))
-            print(f"{len(rows) - len(bad)} ok, {len(bad)} bad")
+            orphans = sum(1 for r in rows if r["status"] == "orphan")
+            print(f"{len(rows) - len(bad) - orphans} ok, {len(bad)} bad"
+                  + (f", {orphans} orphaned temporary files" if orphans else ""))
         return 1 if bad else 0
     removed = _cache.clear(args.cache_dir)
     if args.json:

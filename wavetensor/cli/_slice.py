@@ -54,6 +54,7 @@ def register(subparsers):
 def run(args):
     from wavetensor import _slice_plot
 
+    _slice_plot.check_output_path(args.out)
     T, seconds = build(args, progress=not args.json)
     if T.order not in (2, 3):
         raise CommandError(f"pictures need 2 or 3 families, got {T.order}")
@@ -66,7 +67,10 @@ def run(args):
         axis = T._check_axis(args.axis) if T.order == 3 else 0
         index = _slice_plot.default_index(T) if args.index is None else args.index
         if T.order == 3:
-            index = T._check_index(index)
+            try:
+                index = T._check_index(index)
+            except IndexError as exc:
+                raise CommandError(f"--index: {exc}") from None
         out = _slice_plot.render_slice(T, axis, index, args.out, window=args.window or (1000, 820),
                                        scale=args.scale, title=args.title)
         out.update(axis=axis, index=index)
