@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -181,3 +182,71 @@ def test_slice_bad_inputs_exit_2(extra, message, tmp_path, monkeypatch, capsys):
     assert main(["slice", "-f", "haar,haar,haar", "-s", "8"] + extra) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+# ---------------------------------------------------------------------------------------
+# Relight inputs: checked before any work, nothing half-written
+# ---------------------------------------------------------------------------------------
+def _tri(vertices, faces=((0, 1, 2),)):
+    from wavetensor.relight import Scene
+
+    v = np.asarray(vertices, dtype=np.float64)
+    return Scene(v, np.asarray(faces, dtype=np.int64).reshape(-1, 3), np.tile([0, 0, 1.0],
+                                                                             (len(v), 1)))
+
+
+@pytest.mark.parametrize("vertices, faces, message", [
+    ([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]], [[0, 1, 2]], "NaN or infinite"),
+    ([[0, 0, 0], [1, 0, 0], [np.inf, 1, 0]], [[0, 1, 2]], "NaN or infinite"),
+    ([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 1, 2]], "zero total area"),
+    ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.zeros((0, 3)), "no faces"),
+])
+def test_bad_meshes_refused(vertices, faces, message):
+    with pytest.raises(ValueError, match=message):
+        _tri(vertices, faces)
+
+
+@pytest.mark.parametrize("value, message", [(np.inf, "NaN or infinite"),
+                                            (np.nan, "NaN or infinite"),
+                                            (-1.0, "negative")])
+def test_bad_images_refused_before_resampling(value, message):
+    from wavetensor.relight._envmap import resample_envmap
+    from wavetensor.relight._inputs import check_envmap
+
+    img = np.ones((16, 32, 3))
+    img[3, 5, 1] = value
+    with pytest.raises(ValueError, match=message):
+        resample_envmap(img, 8)                      # one pixel of 512, at n = 8
+    cube = np.ones((6, 8, 8, 3))
+    cube[0, 1, 2, 0] = value
+    with pytest.raises(ValueError, match=message):
+        check_envmap(cube, 8)
+
+
+@pytest.mark.app
+def test_failed_relight_writes_nothing(tmp_path):
+    from wavetensor.relight import relight
+
+    cube = np.ones((6, 8, 8, 3))
+    cube[0, 0, 0, 0] = -1
+    out = tmp_path / "out"
+    with pytest.raises(ValueError, match="negative"):
+        relight("knot", cube, n=8, size=8, out=str(out), progress=False)
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_staged_folder(tmp_path):
+    from wavetensor.relight._outputs import staged_folder
+
+    out = tmp_path / "out"
+    with pytest.raises(RuntimeError), staged_folder(out) as tmp:
+        (Path(tmp) / "a.txt").write_text("partial")
+        raise RuntimeError("failed")
+    assert not out.exists() and not list(tmp_path.iterdir())
+    with staged_folder(out) as tmp:
+        (Path(tmp) / "a.txt").write_text("one")
+    with staged_folder(out) as tmp:
+        os.makedirs(Path(tmp) / "images")
+        (Path(tmp) / "images" / "b.txt").write_text("two")
+    assert (out / "a.txt").read_text() == "one" and (out / "images" / "b.txt").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]

@@ -11,7 +11,8 @@ import os
 
 from wavetensor._config import get_memory_budget
 
-__all__ = ["BRDFS", "ROUTES", "resolve_scene", "resolve_brdf", "resolve_envmap", "route_for",
+__all__ = ["BRDFS", "ROUTES", "resolve_scene", "resolve_brdf", "resolve_envmap", "check_envmap",
+           "route_for",
            "check_row_memory", "budget_label"]
 
 BRDFS = ("lambert", "glossy", "blinn")
@@ -54,18 +55,50 @@ def resolve_envmap(spec, n):
     from wavetensor.relight._envmap import load_envmap
 
     if isinstance(spec, np.ndarray):
-        return spec
+        return check_envmap(spec, n)
     spec = str(spec)
     builtin_hint = "use 'sky', 'sun', 'constant', 'skimage:<name>' or an image file"
     if (spec not in BUILTIN_MAPS and not spec.startswith("skimage:")
             and not os.path.splitext(spec)[1] and not os.path.exists(spec)):
         raise ValueError(f"envmap {spec!r}: no such built-in ({builtin_hint}) and no such file")
     try:
-        return load_envmap(spec, n)
+        return check_envmap(load_envmap(spec, n), n, spec)
     except FileNotFoundError:
         if os.path.splitext(spec)[1] or os.sep in spec:
             raise ValueError(f"envmap {spec!r}: the file does not exist") from None
         raise ValueError(f"envmap {spec!r}: no such built-in ({builtin_hint})") from None
+
+
+def check_envmap(L, n, what="envmap"):
+    """A (6, n, n, 3) cube map with finite, non-negative radiance, or a ValueError.
+
+    Parameters
+    ----------
+    L : array_like
+        The cube map.
+    n : int
+        Face side it must have.
+    what : str
+        Its name in the message.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``L`` as float64.
+    """
+    import numpy as np
+
+    L = np.asarray(L, dtype=np.float64)
+    if L.shape != (6, n, n, 3):
+        raise ValueError(f"envmap {what!r}: shape {L.shape}, expected (6, {n}, {n}, 3)")
+    finite = np.isfinite(L)
+    if not finite.all():
+        raise ValueError(f"envmap {what!r}: {int((~finite).sum())} values are NaN or infinite; "
+                         f"clip or repair the image (radiance must be finite)")
+    if (L < 0).any():
+        raise ValueError(f"envmap {what!r}: {int((L < 0).sum())} values are negative "
+                         f"(min {float(L.min()):.3g}); radiance must be >= 0")
+    return L
 
 
 def route_for(families, route, boundary="periodic"):

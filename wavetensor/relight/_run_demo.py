@@ -18,7 +18,7 @@ import sys
 import time
 
 from wavetensor.relight._inputs import resolve_brdf, resolve_scene
-from wavetensor.relight._outputs import write_json, write_view
+from wavetensor.relight._outputs import staged_folder, write_json, write_view
 
 __all__ = ["demo"]
 
@@ -110,223 +110,225 @@ def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=12
                            f"6x{n}x{n} cube map")
     scene = resolve_scene(scene, size, up)
     brdf = resolve_brdf(brdf, exponent)
-    os.makedirs(out, exist_ok=True)
-    img_dir = os.path.join(out, "images")
-    os.makedirs(img_dir, exist_ok=True)
+    final = out
+    with staged_folder(final) as out:
+        img_dir = os.path.join(out, "images")
+        os.makedirs(img_dir, exist_ok=True)
 
-    maps = {"sky": sky_envmap(n), "sun": sun_envmap(n)}
-    rotations = {k: [rotate_envmap(L, 20.0 * f) for f in range(frames)]
-                 for k, L in maps.items()}
-    # lighting-only truncations (V, T exact), ranked by magnitude and transport-weighted
-    importance = transport_importance(scene, n, brdf, LO_BASES)
-    lo_keys = {}
-    for mp, L in maps.items():
-        for fam in LO_BASES:
-            for rank in RANKINGS:
-                for b in budgets:
-                    w = importance[fam] if rank == "transport_weighted" else None
-                    lo_keys[(mp, fam, rank, b)] = lighting_pixels(L, fam, b, n, weights=w)
-    pre = precompute(scene, n, brdf, ("haar",), LO_BASES, v_budget, t_budget,
-                     lights=maps, lighting_only=lo_keys, keep_pixels=(1, 2), chunk=CHUNK,
-                     progress=progress)
-    t_pre = time.perf_counter() - t_start
-    imager = Imager(scene, image_size)
-    shape = (6, n, n)
-    haar = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["haar"], shape,
-                                              ("haar", "haar", "haar"), v_budget,
-                                              t_budget)
-    d6 = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3"], shape,
-                                            ("haar", "db3", "db3"), v_budget, t_budget)
-    # D6 on boundary-adapted faces (no wrap at the face edges): factored contraction
-    d6i = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3:interval"], shape,
-                                             ("haar", "db3", "db3"), v_budget,
-                                             t_budget, boundary="interval")
-    mixed = {f: WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3"], shape,
-                                                   ("haar", "db3", f), v_budget,
-                                                   t_budget) for f in MIXED}
-    mixed_i = {f: WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3:interval"],
-                                                     shape, ("haar", "db3", f), v_budget,
-                                                     t_budget, boundary="interval")
-               for f in MIXED}
+        maps = {"sky": sky_envmap(n), "sun": sun_envmap(n)}
+        rotations = {k: [rotate_envmap(L, 20.0 * f) for f in range(frames)]
+                     for k, L in maps.items()}
+        # lighting-only truncations (V, T exact), ranked by magnitude and transport-weighted
+        importance = transport_importance(scene, n, brdf, LO_BASES)
+        lo_keys = {}
+        for mp, L in maps.items():
+            for fam in LO_BASES:
+                for rank in RANKINGS:
+                    for b in budgets:
+                        w = importance[fam] if rank == "transport_weighted" else None
+                        lo_keys[(mp, fam, rank, b)] = lighting_pixels(L, fam, b, n, weights=w)
+        pre = precompute(scene, n, brdf, ("haar",), LO_BASES, v_budget, t_budget,
+                         lights=maps, lighting_only=lo_keys, keep_pixels=(1, 2), chunk=CHUNK,
+                         progress=progress)
+        t_pre = time.perf_counter() - t_start
+        imager = Imager(scene, image_size)
+        shape = (6, n, n)
+        haar = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["haar"], shape,
+                                                  ("haar", "haar", "haar"), v_budget,
+                                                  t_budget)
+        d6 = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3"], shape,
+                                                ("haar", "db3", "db3"), v_budget, t_budget)
+        # D6 on boundary-adapted faces (no wrap at the face edges): factored contraction
+        d6i = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3:interval"], shape,
+                                                 ("haar", "db3", "db3"), v_budget,
+                                                 t_budget, boundary="interval")
+        mixed = {f: WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3"], shape,
+                                                       ("haar", "db3", f), v_budget,
+                                                       t_budget) for f in MIXED}
+        mixed_i = {f: WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc["db3:interval"],
+                                                         shape, ("haar", "db3", f), v_budget,
+                                                         t_budget, boundary="interval")
+                   for f in MIXED}
 
-    jobs = []
-    for mp in maps:
-        for b in budgets:
-            jobs.append((mp, "haar", b))
-            jobs.append((mp, "d6", b))
-            jobs.append((mp, "d6_basis", b))
-            jobs.append((mp, "d6_interval", b))
-        jobs += [(mp, "pixel_n2", None), (mp, "pixel_n4", None)]
-    jobs += [("sky", "mixed_" + f, mixed_budget) for f in MIXED]
-    jobs += [("sky", "mixedi_" + f, mixed_budget) for f in MIXED]
+        jobs = []
+        for mp in maps:
+            for b in budgets:
+                jobs.append((mp, "haar", b))
+                jobs.append((mp, "d6", b))
+                jobs.append((mp, "d6_basis", b))
+                jobs.append((mp, "d6_interval", b))
+            jobs += [(mp, "pixel_n2", None), (mp, "pixel_n4", None)]
+        jobs += [("sky", "mixed_" + f, mixed_budget) for f in MIXED]
+        jobs += [("sky", "mixedi_" + f, mixed_budget) for f in MIXED]
 
-    # method -> (relighter, route, label) of every wavelet job
-    wavelet_jobs = {
-        "haar": (haar, "haar", "Haar (Ng et al. 2004)"),
-        "d6": (d6, "tensor", "D6 lighting+transport, Haar visibility (tensor)"),
-        "d6_basis": (d6, "basis",
-                     "D6 lighting+transport, Haar visibility (factored contraction)"),
-        "d6_interval": (d6i, "basis", "D6 interval (boundary-adapted faces) lighting+"
-                                      "transport, Haar visibility (factored contraction)"),
-    }
-    for f in MIXED:
-        wavelet_jobs["mixed_" + f] = (mixed[f], "tensor", f"{LABELS[f]} lighting, D6 "
-                                      f"transport, Haar visibility (tensor)")
-        wavelet_jobs["mixedi_" + f] = (mixed_i[f], "basis", f"{LABELS[f]} lighting, D6 "
-                                       f"transport, Haar visibility, interval faces "
-                                       f"(factored)")
+        # method -> (relighter, route, label) of every wavelet job
+        wavelet_jobs = {
+            "haar": (haar, "haar", "Haar (Ng et al. 2004)"),
+            "d6": (d6, "tensor", "D6 lighting+transport, Haar visibility (tensor)"),
+            "d6_basis": (d6, "basis",
+                         "D6 lighting+transport, Haar visibility (factored contraction)"),
+            "d6_interval": (d6i, "basis", "D6 interval (boundary-adapted faces) lighting+"
+                                          "transport, Haar visibility (factored contraction)"),
+        }
+        for f in MIXED:
+            wavelet_jobs["mixed_" + f] = (mixed[f], "tensor", f"{LABELS[f]} lighting, D6 "
+                                          f"transport, Haar visibility (tensor)")
+            wavelet_jobs["mixedi_" + f] = (mixed_i[f], "basis", f"{LABELS[f]} lighting, D6 "
+                                           f"transport, Haar visibility, interval faces "
+                                           f"(factored)")
 
-    from tqdm import tqdm
-    results = {mp: {"ground_truth": {}, "methods": {}} for mp in maps}
-    images = {}
-    truth_img = {mp: imager(pre.truth[mp]) for mp in maps}
-    for mp in maps:
-        files = write_view(img_dir, f"{mp}_ground_truth", truth_img[mp], out)
-        results[mp]["ground_truth"] = {
-            "route": "pixel", "resolution": n, "relative_l2": 0.0,
-            "time_per_frame_s": pre.timing["pixel_frame_s"] if mp == "sky" else None,
-            "stored_per_vertex": 2 * N, "files": files}
-    for mp, method, b in tqdm(jobs, desc="relight", unit="config", file=sys.stderr,
-                              disable=not progress, leave=False):
-        rot = rotations[mp]
-        if method in wavelet_jobs:
-            rl, route, label = wavelet_jobs[method]
-            rec, img, _ = evaluate_wavelet(rl, rot, b, route, frames, imager,
-                                           truth_img[mp], pre.truth[mp])
-            rec["label"] = label
-        else:
-            k = 1 if method == "pixel_n2" else 2
-            V, T = pre.pixels[k]
-            rec, img, _ = evaluate_pixel(V, T, k, rot, frames, imager, truth_img[mp],
-                                         pre.truth[mp])
-            rec["label"] = f"pixel domain at n/{1 << k}"
-        stem = f"{mp}_{method}" + ("" if b is None else f"_l{b}")
-        rec["files"] = write_view(img_dir, stem, img, out)
-        images[(mp, method, b)] = img
-        results[mp]["methods"].setdefault(method, {})["all" if b is None else str(b)] = rec
+        from tqdm import tqdm
+        results = {mp: {"ground_truth": {}, "methods": {}} for mp in maps}
+        images = {}
+        truth_img = {mp: imager(pre.truth[mp]) for mp in maps}
+        for mp in maps:
+            files = write_view(img_dir, f"{mp}_ground_truth", truth_img[mp], out)
+            results[mp]["ground_truth"] = {
+                "route": "pixel", "resolution": n, "relative_l2": 0.0,
+                "time_per_frame_s": pre.timing["pixel_frame_s"] if mp == "sky" else None,
+                "stored_per_vertex": 2 * N, "files": files}
+        for mp, method, b in tqdm(jobs, desc="relight", unit="config", file=sys.stderr,
+                                  disable=not progress, leave=False):
+            rot = rotations[mp]
+            if method in wavelet_jobs:
+                rl, route, label = wavelet_jobs[method]
+                rec, img, _ = evaluate_wavelet(rl, rot, b, route, frames, imager,
+                                               truth_img[mp], pre.truth[mp])
+                rec["label"] = label
+            else:
+                k = 1 if method == "pixel_n2" else 2
+                V, T = pre.pixels[k]
+                rec, img, _ = evaluate_pixel(V, T, k, rot, frames, imager, truth_img[mp],
+                                             pre.truth[mp])
+                rec["label"] = f"pixel domain at n/{1 << k}"
+            stem = f"{mp}_{method}" + ("" if b is None else f"_l{b}")
+            rec["files"] = write_view(img_dir, stem, img, out)
+            images[(mp, method, b)] = img
+            results[mp]["methods"].setdefault(method, {})["all" if b is None else str(b)] = rec
 
-    # lighting-only truncation (V and T exact): the pixel identity, rendered
-    for mp in maps:
-        lo = {rank: {LABELS[f]: {} for f in LO_BASES} for rank in RANKINGS}
-        for (m2, fam, rank, b), B in pre.lighting_only.items():
-            if m2 == mp:
-                lo[rank][LABELS[fam]][str(b)] = image_record(imager(B), truth_img[mp],
-                                                             imager.mask, B, pre.truth[mp])
-        results[mp]["lighting_only"] = lo
+        # lighting-only truncation (V and T exact): the pixel identity, rendered
+        for mp in maps:
+            lo = {rank: {LABELS[f]: {} for f in LO_BASES} for rank in RANKINGS}
+            for (m2, fam, rank, b), B in pre.lighting_only.items():
+                if m2 == mp:
+                    lo[rank][LABELS[fam]][str(b)] = image_record(imager(B), truth_img[mp],
+                                                                 imager.mask, B, pre.truth[mp])
+            results[mp]["lighting_only"] = lo
 
-    # figures 8-10 (cropped to the object)
-    r0, r1, c0, c1 = crop_box(imager.mask)
-    crop = lambda img: img[r0:r1, c0:c1]  # noqa: E731
-    images = {k: crop(v) for k, v in images.items()}
-    fig_truth = {mp: crop(truth_img[mp]) for mp in maps}
-    figs = {}
-    for mp, fname, desc in (("sky", "fig8_sky.png", "smooth sky map"),
-                            ("sun", "fig9_sun.png", "sharp sun map")):
-        fig_rows = (("Haar (Ng et al.)", "haar"), ("D6 periodized (tensor)", "d6"),
-                    ("D6 interval (factored)", "d6_interval"))
-        rows = {lab: [images[(mp, key, b)] for b in budgets] for lab, key in fig_rows}
-        errs = {lab: [results[mp]["methods"][key][str(b)]["relative_l2"] for b in budgets]
-                for lab, key in fig_rows}
-        path = os.path.join(out, fname)
-        comparison_figure(fig_truth[mp], rows, budgets, path=path, errors=errs,
-                          title=f"{scene.name}, {desc}, n = {n}; V, T: {v_budget}, "
-                                f"{t_budget} coefficients per vertex")
-        figs[mp] = path
-    mb = mixed_budget
-    mrows = (("periodized (tensor)", "mixed_"), ("interval (factored)", "mixedi_"))
-    mixed_imgs = {lab: [images[("sky", pre_ + f, mb)] for f in MIXED] for lab, pre_ in mrows}
-    mixed_err = {lab: [results["sky"]["methods"][pre_ + f][str(mb)]["relative_l2"]
-                       for f in MIXED] for lab, pre_ in mrows}
-    path = os.path.join(out, "fig10_mixed.png")
-    comparison_figure(fig_truth["sky"], mixed_imgs,
-                      [f"{LABELS[f]} lighting ({mb} coeff.)" for f in MIXED], path=path,
-                      errors=mixed_err,
-                      title=f"{scene.name}, sky map: Haar visibility, D6 transport, lighting "
-                            f"in Haar / Coif5 / Sym5")
-    figs["mixed"] = path
+        # figures 8-10 (cropped to the object)
+        r0, r1, c0, c1 = crop_box(imager.mask)
+        crop = lambda img: img[r0:r1, c0:c1]  # noqa: E731
+        images = {k: crop(v) for k, v in images.items()}
+        fig_truth = {mp: crop(truth_img[mp]) for mp in maps}
+        figs = {}
+        for mp, fname, desc in (("sky", "fig8_sky.png", "smooth sky map"),
+                                ("sun", "fig9_sun.png", "sharp sun map")):
+            fig_rows = (("Haar (Ng et al.)", "haar"), ("D6 periodized (tensor)", "d6"),
+                        ("D6 interval (factored)", "d6_interval"))
+            rows = {lab: [images[(mp, key, b)] for b in budgets] for lab, key in fig_rows}
+            errs = {lab: [results[mp]["methods"][key][str(b)]["relative_l2"] for b in budgets]
+                    for lab, key in fig_rows}
+            path = os.path.join(out, fname)
+            comparison_figure(fig_truth[mp], rows, budgets, path=path, errors=errs,
+                              title=f"{scene.name}, {desc}, n = {n}; V, T: {v_budget}, "
+                                    f"{t_budget} coefficients per vertex")
+            figs[mp] = path
+        mb = mixed_budget
+        mrows = (("periodized (tensor)", "mixed_"), ("interval (factored)", "mixedi_"))
+        mixed_imgs = {lab: [images[("sky", pre_ + f, mb)] for f in MIXED] for lab, pre_ in mrows}
+        mixed_err = {lab: [results["sky"]["methods"][pre_ + f][str(mb)]["relative_l2"]
+                           for f in MIXED] for lab, pre_ in mrows}
+        path = os.path.join(out, "fig10_mixed.png")
+        comparison_figure(fig_truth["sky"], mixed_imgs,
+                          [f"{LABELS[f]} lighting ({mb} coeff.)" for f in MIXED], path=path,
+                          errors=mixed_err,
+                          title=f"{scene.name}, sky map: Haar visibility, D6 transport, lighting "
+                                f"in Haar / Coif5 / Sym5")
+        figs["mixed"] = path
 
-    # the chart
-    records = []
-    groups = {"haar": ("haar", "Haar (Ng et al.)"), "d6": ("d6", "D6 (tensor)"),
-              "d6_basis": ("d6_basis", "D6 (factored contraction)"),
-              "d6_interval": ("d6_interval", "D6 interval (factored)"),
-              "pixel_n2": ("pixel", "pixel domain"), "pixel_n4": ("pixel", "pixel domain")}
-    for mp in maps:
-        gt = results[mp]["ground_truth"]
-        if gt["time_per_frame_s"] is not None:
-            records.append({"map": mp, "group": "pixel", "label": "pixel domain",
-                            "point": f"n={n}", "relative_l2": 0.0,
-                            "time_per_frame_s": gt["time_per_frame_s"],
-                            "stored_per_vertex": gt["stored_per_vertex"]})
-        for method, per_b in results[mp]["methods"].items():
-            for bl, rec in per_b.items():
-                if method in groups:
-                    g, lab = groups[method]
-                    point = f"n={rec['resolution']}" if g == "pixel" else bl
-                elif method.startswith("mixedi_"):
-                    g, lab = "mixed2", "mixed bases, interval faces (factored)"
-                    point = LABELS[method.split("_", 1)[1]]
-                else:
-                    g, lab = "mixed", "mixed bases (tensor)"
-                    point = LABELS[method.split("_", 1)[1]]
-                records.append({"map": mp, "group": g, "label": lab, "point": point,
-                                "relative_l2": rec["relative_l2"],
-                                "time_per_frame_s": rec["time_per_frame_s"],
-                                "stored_per_vertex": rec["stored_per_vertex"]})
-    for mp in maps:       # the full-resolution pixel time was measured on the sky pass only
-        if results[mp]["ground_truth"]["time_per_frame_s"] is None:
-            results[mp]["ground_truth"]["time_per_frame_s"] = pre.timing["pixel_frame_s"]
-            records.append({"map": mp, "group": "pixel", "label": "pixel domain",
-                            "point": f"n={n}", "relative_l2": 0.0,
-                            "time_per_frame_s": pre.timing["pixel_frame_s"],
-                            "stored_per_vertex": 2 * N})
-    chart = os.path.join(out, "speed_accuracy.png")
-    fronts = speed_accuracy_chart(records, chart, title=f"{scene.name}, {scene.n_vertices} "
-                                  f"vertices, 6x{n}x{n} cube maps: error vs cost "
-                                  f"(median of {frames} frames)")
+        # the chart
+        records = []
+        groups = {"haar": ("haar", "Haar (Ng et al.)"), "d6": ("d6", "D6 (tensor)"),
+                  "d6_basis": ("d6_basis", "D6 (factored contraction)"),
+                  "d6_interval": ("d6_interval", "D6 interval (factored)"),
+                  "pixel_n2": ("pixel", "pixel domain"), "pixel_n4": ("pixel", "pixel domain")}
+        for mp in maps:
+            gt = results[mp]["ground_truth"]
+            if gt["time_per_frame_s"] is not None:
+                records.append({"map": mp, "group": "pixel", "label": "pixel domain",
+                                "point": f"n={n}", "relative_l2": 0.0,
+                                "time_per_frame_s": gt["time_per_frame_s"],
+                                "stored_per_vertex": gt["stored_per_vertex"]})
+            for method, per_b in results[mp]["methods"].items():
+                for bl, rec in per_b.items():
+                    if method in groups:
+                        g, lab = groups[method]
+                        point = f"n={rec['resolution']}" if g == "pixel" else bl
+                    elif method.startswith("mixedi_"):
+                        g, lab = "mixed2", "mixed bases, interval faces (factored)"
+                        point = LABELS[method.split("_", 1)[1]]
+                    else:
+                        g, lab = "mixed", "mixed bases (tensor)"
+                        point = LABELS[method.split("_", 1)[1]]
+                    records.append({"map": mp, "group": g, "label": lab, "point": point,
+                                    "relative_l2": rec["relative_l2"],
+                                    "time_per_frame_s": rec["time_per_frame_s"],
+                                    "stored_per_vertex": rec["stored_per_vertex"]})
+        for mp in maps:       # the full-resolution pixel time was measured on the sky pass only
+            if results[mp]["ground_truth"]["time_per_frame_s"] is None:
+                results[mp]["ground_truth"]["time_per_frame_s"] = pre.timing["pixel_frame_s"]
+                records.append({"map": mp, "group": "pixel", "label": "pixel domain",
+                                "point": f"n={n}", "relative_l2": 0.0,
+                                "time_per_frame_s": pre.timing["pixel_frame_s"],
+                                "stored_per_vertex": 2 * N})
+        chart = os.path.join(out, "speed_accuracy.png")
+        fronts = speed_accuracy_chart(records, chart, title=f"{scene.name}, {scene.n_vertices} "
+                                      f"vertices, 6x{n}x{n} cube maps: error vs cost "
+                                      f"(median of {frames} frames)")
 
-    claim = _claim(results, budgets)
-    claim["diagnosis"] = lighting_diagnosis(maps, n, budgets, families=LO_BASES)
-    speed = {mp: {str(b): {
-        "haar_s": results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
-        "d6_tensor_s": results[mp]["methods"]["d6"][str(b)]["time_per_frame_s"],
-        "d6_basis_s": results[mp]["methods"]["d6_basis"][str(b)]["time_per_frame_s"],
-        "d6_interval_s": results[mp]["methods"]["d6_interval"][str(b)]["time_per_frame_s"],
-        "ratio_d6_interval_over_haar":
-            results[mp]["methods"]["d6_interval"][str(b)]["time_per_frame_s"]
+        claim = _claim(results, budgets)
+        claim["diagnosis"] = lighting_diagnosis(maps, n, budgets, families=LO_BASES)
+        speed = {mp: {str(b): {
+            "haar_s": results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
+            "d6_tensor_s": results[mp]["methods"]["d6"][str(b)]["time_per_frame_s"],
+            "d6_basis_s": results[mp]["methods"]["d6_basis"][str(b)]["time_per_frame_s"],
+            "d6_interval_s": results[mp]["methods"]["d6_interval"][str(b)]["time_per_frame_s"],
+            "ratio_d6_interval_over_haar":
+                results[mp]["methods"]["d6_interval"][str(b)]["time_per_frame_s"]
+                / results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
+            "nnz_M_d6_interval": results[mp]["methods"]["d6_interval"][str(b)]["nnz_M"],
+            "ratio_d6_over_haar": results[mp]["methods"]["d6"][str(b)]["time_per_frame_s"]
             / results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
-        "nnz_M_d6_interval": results[mp]["methods"]["d6_interval"][str(b)]["nnz_M"],
-        "ratio_d6_over_haar": results[mp]["methods"]["d6"][str(b)]["time_per_frame_s"]
-        / results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
-        "ratio_d6_basis_over_haar":
-            results[mp]["methods"]["d6_basis"][str(b)]["time_per_frame_s"]
-            / results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
-        "nnz_M_haar": results[mp]["methods"]["haar"][str(b)]["nnz_M"],
-        "nnz_M_d6": results[mp]["methods"]["d6"][str(b)]["nnz_M"]} for b in budgets}
-        for mp in maps}
-    summary = {
-        "settings": {"scene": scene.name, "vertices": scene.n_vertices,
-                     "faces": scene.n_faces, "n": n, "brdf": repr(brdf),
-                     "budgets": budgets, "v_budget": v_budget, "t_budget": t_budget,
-                     "mixed_budget": mb, "frames": frames,
-                     "image_size": [imager.width, imager.height],
-                     "error_metric": "relative L2 over the object's pixels of ray-cast images "
-                                     "(float64) against the ground-truth image; PSNR over the "
-                                     "same pixels; SSIM over the whole image",
-                     "time_per_frame": "median over frames (the lighting turned 20 degrees "
-                                       "per frame) of the full relight call: lighting "
-                                       "transform + truncation + contraction + bilinear forms; "
-                                       "the full-resolution pixel time is one frame measured "
-                                       "during precomputation"},
-        "timing": {"precompute_s": t_pre, **pre.timing},
-        "maps": results, "claim": claim, "speed": speed, "pareto": fronts,
-        "figures": {k: os.path.relpath(v, out) for k, v in (
-            ("fig8", figs["sky"]), ("fig9", figs["sun"]), ("fig10", figs["mixed"]),
-            ("speed_accuracy", chart))},
-        "paths": "relative to the folder of metrics.json",
-    }
-    summary["wall_s"] = time.perf_counter() - t_start
-    summary["metrics"] = write_json(os.path.join(out, "metrics.json"), summary)
+            "ratio_d6_basis_over_haar":
+                results[mp]["methods"]["d6_basis"][str(b)]["time_per_frame_s"]
+                / results[mp]["methods"]["haar"][str(b)]["time_per_frame_s"],
+            "nnz_M_haar": results[mp]["methods"]["haar"][str(b)]["nnz_M"],
+            "nnz_M_d6": results[mp]["methods"]["d6"][str(b)]["nnz_M"]} for b in budgets}
+            for mp in maps}
+        summary = {
+            "settings": {"scene": scene.name, "vertices": scene.n_vertices,
+                         "faces": scene.n_faces, "n": n, "brdf": repr(brdf),
+                         "budgets": budgets, "v_budget": v_budget, "t_budget": t_budget,
+                         "mixed_budget": mb, "frames": frames,
+                         "image_size": [imager.width, imager.height],
+                         "error_metric": "relative L2 over the object's pixels of ray-cast images "
+                                         "(float64) against the ground-truth image; PSNR over the "
+                                         "same pixels; SSIM over the whole image",
+                         "time_per_frame": "median over frames (the lighting turned 20 degrees "
+                                           "per frame) of the full relight call: lighting "
+                                           "transform + truncation + contraction + bilinear forms; "
+                                           "the full-resolution pixel time is one frame measured "
+                                           "during precomputation"},
+            "timing": {"precompute_s": t_pre, **pre.timing},
+            "maps": results, "claim": claim, "speed": speed, "pareto": fronts,
+            "figures": {k: os.path.relpath(v, out) for k, v in (
+                ("fig8", figs["sky"]), ("fig9", figs["sun"]), ("fig10", figs["mixed"]),
+                ("speed_accuracy", chart))},
+            "paths": "relative to the folder of metrics.json",
+        }
+        summary["wall_s"] = time.perf_counter() - t_start
+        write_json(os.path.join(out, "metrics.json"), summary)
+    summary["metrics"] = os.path.join(final, "metrics.json")
     return summary
 
 

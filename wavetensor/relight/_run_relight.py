@@ -17,7 +17,7 @@ from wavetensor.relight._inputs import (
     resolve_scene,
     route_for,
 )
-from wavetensor.relight._outputs import write_json, write_view
+from wavetensor.relight._outputs import staged_folder, write_json, write_view
 
 __all__ = ["relight", "relight_adaptive"]
 
@@ -87,42 +87,44 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     N = 6 * n * n
     check_row_memory(scene.n_vertices, N, v_budget, t_budget)
     L = resolve_envmap(envmap, n)
-    os.makedirs(out, exist_ok=True)
-    kv, kt = basis_key(spec(fv)), basis_key(spec(ft))
-    pre = precompute(scene, n, brdf, (kv,), (kt,), v_budget, t_budget,
-                     lights={"env": L}, progress=progress)
-    imager = Imager(scene, image_size)
-    truth_img = imager(pre.truth["env"])
-    views = {"ground_truth": write_view(out, "ground_truth", truth_img, out)}
-    rl = WaveletRelighter.from_coefficients(pre.Vc[kv], pre.Tc[kt], (6, n, n), families,
-                                            v_budget, t_budget, boundary=boundary)
-    results = []
-    for b in tqdm(l_budget, desc="relight", unit="frame", file=sys.stderr,
-                  disable=not progress, leave=False):
-        B = rl.relight(L, b, method=route)
-        tim = dict(rl.last_timing)
-        img = imager(B)
-        stem = f"relit_l{budget_label(b)}"
-        rec = {"l_budget": b, "time_per_frame_s": tim["total_s"],
-               "contract_s": tim["contract_s"], "bilinear_s": tim["bilinear_s"],
-               "nnz_M": tim["nnz_M"]}
-        rec.update(image_record(img, truth_img, imager.mask, B, pre.truth["env"]))
-        rec["files"] = write_view(out, stem, img, out)
-        results.append(rec)
-    summary = {
-        "scene": scene.name, "vertices": scene.n_vertices, "n": n,
-        "envmap": envmap if isinstance(envmap, str) else "array", "brdf": repr(brdf),
-        "families": list(families), "method": route, "boundary": boundary,
-        "v_budget": v_budget, "t_budget": t_budget, "stored_per_vertex": rl.stored_per_vertex,
-        "precompute_s": sum(pre.timing[k] for k in ("visibility_s", "transport_s", "encode_s",
-                                                     "truth_s")),
-        "ground_truth_frame_s": pre.timing["pixel_frame_s"],
-        "image_size": [imager.width, imager.height],
-        "views": views, "results": results,
-        "paths": "relative to the folder of metrics.json",
-        "wall_s": time.perf_counter() - t_start,
-    }
-    summary["metrics"] = write_json(os.path.join(out, "metrics.json"), summary)
+    final = out
+    with staged_folder(final) as out:
+        kv, kt = basis_key(spec(fv)), basis_key(spec(ft))
+        pre = precompute(scene, n, brdf, (kv,), (kt,), v_budget, t_budget,
+                         lights={"env": L}, progress=progress)
+        imager = Imager(scene, image_size)
+        truth_img = imager(pre.truth["env"])
+        views = {"ground_truth": write_view(out, "ground_truth", truth_img, out)}
+        rl = WaveletRelighter.from_coefficients(pre.Vc[kv], pre.Tc[kt], (6, n, n), families,
+                                                v_budget, t_budget, boundary=boundary)
+        results = []
+        for b in tqdm(l_budget, desc="relight", unit="frame", file=sys.stderr,
+                      disable=not progress, leave=False):
+            B = rl.relight(L, b, method=route)
+            tim = dict(rl.last_timing)
+            img = imager(B)
+            stem = f"relit_l{budget_label(b)}"
+            rec = {"l_budget": b, "time_per_frame_s": tim["total_s"],
+                   "contract_s": tim["contract_s"], "bilinear_s": tim["bilinear_s"],
+                   "nnz_M": tim["nnz_M"]}
+            rec.update(image_record(img, truth_img, imager.mask, B, pre.truth["env"]))
+            rec["files"] = write_view(out, stem, img, out)
+            results.append(rec)
+        summary = {
+            "scene": scene.name, "vertices": scene.n_vertices, "n": n,
+            "envmap": envmap if isinstance(envmap, str) else "array", "brdf": repr(brdf),
+            "families": list(families), "method": route, "boundary": boundary,
+            "v_budget": v_budget, "t_budget": t_budget, "stored_per_vertex": rl.stored_per_vertex,
+            "precompute_s": sum(pre.timing[k] for k in ("visibility_s", "transport_s", "encode_s",
+                                                         "truth_s")),
+            "ground_truth_frame_s": pre.timing["pixel_frame_s"],
+            "image_size": [imager.width, imager.height],
+            "views": views, "results": results,
+            "paths": "relative to the folder of metrics.json",
+            "wall_s": time.perf_counter() - t_start,
+        }
+        write_json(os.path.join(out, "metrics.json"), summary)
+    summary["metrics"] = os.path.join(final, "metrics.json")
     return summary
 
 

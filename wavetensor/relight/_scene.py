@@ -158,16 +158,31 @@ class Scene:
     def __post_init__(self):
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64)
         self.faces = np.ascontiguousarray(self.faces, dtype=np.int64)
-        self.normals = np.ascontiguousarray(_unit(self.normals), dtype=np.float64)
         if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
             raise ValueError(f"vertices must have shape (P, 3), got {self.vertices.shape}")
+        if not np.all(np.isfinite(self.vertices)):
+            bad = int(np.count_nonzero(~np.isfinite(self.vertices).all(axis=1)))
+            raise ValueError(f"vertices: {bad} vertices have NaN or infinite coordinates; "
+                             f"repair or remove them from the mesh")
         if self.faces.ndim != 2 or self.faces.shape[1] != 3:
             raise ValueError(f"faces must be triangles, shape (F, 3), got {self.faces.shape}")
+        if len(self.faces) == 0:
+            raise ValueError("faces: the mesh has no faces; give at least one triangle")
+        normals = np.asarray(self.normals, dtype=np.float64)
+        if normals.shape == self.vertices.shape and not np.all(np.isfinite(normals)):
+            raise ValueError("normals hold NaN or infinite values; recompute them")
+        self.normals = np.ascontiguousarray(_unit(self.normals), dtype=np.float64)
         if self.normals.shape != self.vertices.shape:
             raise ValueError(f"normals {self.normals.shape} must match vertices "
                              f"{self.vertices.shape}")
         if self.faces.size and (self.faces.min() < 0 or self.faces.max() >= len(self.vertices)):
             raise ValueError("faces refer to vertices that do not exist")
+        tri = self.vertices[self.faces]
+        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                                    axis=1).sum()
+        if not area > 0:
+            raise ValueError("faces: the mesh has zero total area (every triangle is "
+                             "degenerate); give a mesh with non-degenerate triangles")
         if self.camera is None:
             self.camera = default_camera(self.vertices)
 
