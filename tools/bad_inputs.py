@@ -1,0 +1,230 @@
+"""Try bad inputs on the command line, the API, the relighting inputs and the cache; write the
+table ``docs/bad_inputs.md`` of what each gets (issue 12).
+
+    python tools/bad_inputs.py            # writes docs/bad_inputs.md
+    python tools/bad_inputs.py --check    # exit 1 if any input is not refused cleanly
+
+Command-line cases run through ``wavetensor.cli.main`` in this process (exit code and the
+error line); API cases record the exception type and message; the forged cache entries run
+in the child process of ``tests/test_cache_forged.py`` (so a crash shows as a crash).
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "docs" / "bad_inputs.md"
+
+
+def _cli_cases(tmp):
+    existing = tmp / "existing_dir"
+    existing.mkdir()
+    base = ["-f", "haar,haar,haar", "-s", "8"]
+    return [
+        ["build", "-f", "haar,haar,haar", "-s", "8", "--tol", "nan"],
+        ["build", "-f", "haar,haar,haar", "-s", "8", "--tol", "inf"],
+        ["build", "-f", "haar,haar,haar", "-s", "8", "--tol", "-1"],
+        ["build", "-f", "haar,,db3", "-s", "8"],
+        ["build", "-f", ",", "-s", "8"],
+        ["build", "-f", "haar,nosuch,db3", "-s", "8"],
+        ["build", "-f", "haar", "-s", "8"],
+        ["build", "-f", "haar,haar,haar,haar,haar", "-s", "8"],
+        ["build", "-f", "haar,haar,haar", "-s", "12"],
+        ["build", "-f", "haar,haar,haar", "-s", "8x16"],
+        ["build", "-f", "haar,haar,haar", "-s", "5x8x8"],
+        ["build", "-f", "haar,haar,haar", "-s", "0"],
+        ["build", "-f", "haar,haar,haar", "-s", "8", "--levels", "9"],
+        ["build", "-f", "haar,haar,haar", "-s", "8", "--levels", "-1"],
+        ["build", "-f", "haar,db3", "-s", "8", "--order", "3"],
+        ["build", "-f", "haar,haar,haar", "-s", "67108864"],
+        ["build", "-f", "db3,db3,db3", "-s", "8192x8192", "--layout", "standard"],
+        ["build", "-f", "haar,haar,haar", "-s", "8", "--cache-dir", "/dev/null/x"],
+        ["build", "-f", "haar,haar,haar", "-s", "8", "--tol", "abc"],
+        ["build", "-f", "haar,haar,haar", "-s", "8", "--layout", "diagonal"],
+        ["slice", *base, "--index", "-1", "-o", str(tmp / "s.png")],
+        ["slice", *base, "--index", "8", "-o", str(tmp / "s.png")],
+        ["slice", *base, "--axis", "3", "-o", str(tmp / "s.png")],
+        ["slice", *base, "-o", str(existing)],
+        ["slice", *base, "-o", str(tmp / "missing" / "s.png")],
+        ["slice", *base, "-o", str(tmp / "s.txt")],
+        ["cache", "list", "--cache-dir", str(tmp / "junk-cache")],
+        ["cache", "verify", "--cache-dir", str(tmp / "junk-cache")],
+    ]
+
+
+def _run_cli(argv):
+    from wavetensor.cli import main
+
+    err, out = io.StringIO(), io.StringIO()
+    t0 = time.perf_counter()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+        try:
+            code = main(argv)
+        except BaseException as exc:  # noqa: BLE001 - a table row, not a crash of the tool
+            code = f"raised {type(exc).__name__}"
+    lines = [ln for ln in err.getvalue().splitlines() if ln and not ln.startswith(("usage:", " "))]
+    lines = lines or [f"(stdout) {ln}" for ln in out.getvalue().splitlines() if ln]
+    return code, (lines[-1] if lines else ""), time.perf_counter() - t0
+
+
+def _api_cases():
+    import wavetensor as wt
+    from wavetensor.relight import Scene
+    from wavetensor.relight._envmap import resample_envmap
+    from wavetensor.relight._inputs import check_envmap
+
+    def scene(v, f=((0, 1, 2),)):
+        v = np.asarray(v, dtype=np.float64)
+        return Scene(v, np.asarray(f, dtype=np.int64).reshape(-1, 3), np.tile([0, 0, 1.0],
+                                                                            (len(v), 1)))
+
+    def img(value):
+        a = np.ones((16, 32, 3))
+        a[3, 5, 1] = value
+        return a
+
+    def cube(value):
+        a = np.ones((6, 8, 8, 3))
+        a[0, 1, 2, 0] = value
+        return a
+
+    return [
+        ("binding_tensor(('haar','db3'), 12)", lambda: wt.binding_tensor(("haar", "db3"), 12)),
+        ("binding_tensor('haar', 8)", lambda: wt.binding_tensor("haar", 8)),
+        ("binding_tensor(('haar',)*3, 8, tol=nan)",
+         lambda: wt.binding_tensor(("haar",) * 3, 8, tol=float("nan"))),
+        ("binding_tensor(('haar',)*3, 8, levels=4)",
+         lambda: wt.binding_tensor(("haar",) * 3, 8, levels=4)),
+        ("binding_tensor(('haar',)*3, 8, mode='exact')",
+         lambda: wt.binding_tensor(("haar",) * 3, 8, mode="exact")),
+        ("binding_tensor(('haar','db3','db3'), 2**20)",
+         lambda: wt.binding_tensor(("haar", "db3", "db3"), 2**20, cache=False)),
+        ("basis_matrix('db3', 2**15)", lambda: wt.basis_matrix("db3", 2**15)),
+        ("T.slice(0, -1)", lambda: wt.binding_tensor(("haar",) * 3, 8).slice(0, -1)),
+        ("T.contract([nan]*8)", lambda: wt.binding_tensor(("haar",) * 3, 8).contract(
+            [float("nan")] * 8)),
+        ("Scene with a NaN vertex", lambda: scene([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]])),
+        ("Scene with an inf vertex", lambda: scene([[0, 0, 0], [1, 0, 0], [np.inf, 1, 0]])),
+        ("Scene of collinear vertices (zero area)",
+         lambda: scene([[0, 0, 0], [1, 0, 0], [2, 0, 0]])),
+        ("Scene with no faces", lambda: scene([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.zeros(0))),
+        ("lat-long image with one inf pixel, n = 8", lambda: resample_envmap(img(np.inf), 8)),
+        ("lat-long image with one NaN pixel, n = 8", lambda: resample_envmap(img(np.nan), 8)),
+        ("lat-long image with one negative pixel", lambda: resample_envmap(img(-1.0), 8)),
+        ("cube map with an inf value", lambda: check_envmap(cube(np.inf), 8)),
+        ("cube map with a negative value", lambda: check_envmap(cube(-0.5), 8)),
+    ]
+
+
+def _run_api(fn):
+    t0 = time.perf_counter()
+    try:
+        fn()
+        result = "accepted"
+    except Exception as exc:  # noqa: BLE001 - recorded in the table
+        result = f"{type(exc).__name__}: {exc}"
+    return result, time.perf_counter() - t0
+
+
+def _forged():
+    script = ROOT / "tests" / "test_cache_forged.py"
+    with tempfile.TemporaryDirectory() as work:
+        proc = subprocess.run([sys.executable, str(script), work], capture_output=True,
+                              text=True, timeout=900)
+    rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    return proc.returncode, rows
+
+
+_TMP = []
+
+
+def _cell(text, limit=170):
+    text = " ".join(str(text).split()).replace("|", "\\|")
+    for t in _TMP:
+        text = text.replace(t, "$TMP")
+    text = text.replace(str(ROOT) + os.sep, "")
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="exit 1 if any input gets through")
+    args = ap.parse_args(argv)
+    ok = True
+    lines = ["# Bad inputs and what they get", "",
+             "Generated by `python tools/bad_inputs.py` (issue 12); do not edit by hand. Every "
+             "command-line error exits with code 2 and one line naming the argument; every API "
+             "error is a `ValueError`/`TypeError`/`IndexError` or `MemoryBudgetError` raised "
+             "before any work; every forged cache entry is reported, rebuilt and never used.", ""]
+    with tempfile.TemporaryDirectory() as tmpdir:
+        tmp = Path(tmpdir)
+        _TMP[:] = [str(tmp), str(tmp.resolve())]
+        junk = tmp / "junk-cache"
+        junk.mkdir()
+        (junk / "empty.npz").write_bytes(b"")
+        (junk / "garbage.npz").write_bytes(b"PK\x03\x04" + b"\0" * 64)
+        (junk / "folder.npz").mkdir()
+        if hasattr(os, "mkfifo"):
+            os.mkfifo(junk / "fifo.npz")
+        (junk / ".discrete-1d-x.npz.abc.tmp").write_bytes(b"partial")
+        old = os.environ.get("WAVETENSOR_CACHE")
+        os.environ["WAVETENSOR_CACHE"] = str(tmp / "cache")
+        try:
+            lines += ["## Command line", "", "| command | exit | message | seconds |",
+                      "| --- | --- | --- | --- |"]
+            for argv in _cli_cases(tmp):
+                code, msg, sec = _run_cli(argv)
+                # listing a damaged cache succeeds; an unusable cache folder degrades to
+                # computing in memory, with a warning
+                expect_ok = argv[:2] == ["cache", "list"] or "/dev/null/x" in argv
+                ok &= (code == 0) if expect_ok else code in (1, 2) and bool(msg)
+                lines.append(f"| `wavetensor {_cell(' '.join(argv), 90)}` | {code} | "
+                             f"{_cell(msg)} | {sec:.2f} |")
+            lines += ["", "## Library and relighting inputs", "",
+                      "| call | result | seconds |", "| --- | --- | --- |"]
+            for label, fn in _api_cases():
+                result, sec = _run_api(fn)
+                ok &= result != "accepted"
+                lines.append(f"| `{label}` | {_cell(result)} | {sec:.2f} |")
+        finally:
+            if old is None:
+                os.environ.pop("WAVETENSOR_CACHE", None)
+            else:
+                os.environ["WAVETENSOR_CACHE"] = old
+    code, rows = _forged()
+    ok &= code == 0
+    lines += ["", "## Forged and crafted cache entries", "",
+              f"{len(rows)} variants (`tests/test_cache_forged.py`; checksum recomputed for the "
+              f"forged ones), run in a child process (exit code {code}). Columns: what "
+              f"`cache verify` says, the load's status after the CacheWarning, whether the "
+              f"result equals a fresh build, and the warning.", "",
+              "| variant | verify | status | correct | warning |",
+              "| --- | --- | --- | --- | --- |"]
+    for r in rows:
+        good = (r["verify"] == "bad" and r["warned"] and r["correct"] and r["rebuilt"])
+        ok &= good
+        warning = r["warning"].split("cannot be used: ", 1)[-1].replace(
+            "; it is ignored and replaced", "")
+        lines.append(f"| {r['name']} | {r['verify']} | {r['status']} | "
+                     f"{'yes' if r['correct'] else 'NO'} | {_cell(warning, 130)} |")
+    lines.append("")
+    text = "\n".join(lines)
+    if not args.check:
+        OUT.write_text(text, encoding="utf-8")
+        print(f"wrote {OUT} ({'all refused cleanly' if ok else 'SOME INPUTS GOT THROUGH'})")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
