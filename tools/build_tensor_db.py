@@ -1,101 +1,66 @@
 #!/usr/bin/env python
-"""Regenerate the shipped tensor database ``tensors/`` and its ``manifest.json``.
+"""Regenerate the shipped tensor database ``tensors/`` from ``tools/tensor_db.toml``.
 
-The database holds common factor triples at small sizes (SPEC §5), each entry built from
-scratch (no cache involved) and written deflated with fixed zip timestamps, so that the
-same engine always produces byte-identical files:
+The maintainers' way is the users' way: this is ``wavetensor build --spec
+tools/tensor_db.toml --out tensors`` (the library function
+``wavetensor._database.build_from_spec``), built serially here.  Entries are built from
+scratch and written deflated with fixed zip timestamps, so an unchanged engine gives
+byte-identical files; entries already present and valid are skipped.  Files no longer named
+by the spec are deleted.  Bump ``wavetensor._cache.SCHEMA_VERSION`` when the engine's output
+or the file layout changes, then rerun this script.
 
-* families: haar³, db2³, db3³, (haar, db3, db3), (haar, coif5, sym5);
-* grids: 1-D 64 and 256; 2-D nonstandard 8×8, 16×16, 32×32; cube map 6×8×8;
-* discrete mode, full depth, the default tolerance.
-
-Files that are no longer listed are deleted.  Bump ``wavetensor._cache.SCHEMA_VERSION``
-when the engine's output or the file layout changes, then rerun this script.
-
-Run:  python tools/build_tensor_db.py            # rewrite tensors/
+Run:  python tools/build_tensor_db.py            # update tensors/
       python tools/build_tensor_db.py --check    # exit 1 if tensors/ differs from a rebuild
 """
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import sys
 import tempfile
-import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-
-import wavetensor as wt  # noqa: E402
-from wavetensor import _binding_ext, _cache  # noqa: E402
-from wavetensor._engine import DEFAULT_TOL  # noqa: E402
-from wavetensor._validation import check_grid  # noqa: E402
-
 DB = os.path.join(ROOT, "tensors")
-FAMILIES = [("haar", "haar", "haar"), ("db2", "db2", "db2"), ("db3", "db3", "db3"),
-            ("haar", "db3", "db3"), ("haar", "coif5", "sym5")]
-SHAPES = [(64,), (256,), (8, 8), (16, 16), (32, 32), (6, 8, 8)]
+SPEC = os.path.join(ROOT, "tools", "tensor_db.toml")
 LIMIT_BYTES = 20 * 2**20
 
 
-def entries():
-    for shape in SHAPES:
-        for fams in FAMILIES:
-            yield fams, shape, "nonstandard", None, "discrete", DEFAULT_TOL
+def build(folder, workers=0):
+    from wavetensor._database import build_from_spec, load_spec, read_manifest, write_manifest
 
-
-def build_entry(folder, fams, shape, layout, levels, mode, tol):
-    grid, n, J = check_grid(shape)
-    levels = J if levels is None else levels
-    table, combos, starts, _ = _cache.build_table(fams, grid, n, levels, layout, mode, tol,
-                                                  cache=False)
-    params = _cache.entry_params(fams, grid, layout, levels, mode, tol)
-    name = _cache.entry_name(params)
-    path = os.path.join(folder, name)
-    _cache.write_file(path, table, params, n, levels, compress=True, combos=combos,
-                      starts=starts)
-    nnz = (6 if len(grid) == 3 else 1) * _binding_ext.count_entries(
-        len(fams), table.J, *table.store(), *combos.arrays())
-    with open(path, "rb") as fh:
-        sha = hashlib.sha256(fh.read()).hexdigest()
-    return {"file": name, "params": params, "sha256": sha, "bytes": os.path.getsize(path),
-            "branches": len(table.items), "nnz": int(nnz)}
-
-
-def build(folder):
-    os.makedirs(folder, exist_ok=True)
-    rows = []
-    t0 = time.perf_counter()
-    for spec in entries():
-        rows.append(build_entry(folder, *spec))
-        r = rows[-1]
-        print(f"{r['bytes'] / 1024:8.1f} KiB  {r['branches']:5d} branches  {r['file']}")
-    keep = {r["file"] for r in rows}
-    for name in sorted(os.listdir(folder)):
-        if name.endswith(".npz") and name not in keep:
-            os.unlink(os.path.join(folder, name))
-            print(f"removed stale {name}")
-    manifest = {"schema": _cache.SCHEMA_VERSION, "package_version": wt.__version__,
-                "generator": "tools/build_tensor_db.py", "entries": rows}
-    with open(os.path.join(folder, _cache.MANIFEST), "w", encoding="utf-8") as fh:
-        json.dump(manifest, fh, indent=1, sort_keys=True)
-        fh.write("\n")
-    total = sum(r["bytes"] for r in rows)
-    print(f"{len(rows)} entries, {total / 2**20:.2f} MiB, {time.perf_counter() - t0:.1f} s")
-    if total > LIMIT_BYTES:
-        raise SystemExit(f"database is {total / 2**20:.1f} MiB, above the "
+    res = build_from_spec(SPEC, folder, workers=workers)
+    keep = {_name(p) for p in load_spec(SPEC)}
+    stale = [n for n in sorted(os.listdir(folder)) if n.endswith(".npz") and n not in keep]
+    for name in stale:
+        os.unlink(os.path.join(folder, name))
+        print(f"removed stale {name}")
+    if stale:
+        manifest = read_manifest(folder)
+        write_manifest(folder, [e for e in manifest["entries"] if e["file"] in keep],
+                       manifest.get("generator", "wavetensor build --spec tensor_db.toml"))
+    print(f"{res['entries']} entries ({res['built']} built, {res['skipped']} skipped), "
+          f"{res['bytes'] / 2**20:.2f} MiB, {res['seconds']:.1f} s")
+    if res["bytes"] > LIMIT_BYTES:
+        raise SystemExit(f"database is {res['bytes'] / 2**20:.1f} MiB, above the "
                          f"{LIMIT_BYTES / 2**20:.0f} MiB limit")
-    return manifest
+    return res
+
+
+def _name(params):
+    from wavetensor import _cache
+
+    return _cache.entry_name(params)
 
 
 def check():
     """Rebuild into a temporary folder and compare with tensors/ byte for byte."""
-    with open(os.path.join(DB, _cache.MANIFEST), encoding="utf-8") as fh:
+    with open(os.path.join(DB, "manifest.json"), encoding="utf-8") as fh:
         shipped = {e["file"]: e["sha256"] for e in json.load(fh)["entries"]}
     with tempfile.TemporaryDirectory() as tmp:
-        fresh = {e["file"]: e["sha256"] for e in build(tmp)["entries"]}
+        build(tmp)
+        with open(os.path.join(tmp, "manifest.json"), encoding="utf-8") as fh:
+            fresh = {e["file"]: e["sha256"] for e in json.load(fh)["entries"]}
     if fresh != shipped:
         diff = sorted(set(fresh.items()) ^ set(shipped.items()))
         print(f"tensors/ is stale: {len(diff)} differing entries; rerun "

@@ -48,6 +48,7 @@ import numpy as np
 from wavetensor._atomic import TMP_SUFFIX, atomic_write
 from wavetensor._blocks import blocks_1d
 from wavetensor._config import get_memory_budget
+from wavetensor._database import database_dirs
 from wavetensor._engine import (
     BranchTable,
     Combos,
@@ -398,8 +399,9 @@ def _try_load(path, params, info, manifest_sha=None):
     """
     try:
         if manifest_sha is not None:
-            sha = _sha256(path)
-            if sha != manifest_sha:
+            if not manifest_sha:
+                raise CacheFileError(f"not listed in its folder's {MANIFEST}")
+            if _sha256(path) != manifest_sha:
                 raise CacheFileError(f"SHA-256 differs from {MANIFEST}")
         loaded = load_file(path, params)
     except (FileNotFoundError, NotADirectoryError):
@@ -502,13 +504,16 @@ def _discard_bad(path, params, lock):
 
 
 def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cache_dir=None,
-                progress=None):
+                progress=None, databases=None):
     """The branch table and block combinations of a tensor, through the cache.
 
     Parameters are those of :func:`wavetensor.binding_tensor` (validated).  ``progress``,
     if given, is called as ``progress(done, total)`` while branches are computed.
 
-    Lookup: the user directory, then the shipped database.  On a miss the entry is
+    Lookup: the user directory, then the read-only databases in order
+    (:func:`wavetensor._database.database_dirs`: ``databases``, ``$WAVETENSOR_DATABASES``,
+    the shipped database), each file used only if its SHA-256 matches its folder's
+    ``manifest.json``.  On a miss the entry is
     built under the entry's file lock (after checking again whether another builder
     has written it meanwhile) and stored atomically in the user directory.  An entry
     that lacks branches is completed lazily and rewritten.
@@ -520,7 +525,7 @@ def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cac
         ``"miss"``: built and stored, ``"updated"``: a stored entry completed lazily
         and rewritten, ``"memory"``: built but not stored, see the warning),
         ``path`` (the file read or written, or None), ``location``
-        (``"user"``/``"shipped"``/None), ``computed`` (branches computed now) and
+        (``"user"``/``"database"``/``"shipped"``/None), ``computed`` (branches computed now) and
         ``problems`` (files reported as unusable).
     """
     grid_kind = len(grid) if len(grid) < 3 else 2
@@ -544,13 +549,18 @@ def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cac
         info.update(status="hit", path=str(path), location="user")
     else:
         ship = shipped_dir()
-        if ship is not None and (ship / name).is_file():
-            found = _try_load(ship / name, params, info, _manifest_sha(ship, name))
+        for db in database_dirs(databases):
+            cand = db / name
+            if not cand.is_file():
+                continue
+            found = _try_load(cand, params, info, _manifest_sha(db, name))
             if found is not None:
-                info.update(status="hit", path=str(ship / name), location="shipped")
+                where = "shipped" if ship is not None and db == ship else "database"
+                info.update(status="hit", path=str(cand), location=where)
+                break
     lock = _Lock(path, info)
     if found is not None and found[1] is not None:          # complete hit
-        if info["location"] == "shipped" and info["problems"]:
+        if info["location"] in ("shipped", "database") and info["problems"]:
             _discard_bad(path, params, lock)                 # a bad user copy shadows it
         return (*found, info)
     try:
@@ -622,11 +632,23 @@ def _files(where, folder):
     return [(where, p) for p in sorted(Path(folder).glob("*.npz"))]
 
 
-def _locations(cache_dir=None, shipped=True):
+def _databases(shipped=True, databases=None):
+    """``(location, folder)`` of every read-only database on the search path."""
+    ship = shipped_dir()
+    out = []
+    for db in database_dirs(databases):
+        is_ship = ship is not None and db == ship
+        if is_ship and not shipped:
+            continue
+        out.append(("shipped" if is_ship else "database", db))
+    return out
+
+
+def _locations(cache_dir=None, shipped=True, databases=None):
     user = _user_dir(cache_dir)
-    out = _files("user", user)
-    if shipped:
-        out += _files("shipped", shipped_dir())
+    out = [(where, p, user) for where, p in _files("user", user)]
+    for where, db in _databases(shipped, databases):
+        out += [(where, p, db) for _, p in _files(where, db)]
     return out
 
 
@@ -671,22 +693,25 @@ def _orphans(cache_dir=None):
         return []
 
 
-def list_entries(cache_dir=None, shipped=True) -> list[dict]:
-    """All entries (user directory first, then the shipped database), unchecked.
+def list_entries(cache_dir=None, shipped=True, databases=None) -> list[dict]:
+    """All entries (user directory first, then every database on the search path), unchecked.
 
-    Each dict has ``path``, ``name``, ``location`` (``"user"``/``"shipped"``), ``kind``
+    Each dict has ``path``, ``name``, ``location`` (``"user"``/``"database"``/``"shipped"``),
+    ``folder``, ``kind``
     (``"entry"``, or ``"orphan"`` for a temporary file a crashed writer left in the user
     directory), ``bytes``, ``params`` (None when unreadable), ``error`` (why it is
     unreadable, or None), ``branches`` and ``entries`` (branch entries).
     """
     out = []
-    for where, path in _locations(cache_dir, shipped):
+    for where, path, folder in _locations(cache_dir, shipped, databases):
         params, sizes, error = _read_meta(path)
         out.append({"path": str(path), "name": path.name, "location": where, "kind": "entry",
-                    "bytes": _size(path), "params": params, "error": error, **sizes})
+                    "folder": str(folder), "bytes": _size(path), "params": params,
+                    "error": error, **sizes})
     for path in _orphans(cache_dir):
         out.append({"path": str(path), "name": path.name, "location": "user",
-                    "kind": "orphan", "bytes": _size(path), "params": None,
+                    "kind": "orphan", "folder": str(path.parent), "bytes": _size(path),
+                    "params": None,
                     "error": "orphaned temporary file of a crashed writer ('cache clear' "
                              "removes it)", "branches": 0, "entries": 0})
     return out
@@ -700,20 +725,28 @@ def _sha256(path):
     return digest.hexdigest()
 
 
-def verify(cache_dir=None, shipped=True) -> list[dict]:
+def verify(cache_dir=None, shipped=True, databases=None) -> list[dict]:
     """Check every entry; one dict per file: ``path``, ``location``, ``status``, ``message``.
 
-    ``status`` is ``"ok"``, ``"bad"`` or ``"orphan"`` (a temporary file a crashed writer
-    left; not an entry, removed by :func:`clear`); ``message`` says what is wrong (corrupt,
-    truncated, foreign, wrong schema version, misnamed, or for the shipped database a
-    SHA-256 that differs from ``manifest.json`` or a file the manifest does not list).
-    Files listed in the manifest but absent are reported too.
+    Covers the user directory and every database on the search path
+    (:func:`wavetensor._database.database_dirs`).  ``status`` is ``"ok"``, ``"bad"`` or
+    ``"orphan"`` (a temporary file a crashed writer left; not an entry, removed by
+    :func:`clear`); ``message`` says what is wrong (corrupt, truncated, foreign, crafted,
+    wrong schema version, misnamed, or for a database a SHA-256 that differs from its
+    ``manifest.json`` or a file the manifest does not list).  Files listed in a manifest but
+    absent are reported too.
     """
     out = []
-    ship = shipped_dir() if shipped else None
-    manifest = _manifest(ship) if ship is not None else None
-    listed = {e["file"]: e for e in (manifest or {}).get("entries", [])}
-    for where, path in _locations(cache_dir, shipped):
+    listed = {}
+    for where, db in _databases(shipped, databases):
+        manifest = _manifest(db)
+        entries = manifest.get("entries", []) if isinstance(manifest, dict) else []
+        listed[db] = {e.get("file"): e for e in entries if isinstance(e, dict)}
+        if manifest is None and db.is_dir():
+            out.append({"path": str(db / MANIFEST), "name": MANIFEST, "location": where,
+                        "folder": str(db), "status": "bad",
+                        "message": "manifest is missing or unreadable", "params": None})
+    for where, path, folder in _locations(cache_dir, shipped, databases):
         status, message, params = "ok", "", None
         try:
             *_, params = load_file(path)
@@ -724,8 +757,8 @@ def verify(cache_dir=None, shipped=True) -> list[dict]:
             status, message = "bad", str(exc)
         except Exception as exc:  # noqa: BLE001 - report every unreadable file
             status, message = "bad", f"unreadable ({type(exc).__name__}: {exc})"
-        if status == "ok" and where == "shipped":
-            entry = listed.get(path.name)
+        if status == "ok" and where != "user":
+            entry = listed.get(folder, {}).get(path.name)
             if entry is None:
                 status, message = "bad", f"not listed in {MANIFEST}"
             else:
@@ -735,19 +768,19 @@ def verify(cache_dir=None, shipped=True) -> list[dict]:
                 except Exception as exc:  # noqa: BLE001
                     status, message = "bad", f"unreadable ({type(exc).__name__}: {exc})"
         out.append({"path": str(path), "name": path.name, "location": where,
-                    "status": status, "message": message, "params": params})
+                    "folder": str(folder), "status": status, "message": message,
+                    "params": params})
     for path in _orphans(cache_dir):
         out.append({"path": str(path), "name": path.name, "location": "user",
-                    "status": "orphan", "message": "orphaned temporary file of a crashed "
-                    "writer ('cache clear' removes it)", "params": None})
-    if ship is not None:
-        if manifest is None:
-            out.append({"path": str(ship / MANIFEST), "name": MANIFEST, "location": "shipped",
-                        "status": "bad", "message": "manifest is unreadable", "params": None})
-        for fname, entry in listed.items():
-            if not (ship / fname).is_file():
-                out.append({"path": str(ship / fname), "name": fname, "location": "shipped",
-                            "status": "bad", "message": f"listed in {MANIFEST} but missing",
+                    "folder": str(path.parent), "status": "orphan",
+                    "message": "orphaned temporary file of a crashed writer ('cache clear' "
+                               "removes it)", "params": None})
+    for where, db in _databases(shipped, databases):
+        for fname, entry in listed.get(db, {}).items():
+            if fname and not (db / str(fname)).is_file():
+                out.append({"path": str(db / str(fname)), "name": fname, "location": where,
+                            "folder": str(db), "status": "bad",
+                            "message": f"listed in {MANIFEST} but missing",
                             "params": entry.get("params")})
     return out
 

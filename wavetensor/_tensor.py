@@ -464,7 +464,8 @@ def _check_families(families):
 
 
 def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="discrete",
-                   tol=DEFAULT_TOL, cache=True, cache_dir=None, lazy=False, progress=None):
+                   tol=DEFAULT_TOL, cache=True, cache_dir=None, lazy=False, progress=None,
+                   databases=None):
     """Binding coefficients C_{ijk} for a mix of orthogonal wavelet families.
 
     Parameters
@@ -497,6 +498,10 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
         the cache.
     progress : callable, optional
         ``progress(done, total)`` is called as branches are computed (for a progress bar).
+    databases : sequence of path-like, optional
+        Read-only tensor databases searched (in order, each checked against its
+        ``manifest.json``) after the user cache and before ``$WAVETENSOR_DATABASES`` and
+        the shipped database.
 
     Returns
     -------
@@ -533,7 +538,8 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
     else:
         table, combos, starts, info = _cache.build_table(fams, grid, n, levels, layout, mode, tol,
                                                          cache=cache, cache_dir=cache_dir,
-                                                         progress=progress)
+                                                         progress=progress,
+                                                         databases=databases)
     T = BindingTensor(fams, grid, layout, levels, mode, tol, table, combos, starts)
     T.cache_info = info
     return T

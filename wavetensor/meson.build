@@ -4,6 +4,7 @@ py.install_sources(
   ['__init__.py', '__main__.py', '_version.py', 'py.typed', '_atomic.py', '_config.py',
    '_validation.py', '_families.py', '_filter_data.py', '_transforms.py', '_interval.py',
    '_connection.py', '_blocks.py', '_engine.py', '_tensor.py', '_cache.py', '_entry_check.py',
+   '_database.py',
    '_quadrature.py',
    '_haar_triple.py', '_slice_plot.py'],
   subdir: 'wavetensor')
@@ -20,7 +21,7 @@ py.install_sources(
 
 py.install_sources(
   ['cli/__init__.py', 'cli/_common.py', 'cli/_scene_args.py', 'cli/_families.py',
-   'cli/_build.py', 'cli/_cache.py', 'cli/_slice.py', 'cli/_relight.py', 'cli/_demo.py',
+   'cli/_build.py', 'cli/_tensor_args.py', 'cli/_cache.py', 'cli/_slice.py', 'cli/_relight.py', 'cli/_demo.py',
    'cli/_bench.py'],
   subdir: 'wavetensor/cli')
 

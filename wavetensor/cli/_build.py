@@ -1,120 +1,40 @@
-"""``wavetensor build``: compute a binding tensor's branches and store them in the cache."""
+"""``wavetensor build``: compute a binding tensor's branches and store them in the cache, or
+build every entry of a spec file into a database (``--spec``)."""
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
-from wavetensor._engine import DEFAULT_TOL
-from wavetensor._tensor import MODES
-from wavetensor._validation import LAYOUTS, check_grid
-from wavetensor.cli._common import CommandError, add_json_flag, print_json
+from wavetensor.cli._common import CommandError, add_json_flag, positive_int, print_json
+from wavetensor.cli._tensor_args import add_tensor_arguments, build
 
 NAME = "build"
 
 
-def parse_shape(text):
-    """``"32"``, ``"32x32"`` or ``"6x8x8"`` -> tuple of ints (argparse type)."""
-    try:
-        shape = tuple(int(part) for part in str(text).lower().replace("*", "x").split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not a grid shape such as 64, 32x32 or 6x16x16") from None
-    try:
-        check_grid(shape)
-    except (TypeError, ValueError) as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return shape
-
-
-def parse_families(text):
-    """``"haar,db3,db3"`` -> list of names (checked later, with the order)."""
-    parts = [part.strip() for part in str(text).split(",")]
-    if not any(parts):
-        raise argparse.ArgumentTypeError("give at least one family, e.g. haar,db3,db3")
-    if not all(parts):
-        raise argparse.ArgumentTypeError(f"{text!r} has an empty family name; give one name "
-                                         f"per factor, e.g. haar,db3,db3")
-    return parts
-
-
-def add_tensor_arguments(parser, default_order=None):
-    """Options that select a tensor (shared by ``build`` and ``slice``)."""
-    parser.add_argument("--families", "-f", type=parse_families, required=True,
-                        metavar="F1,F2,...",
-                        help="comma-separated families, one per factor (aliases allowed: "
-                             "H, D4, D6, ...); a single family with --order repeats it")
-    parser.add_argument("--shape", "-s", type=parse_shape, required=True, metavar="SHAPE",
-                        help="grid: N (1-D), NxN (2-D) or 6xNxN (cube map); N a power of two")
-    parser.add_argument("--order", type=int, default=default_order, metavar="D",
-                        help="number of factors (2, 3 or 4); with one family, repeat it")
-    parser.add_argument("--layout", choices=LAYOUTS, default="nonstandard",
-                        help="2-D basis layout (default: nonstandard)")
-    parser.add_argument("--levels", type=int, default=None, metavar="L",
-                        help="decomposition levels (default: log2 N)")
-    parser.add_argument("--mode", choices=MODES, default="discrete",
-                        help="discrete (pixel-exact sums, default) or continuous integrals")
-    parser.add_argument("--tol", type=float, default=DEFAULT_TOL, metavar="TOL",
-                        help=f"relative pruning tolerance (default {DEFAULT_TOL:.3g})")
-    parser.add_argument("--cache-dir", default=None, metavar="DIR",
-                        help="user cache directory (default: $WAVETENSOR_CACHE or the "
-                             "platform cache folder)")
-    parser.add_argument("--no-cache", action="store_true",
-                        help="compute in memory only: neither read nor write the cache")
-
-
-def families_arg(args):
-    """The families of ``--families`` with ``--order`` applied (one family repeated)."""
-    names = list(args.families)
-    if args.order is not None:
-        if len(names) == 1:
-            names = names * args.order
-        elif len(names) != args.order:
-            raise CommandError(f"--order {args.order} does not match the {len(names)} "
-                               f"families given")
-    return names
-
-
-def build(args, progress=True):
-    """Build (or load) the tensor the arguments describe; return (tensor, seconds)."""
-    import wavetensor as wt
-
-    bar = None
-
-    def report(done, total):
-        nonlocal bar
-        if bar is None and progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=total, desc="branches", unit="br", file=sys.stderr,
-                       disable=None, leave=False)
-        if bar is not None:
-            bar.n = done
-            bar.refresh()
-
-    t0 = time.perf_counter()
-    try:
-        T = wt.binding_tensor(families_arg(args), args.shape, layout=args.layout,
-                              levels=args.levels, mode=args.mode, tol=args.tol,
-                              cache=not args.no_cache, cache_dir=args.cache_dir,
-                              progress=report)
-    finally:
-        if bar is not None:
-            bar.close()
-    return T, time.perf_counter() - t0
-
-
 def register(subparsers):
     parser = subparsers.add_parser(
-        NAME, help="compute a binding tensor and store it in the cache",
+        NAME, help="compute a binding tensor (or a spec file's tensors) and store it",
         description="Compute the binding coefficients of a mix of wavelet families (their "
                     "1-D branches and block combinations) and store them in the tensor "
-                    "cache, or load them from it.  Prints nonzeros, branches, branch "
-                    "entries, multiply-adds, time and the cache file.",
+                    "cache, or load them from it.  With --spec FILE.toml, build every entry "
+                    "the spec names into a database folder (--out) on Dask, skipping valid "
+                    "entries and updating its manifest.json.",
         epilog="example: wavetensor build --families haar,db3,db3 --shape 32x32")
-    add_tensor_arguments(parser)
+    add_tensor_arguments(parser, required=False)
     parser.add_argument("--materialise", action="store_true",
                         help="also materialise the sorted COO arrays and time that step")
+    parser.add_argument("--spec", default=None, metavar="FILE.toml",
+                        help="build every entry this spec names (see docs/cache.md)")
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="--spec: database folder (default: the user cache)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="--spec: existing Dask scheduler (default: a local cluster)")
+    parser.add_argument("--workers", type=positive_int, default=2, metavar="N",
+                        help="--spec: local-cluster workers (default 2)")
+    parser.add_argument("--serial", action="store_true",
+                        help="--spec: build in this process, without Dask")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="--spec: print the plan (sizes, times) and build nothing")
     add_json_flag(parser)
     parser.set_defaults(func=run)
     return parser
@@ -130,13 +50,42 @@ def summary(T, seconds):
         "entries": int(st["entries"]), "candidates": int(st["candidates"]),
         "ops": int(st["ops"]), "combinations": int(st["combinations"]),
         "pruned_max": st["pruned_max"], "seconds": seconds,
-        "cache": {"status": info.get("status"), "path": info.get("path"),
-                  "location": info.get("location"), "computed": info.get("computed", 0),
-                  "problems": list(info.get("problems", []))},
+        "cache": {k: info.get(k) for k in ("status", "path", "location")}
+        | {"computed": info.get("computed", 0), "problems": list(info.get("problems", []))},
     }
 
 
+def run_spec(args):
+    from wavetensor._database import build_from_spec
+
+    def report(done, total, row):
+        if not args.json:
+            print(f"[{done}/{total}] {row['bytes'] / 1024:8.1f} KiB  {row['file']}",
+                  file=sys.stderr, flush=True)
+    res = build_from_spec(args.spec, args.out, scheduler=args.scheduler,
+                          workers=0 if args.serial else args.workers, dry_run=args.dry_run,
+                          progress=report)
+    if args.json:
+        print_json(res)
+        return 0
+    for r in res["plan"] if args.dry_run else []:
+        print(f"{'skip' if r['present'] else 'build'}  ~{r['est_bytes'] / 1024:8.1f} KiB  "
+              f"~{r['est_seconds']:7.2f} s  {r['file']}")
+    todo = [r for r in res["plan"] if not r["present"]]
+    print(f"{res['entries']} entries: {len(todo)} to build (~"
+          f"{sum(r['est_seconds'] for r in todo):.1f} s, ~"
+          f"{sum(r['est_bytes'] for r in todo) / 2**20:.1f} MiB), {res['skipped']} present"
+          if args.dry_run else
+          f"{res['entries']} entries: {res['built']} built, {res['skipped']} skipped, "
+          f"{res['bytes'] / 2**20:.2f} MiB in {res['folder']}, {res['seconds']:.1f} s")
+    return 0
+
+
 def run(args):
+    if args.spec is not None:
+        return run_spec(args)
+    if args.families is None or args.shape is None:
+        raise CommandError("give --families and --shape (or --spec FILE.toml)")
     T, seconds = build(args, progress=not args.json)
     out = summary(T, seconds)
     if args.materialise:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from wavetensor import _cache
 from wavetensor.cli._common import add_json_flag, print_json
+from wavetensor.cli._tensor_args import add_database_argument
 
 NAME = "cache"
 
@@ -21,6 +22,7 @@ def register(subparsers):
                              "platform cache folder)")
     parser.add_argument("--no-shipped", action="store_true",
                         help="leave out the shipped database (list, verify)")
+    add_database_argument(parser)
     add_json_flag(parser)
     parser.set_defaults(func=run)
     return parser
@@ -37,13 +39,20 @@ def _describe(params):
 def run(args):
     user = _cache._user_dir(args.cache_dir)
     shipped = None if args.no_shipped else _cache.shipped_dir()
-    where = {"user_dir": str(user), "shipped_dir": str(shipped) if shipped else None}
+    from wavetensor._database import database_dirs
+
+    dbs = [str(d) for d in database_dirs(args.database) if shipped is None or d != shipped]
+    where = {"user_dir": str(user), "databases": dbs,
+             "shipped_dir": str(shipped) if shipped else None}
     if args.action == "list":
-        rows = _cache.list_entries(args.cache_dir, shipped=not args.no_shipped)
+        rows = _cache.list_entries(args.cache_dir, shipped=not args.no_shipped,
+                                   databases=args.database)
         if args.json:
             print_json({**where, "entries": rows})
             return 0
         print(f"user cache:  {user}")
+        for d in dbs:
+            print(f"database:    {d}")
         print(f"shipped:     {shipped or '(none)'}")
         for r in rows:
             what = _describe(r["params"]) if r.get("error") is None else r["error"]
@@ -60,13 +69,15 @@ def run(args):
                  if orphans else ""))
         return 0
     if args.action == "verify":
-        rows = _cache.verify(args.cache_dir, shipped=not args.no_shipped)
+        rows = _cache.verify(args.cache_dir, shipped=not args.no_shipped,
+                             databases=args.database)
         bad = [r for r in rows if r["status"] == "bad"]
         if args.json:
             print_json({**where, "ok": not bad, "files": rows})
         else:
             for r in rows:
-                print(f"{r['status']:3s} {r['location']:8s} {r['name']}"
+                loc = r["location"] if r["location"] != "database" else r["folder"]
+                print(f"{r['status']:3s} {loc:8s} {r['name']}"
                       + (f": {r['message']}" if r["message"] else ""))
             orphans = sum(1 for r in rows if r["status"] == "orphan")
             print(f"{len(rows) - len(bad) - orphans} ok, {len(bad)} bad"

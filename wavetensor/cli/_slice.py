@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import argparse
 
-from wavetensor.cli._build import add_tensor_arguments, build
 from wavetensor.cli._common import CommandError, add_json_flag, print_json
+from wavetensor.cli._tensor_args import add_tensor_arguments, build
 
 NAME = "slice"
 
