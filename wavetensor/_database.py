@@ -221,7 +221,9 @@ def _estimate(params):
 
 
 def _present(folder, params, listed):
-    """Whether a valid copy of the entry is in ``folder`` (manifest SHA-256 and full check)."""
+    """Whether a valid copy of the entry is in ``folder``: its SHA-256 matches the manifest
+    (every later load checks it fully anyway), or, if the manifest does not list it, it
+    passes a full cache load."""
     from wavetensor import _cache
 
     name = _cache.entry_name(params)
@@ -230,8 +232,8 @@ def _present(folder, params, listed):
         return False
     entry = listed.get(name)
     try:
-        if entry is not None and entry.get("sha256") != _cache._sha256(path):
-            return False
+        if entry is not None:
+            return entry.get("sha256") == _cache._sha256(path) and entry.get("params") == params
         _cache.load_file(path, params)
     except Exception:  # noqa: BLE001 - anything unusable is rebuilt
         return False
