@@ -530,12 +530,12 @@ def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cac
     """
     grid_kind = len(grid) if len(grid) < 3 else 2
     info = {"status": "off", "path": None, "location": None, "computed": 0, "problems": []}
-    check_build_budget(families, grid_kind, n, levels, layout, mode)
 
     def fresh_table():
         return BranchTable(n, mode, tol * scale_bound(families, n, levels, mode))
 
     if not cache:
+        check_build_budget(families, grid_kind, n, levels, layout, mode)
         table = fresh_table()
         combos, starts = _combos(table, families, grid_kind, n, levels, layout, progress)
         info["computed"] = len(table.items)
@@ -558,6 +558,9 @@ def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cac
                 where = "shipped" if ship is not None and db == ship else "database"
                 info.update(status="hit", path=str(cand), location=where)
                 break
+    if found is None or found[1] is None:
+        # something will be built: the memory estimate first (a complete hit needs none)
+        check_build_budget(families, grid_kind, n, levels, layout, mode)
     lock = _Lock(path, info)
     if found is not None and found[1] is not None:          # complete hit
         if info["location"] in ("shipped", "database") and info["problems"]:
