@@ -73,6 +73,11 @@ LOCK_TIMEOUT = 600.0          # seconds a builder waits for another builder of t
 _EPOCH = (1980, 1, 1, 0, 0, 0)  # fixed zip timestamps: identical inputs give identical files
 
 
+#: SHA-256 checksums of entries that passed every check in this process: the same checksum
+#: means the same arrays (the checksum was just verified), so they are not checked again.
+_VERIFIED: set[str] = set()
+
+
 class CacheWarning(UserWarning):
     """A cache file could not be used (it is named in the message) or not be written."""
 
@@ -359,7 +364,13 @@ def load_file(path, params=None, check_values=True):
         drop = float(stored["tol"]) * scale_bound(tuple(stored["families"]),
                                                   int(stored["shape"][-1]),
                                                   int(stored["levels"]), stored["mode"])
-        check_entry(arrays, stored, drop_expected=drop, values=check_values)
+        digest = _str(arrays, "meta/checksum")
+        if digest not in _VERIFIED:
+            check_entry(arrays, stored, drop_expected=drop, values=check_values)
+            if check_values:
+                if len(_VERIFIED) >= 4096:
+                    _VERIFIED.clear()
+                _VERIFIED.add(digest)
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise CacheFileError(f"{exc}") from None
     table_arrays = {}

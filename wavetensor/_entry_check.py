@@ -269,6 +269,81 @@ def _weighted(fams, K, b, A, n, rng, trans_b):
 CONTINUOUS_WORK = 2e8
 
 
+#: Elements (branches x samples) per batch of the vectorised discrete check.
+_BATCH_ELEMENTS = 1 << 21
+
+
+def _check_values_discrete(arrays, fams, K, n, rng):
+    """The discrete identity for many branches at once (batched FFTs; same maths as
+    :func:`_check_values`)."""
+    vals, trans, off = arrays["branch/vals"], arrays["branch/trans"], arrays["branch/offsets"]
+    anchors = arrays["branch/anchors"].astype(np.int64)
+    drop = float(arrays["table/drop"])
+    nb, d = K.shape[0], K.shape[1]
+    J = n.bit_length() - 1
+    counts = np.diff(off)
+    owner = np.repeat(np.arange(nb), counts)
+    step = max(1, _BATCH_ELEMENTS // n)
+    items = {}
+    for b in range(nb):
+        for q in range(d):
+            items.setdefault((int(K[b, q, 0]), int(K[b, q, 1]), int(K[b, q, 2])), None)
+    index = {it: i for i, it in enumerate(items)}
+    protos = np.stack([prototype(fams[f], k, lev, n) for f, k, lev in items])
+    spec = np.fft.rfft(protos, axis=1)
+    spec_abs = np.fft.rfft(np.abs(protos), axis=1)
+    item_of = np.array([[index[(int(K[b, q, 0]), int(K[b, q, 1]), int(K[b, q, 2]))]
+                         for q in range(d)] for b in range(nb)], dtype=np.int64).reshape(nb, d)
+    weight = np.ones(vals.size)
+    lhs = np.zeros(nb)
+    rhs, rhs_abs, l1 = np.zeros(nb), np.zeros(nb), np.ones(nb)
+    for lo in range(0, nb, step):
+        hi = min(nb, lo + step)
+        bs = np.arange(lo, hi)
+        prod = np.ones((hi - lo, n))
+        prod_abs = np.ones((hi - lo, n))
+        e_lo, e_hi = int(off[lo]), int(off[hi])
+        w = np.ones(e_hi - e_lo)
+        own = owner[e_lo:e_hi] - lo
+        for q in range(d):
+            lev = K[bs, q, 2].astype(np.int64)
+            is_anchor = anchors[bs] == q
+            a = rng.standard_normal((hi - lo, n))
+            # keep translations t < n >> lev only; the anchor's weight is the unit impulse
+            t_of_x = np.arange(n)[None, :]
+            keep = (t_of_x < (n >> lev)[:, None])
+            a = np.where(keep, a, 0.0)
+            a[is_anchor] = 0.0
+            a[is_anchor, 0] = 1.0
+            w *= a[own, trans[e_lo:e_hi, q]]
+            u = np.zeros((hi - lo, n))
+            ua = np.zeros((hi - lo, n))
+            rows = np.repeat(np.arange(hi - lo), n)
+            tt = np.tile(np.arange(n), hi - lo)
+            ok = keep.ravel()
+            pos = (tt[ok] << np.repeat(lev, n)[ok]) & (n - 1)
+            u[rows[ok], pos] = a.ravel()[ok]
+            ua[rows[ok], pos] = np.abs(a).ravel()[ok]
+            sp = spec[item_of[bs, q]]
+            sa = spec_abs[item_of[bs, q]]
+            prod *= np.fft.irfft(np.fft.rfft(u, axis=1) * sp, n, axis=1)
+            prod_abs *= np.fft.irfft(np.fft.rfft(ua, axis=1) * sa, n, axis=1)
+            l1[bs] *= np.where(is_anchor, 1.0, np.abs(a).sum(axis=1))
+        weight[e_lo:e_hi] = w
+        rhs[bs] = prod.sum(axis=1)
+        rhs_abs[bs] = prod_abs.sum(axis=1)
+    terms = vals * weight
+    lhs = np.bincount(owner, weights=terms, minlength=nb)
+    terms_abs = np.bincount(owner, weights=np.abs(terms), minlength=nb)
+    bound = drop * l1 + 1e3 * EPS * (d + J) * (terms_abs + np.abs(rhs_abs))
+    bad = np.flatnonzero(~(np.abs(lhs - rhs) <= bound))
+    if bad.size:
+        b = int(bad[0])
+        _fail(f"branch {b}: its values fail the randomised consistency check "
+              f"(|{lhs[b]:.6g} - {rhs[b]:.6g}| > {bound[b]:.2g}); they are not the binding "
+              f"coefficients of its key")
+
+
 def _check_values(arrays, fams, K, n, mode, rng):
     """Freivalds' identity per branch with fresh random weights (see the module docstring).
 
@@ -352,5 +427,8 @@ def check_entry(arrays, params, drop_expected=None, values=True, seed=None):
     if values and periodic and K.shape[0]:
         rng = np.random.default_rng(secrets.randbits(64) if seed is None else seed)
         n = int(params["shape"][-1])
-        _check_values(arrays, fams, K, n, params["mode"], rng)
+        if params["mode"] == "discrete":
+            _check_values_discrete(arrays, fams, K, n, rng)
+        else:
+            _check_values(arrays, fams, K, n, params["mode"], rng)
 
