@@ -12,7 +12,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write", "write_json", "json_default", "TMP_SUFFIX"]
+__all__ = ["atomic_write", "write_json", "save_figure", "json_default", "TMP_SUFFIX"]
 
 #: Suffix of the temporary files :func:`atomic_write` makes (``.<name>.<random>.tmp``).
 TMP_SUFFIX = ".tmp"
@@ -72,4 +72,12 @@ def write_json(path, obj, indent=2):
     with atomic_write(path, "w", encoding="utf-8") as fh:
         json.dump(obj, fh, indent=indent, default=json_default, allow_nan=False)
         fh.write("\n")
+    return str(path)
+
+
+def save_figure(fig, path, **kwargs):
+    """``fig.savefig`` through :func:`atomic_write` (the format from the file's suffix)."""
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format=fmt, **kwargs)
     return str(path)

@@ -48,8 +48,10 @@ Radiance is linear (scene-referred).  8-bit inputs (PNG, JPEG) are decoded from 
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import tempfile
 
 import numpy as np
 
@@ -415,17 +417,27 @@ def write_image(path, rgb, tonemap_method="reinhard", exposure=0.0):
     else:
         raise ValueError(f"{path!r}: unsupported output type {ext or '(none)'}; "
                          f"use .exr or .hdr (linear float) or .png or .jpg (tone-mapped 8-bit)")
-    out = oiio.ImageOutput.create(path)
-    if out is None:
-        raise OSError(f"OpenImageIO cannot write {path!r}: {oiio.geterror()}")
-    spec = oiio.ImageSpec(W, H, C, fmt)
-    if not out.open(path, spec):
-        raise OSError(f"OpenImageIO could not create {path!r}: {out.geterror()}")
+    # written beside the target under a temporary name, then renamed: never half-written
+    folder, name = os.path.split(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=ext, dir=folder)
+    os.close(fd)
     try:
-        if not out.write_image(data):
-            raise OSError(f"OpenImageIO could not write {path!r}: {out.geterror()}")
-    finally:
-        out.close()
+        out = oiio.ImageOutput.create(tmp)
+        if out is None:
+            raise OSError(f"OpenImageIO cannot write {path!r}: {oiio.geterror()}")
+        spec = oiio.ImageSpec(W, H, C, fmt)
+        if not out.open(tmp, spec):
+            raise OSError(f"OpenImageIO could not create {path!r}: {out.geterror()}")
+        try:
+            if not out.write_image(data):
+                raise OSError(f"OpenImageIO could not write {path!r}: {out.geterror()}")
+        finally:
+            out.close()
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
     return path
 
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.sparse as sp
 
+from wavetensor._atomic import save_figure
 from wavetensor._families import canonical
 from wavetensor._interval import check_boundary
 from wavetensor._transforms import forward, inverse
@@ -491,7 +492,7 @@ def speed_accuracy_chart(records, path, title=None, floor=None):
         fig.suptitle(title, fontsize=11)
     legend_h = 0.28 * math.ceil(len(labels) / 3) + 0.1          # inches
     fig.tight_layout(rect=(0, legend_h / fig.get_figheight(), 1, 1))
-    fig.savefig(path)
+    save_figure(fig, path)
     return fronts
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from wavetensor._atomic import save_figure
 from wavetensor.relight._envmap import linear_to_srgb, srgb_to_linear, tonemap, write_image
 
 __all__ = ["render", "render_pyvista", "render_raycast", "comparison_figure", "save_render"]
@@ -262,5 +263,5 @@ def comparison_figure(ground_truth, rows, columns, path=None, errors=None, mask=
         fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path, dpi=dpi)
+        save_figure(fig, path, dpi=dpi)
     return fig

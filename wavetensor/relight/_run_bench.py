@@ -136,16 +136,16 @@ def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5
     if max(budgets) > N:
         raise ValueError(f"budgets {max(budgets)} exceeds the {N} coefficients of a "
                            f"6x{n}x{n} cube map")
+    scene = resolve_scene(scene, size, up)
+    brdf = resolve_brdf(brdf, exponent)
+    lights = {m: load_envmap(m, n) for m in maps}
+    # inputs checked: now the output folders (every file in them is written atomically)
     os.makedirs(out, exist_ok=True)
     json_path = json_path or os.path.join(out, "relight.json")
     fig_path = figure or os.path.join(out, "speed_accuracy.png")
     for p in (json_path, fig_path):
         d = os.path.dirname(os.path.abspath(p))
         os.makedirs(d, exist_ok=True)
-
-    scene = resolve_scene(scene, size, up)
-    brdf = resolve_brdf(brdf, exponent)
-    lights = {m: load_envmap(m, n) for m in maps}
     bmax = max(budgets)
     pre = precompute(scene, n, brdf, ("haar",), ("haar", "db3", "db3:interval"), bmax, bmax,
                      lights=lights,
