@@ -27,7 +27,7 @@ from wavetensor.cli import main
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
 if sys.argv[1] == "build":
-    code = main(["build", "-f", "haar,haar,haar", "-s", "67108864", "--no-cache"])
+    code = main(["build", "-f", "haar,haar,haar", "-s", "67108864"])
     err = None
 else:
     code = None
@@ -55,6 +55,7 @@ def test_huge_requests_refused_fast_without_allocating(what, tmp_path):
         assert out["code"] == 2
         assert "memory budget" in proc.stderr and "GiB" in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1
+        assert not (tmp_path / "c").exists()          # nothing written, not even a lock
     else:
         assert out["err"] and "memory budget" in out["err"]
     assert out["seconds"] < 1.0
