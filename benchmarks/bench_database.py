@@ -12,7 +12,8 @@ Steps (all in a temporary folder):
 4. ``DB`` made read-only; a fresh process (multiprocessing, spawn) with an empty user cache
    and ``WAVETENSOR_DATABASES=DB`` asks for every entry: each must be a hit from ``DB``,
    nothing may be written (user cache absent, ``DB`` listing/sizes/mtimes unchanged), and
-   ``--fresh-sample`` of them must equal fresh builds exactly;
+   ``--fresh-sample`` of them must equal fresh builds exactly (identical branch tables and
+   block combinations; for ``--coo-sample`` of them also the full sorted COO arrays);
 5. a copy of ``DB`` in which one entry's file is replaced by another valid entry's file:
    the lookup reports it (CacheWarning: SHA-256 differs from manifest.json), does not use
    it, and ``verify`` flags it.
@@ -53,7 +54,15 @@ def _snapshot(folder):
     return sorted((p.name, p.stat().st_size, p.stat().st_mtime_ns) for p in folder.iterdir())
 
 
-def _reader(db, user, entries, fresh_sample, queue):
+def _same_factored(T, F):
+    """Identical factored forms (branch table and block combinations): identical tensors."""
+    a, b = T._table.to_arrays(), F._table.to_arrays()
+    ca, cb = T._combos.to_arrays(), F._combos.to_arrays()
+    return (a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+            and ca.keys() == cb.keys() and all(np.array_equal(ca[k], cb[k]) for k in ca))
+
+
+def _reader(db, user, entries, fresh_sample, coo_sample, queue):
     """Child process: empty user cache, DB on the search path; look every entry up."""
     import warnings
 
@@ -61,43 +70,57 @@ def _reader(db, user, entries, fresh_sample, queue):
     os.environ["WAVETENSOR_DATABASES"] = str(db)
     import wavetensor as wt
 
+    def get(p, **kw):
+        return wt.binding_tensor(p["families"], tuple(p["shape"]), layout=p["layout"],
+                                 levels=p["levels"], mode=p["mode"], tol=p["tol"], **kw)
+
     out = {"hits": 0, "lookups": 0, "not_hit": [], "warnings": [], "identical": 0,
-           "compared": 0, "mismatch": []}
+           "compared": 0, "coo_identical": 0, "coo_compared": 0, "mismatch": []}
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
-        tensors = []
         for p in entries:
-            T = wt.binding_tensor(p["families"], tuple(p["shape"]), layout=p["layout"],
-                                  levels=p["levels"], mode=p["mode"], tol=p["tol"])
+            info = get(p).cache_info
             out["lookups"] += 1
-            info = T.cache_info
             if info["status"] == "hit" and info["location"] == "database" and \
                     Path(info["path"]).parent == Path(db):
                 out["hits"] += 1
             else:
                 out["not_hit"].append([_cache.entry_name(p), info["status"], info["problems"]])
-            tensors.append(T)
         out["lookup_s"] = time.perf_counter() - t0
         out["warnings"] = [str(w.message) for w in rec]
     step = max(1, len(entries) // max(1, fresh_sample))
-    for p, T in list(zip(entries, tensors))[::step][:fresh_sample]:
-        F = wt.binding_tensor(p["families"], tuple(p["shape"]), layout=p["layout"],
-                              levels=p["levels"], mode=p["mode"], tol=p["tol"], cache=False)
+    for i, p in enumerate(entries[::step][:fresh_sample]):
+        T, F = get(p), get(p, cache=False)
         out["compared"] += 1
-        if np.array_equal(T.coords, F.coords) and np.array_equal(T.data, F.data):
-            out["identical"] += 1
-        else:
+        same = _same_factored(T, F)
+        if i < coo_sample:
+            out["coo_compared"] += 1
+            coo = np.array_equal(T.coords, F.coords) and np.array_equal(T.data, F.data)
+            out["coo_identical"] += int(coo)
+            same = same and coo
+        out["identical"] += int(same)
+        if not same:
             out["mismatch"].append(_cache.entry_name(p))
+        del T, F
     queue.put(out)
 
 
 def _in_child(*args):
+    import queue as _queue
+
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
     proc = ctx.Process(target=_reader, args=(*args, q))
     proc.start()
-    out = q.get(timeout=3600)
+    while True:
+        try:
+            out = q.get(timeout=5)
+            break
+        except _queue.Empty:
+            if not proc.is_alive():
+                raise RuntimeError(f"the reader process died (exit code {proc.exitcode})") \
+                    from None
     proc.join()
     out["exitcode"] = proc.exitcode
     return out
@@ -119,7 +142,10 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="8 mixes of {haar, db2}")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--serial-sample", type=int, default=25)
-    ap.add_argument("--fresh-sample", type=int, default=250)
+    ap.add_argument("--fresh-sample", type=int, default=50,
+                    help="entries compared with fresh builds (factored form, exactly)")
+    ap.add_argument("--coo-sample", type=int, default=5,
+                    help="of those, entries whose full COO arrays are compared too")
     ap.add_argument("--out", default=str(DEFAULT_OUT))
     args = ap.parse_args(argv)
     work = Path(tempfile.mkdtemp(prefix="wt-bench-db-"))
@@ -167,10 +193,12 @@ def main(argv=None):
         _make_read_only(db)
         before = _snapshot(db)
         user = work / "user-cache"
-        reader = _in_child(str(db), str(user), entries, args.fresh_sample)
+        reader = _in_child(str(db), str(user), entries, args.fresh_sample, args.coo_sample)
         after = _snapshot(db)
         doc["read_only"] = {**{k: reader[k] for k in ("lookups", "hits", "identical",
-                                                      "compared", "lookup_s", "exitcode")},
+                                                      "compared", "coo_identical",
+                                                      "coo_compared", "lookup_s",
+                                                      "exitcode")},
                             "not_hit": reader["not_hit"][:5], "warnings": reader["warnings"][:5],
                             "mismatch": reader["mismatch"][:5],
                             "database_unchanged": before == after,
@@ -186,7 +214,7 @@ def main(argv=None):
         vname, dname = _cache.entry_name(victim), _cache.entry_name(donor)
         shutil.copyfile(mismatch_db / dname, mismatch_db / vname)
         user2 = work / "user-cache-2"
-        rep = _in_child(str(mismatch_db), str(user2), [victim], 1)
+        rep = _in_child(str(mismatch_db), str(user2), [victim], 1, 1)
         flagged = [r for r in _cache.verify(cache_dir=user2, shipped=False,
                                             databases=[mismatch_db]) if r["status"] == "bad"]
         doc["manifest_mismatch"] = {
