@@ -37,17 +37,28 @@ import contextlib
 import hashlib
 import io
 import json
+import math
 import os
+import stat
+import time
 import warnings
 import zipfile
-import zlib
 from pathlib import Path
 
 import numpy as np
 
-from wavetensor._atomic import atomic_write
+from wavetensor._atomic import TMP_SUFFIX, atomic_write
 from wavetensor._blocks import blocks_1d, item_family
-from wavetensor._engine import BranchTable, Combos, build_combos, scale_bound
+from wavetensor._config import get_memory_budget
+from wavetensor._database import database_dirs
+from wavetensor._engine import (
+    BranchTable,
+    Combos,
+    build_combos,
+    check_build_budget,
+    scale_bound,
+)
+from wavetensor._entry_check import check_entry
 from wavetensor._families import filter_hash
 from wavetensor._version import __version__
 
@@ -63,6 +74,11 @@ ENV_VAR = "WAVETENSOR_CACHE"
 MANIFEST = "manifest.json"
 LOCK_TIMEOUT = 600.0          # seconds a builder waits for another builder of the same entry
 _EPOCH = (1980, 1, 1, 0, 0, 0)  # fixed zip timestamps: identical inputs give identical files
+
+
+#: SHA-256 checksums of entries that passed every check in this process: the same checksum
+#: means the same arrays (the checksum was just verified), so they are not checked again.
+_VERIFIED: set[str] = set()
 
 
 class CacheWarning(UserWarning):
@@ -209,24 +225,103 @@ def write_file(path, table, params, n, levels, compress=False, combos=None,
     return path
 
 
-def _read_arrays(path) -> dict:
-    """All arrays of an .npz file; CacheFileError for anything that is not a sound archive."""
+#: Largest cache file read (bytes): a bound against absurd files; real entries are far smaller.
+MAX_FILE_BYTES = 1 << 34
+_ALLOWED_KINDS = "biufU"
+
+
+def _open_regular(path):
+    """Open ``path`` for reading if it is a regular file (never a FIFO, device or folder).
+
+    The open is non-blocking, so a FIFO at the path cannot hang the reader; ``/dev/zero``
+    and other devices are refused before a byte is read.  FileNotFoundError if absent.
+    """
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    fd = os.open(path, flags)
     try:
-        with zipfile.ZipFile(path) as zf:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise CacheFileError("not a regular file (a FIFO, device or folder is never read)")
+        if st.st_size > MAX_FILE_BYTES:
+            raise CacheFileError(f"{st.st_size} bytes, above the {MAX_FILE_BYTES} byte limit "
+                                 f"of a cache file")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def _read_member(zf, info):
+    """One ``.npy`` member, its header checked against the member's size before allocating."""
+    fmt = np.lib.format
+    with zf.open(info) as member:
+        version = fmt.read_magic(member)
+        if version == (1, 0):
+            shape, fortran, dtype = fmt.read_array_header_1_0(member)
+        elif version == (2, 0):
+            shape, fortran, dtype = fmt.read_array_header_2_0(member)
+        else:
+            raise CacheFileError(f"{info.filename}: .npy version {version} is not written here")
+        if dtype.hasobject or dtype.kind not in _ALLOWED_KINDS or dtype.fields is not None:
+            raise CacheFileError(f"{info.filename}: dtype {dtype} is not a plain number or "
+                                 f"string type")
+        if any(not isinstance(s, int) or s < 0 for s in shape):
+            raise CacheFileError(f"{info.filename}: bad shape {shape}")
+        nbytes = math.prod(shape) * dtype.itemsize
+        header = member.tell()
+        if header + nbytes != info.file_size:
+            raise CacheFileError(f"{info.filename}: header says {shape} x {dtype.itemsize} "
+                                 f"bytes, the member holds {info.file_size - header}")
+        data = bytearray(member.read(nbytes))
+        if len(data) != nbytes or member.read(1):
+            raise CacheFileError(f"{info.filename}: member size differs from its header")
+    return np.frombuffer(data, dtype=dtype).reshape(shape, order="F" if fortran else "C")
+
+
+def _read_arrays(path) -> dict:
+    """All arrays of an .npz file; CacheFileError for anything that is not a sound archive.
+
+    Only a regular file is opened; every member's ``.npy`` header (shape x itemsize) is
+    checked against the member's stored size before anything is allocated, and the sum of
+    the members' sizes against the memory budget.  Any exception while reading becomes a
+    CacheFileError (FileNotFoundError and NotADirectoryError pass: the entry is absent).
+    """
+    try:
+        with _open_regular(path) as fh, zipfile.ZipFile(fh) as zf:
+            infos = zf.infolist()
+            total = sum(i.file_size for i in infos)
+            budget = get_memory_budget()
+            if total > budget:
+                raise CacheFileError(f"its members claim {total} bytes, above the memory "
+                                     f"budget ({budget} bytes)")
             arrays = {}
-            for info in zf.infolist():
-                if not info.filename.endswith(".npy"):
+            for info in infos:
+                if not info.filename.endswith(".npy") or info.filename[:-4] in arrays:
                     raise CacheFileError(f"unexpected member {info.filename!r}")
-                with zf.open(info) as member:
-                    arrays[info.filename[:-4]] = np.lib.format.read_array(
-                        member, allow_pickle=False)
+                arrays[info.filename[:-4]] = _read_member(zf, info)
             return arrays
     except (CacheFileError, FileNotFoundError, NotADirectoryError):
         raise
-    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, KeyError, OSError,
-            NotImplementedError, UnicodeDecodeError) as exc:
+    except Exception as exc:  # noqa: BLE001 - any failure to read means: do not use it
         raise CacheFileError(f"not a readable .npz archive ({type(exc).__name__}: {exc})") \
             from None
+
+
+def _params_sane(p):
+    try:
+        fams, shape = p["families"], p["shape"]
+        return (isinstance(fams, list) and 2 <= len(fams) <= 4
+                and all(isinstance(f, str) for f in fams)
+                and isinstance(shape, list) and 1 <= len(shape) <= 3
+                and all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in shape)
+                and isinstance(p["levels"], int) and 0 <= p["levels"] <= 30
+                and shape[-1] & (shape[-1] - 1) == 0 and (1 << p["levels"]) <= shape[-1]
+                and p["mode"] in ("discrete", "continuous")
+                and isinstance(p["tol"], float) and math.isfinite(p["tol"]) and p["tol"] >= 0)
+    except (KeyError, TypeError):
+        return False
 
 
 def _str(arrays, key):
@@ -236,16 +331,20 @@ def _str(arrays, key):
     return str(a)
 
 
-def load_file(path, params=None):
+def load_file(path, params=None, check_values=True):
     """Read and check one cache file; return ``(table, combos, starts, params)``.
 
     ``combos`` and ``starts`` are None when the file stores no block combinations
-    or when they reference branches the file lacks (they are then rebuilt lazily).
+    (they are then rebuilt, computing any branch the table lacks).
 
-    Checks, in order: a readable archive, a wavetensor cache file (``meta/schema``
-    present), the schema version, the checksum, the filter hash, the parameters
-    (equal to ``params`` when given) and the consistency of the branch arrays.
-    Raises :class:`CacheFileError` saying what is wrong; FileNotFoundError if absent.
+    Checks, in order: a regular file and a readable archive whose ``.npy`` headers match
+    their sizes, a wavetensor cache file (``meta/schema`` present), the schema version,
+    the checksum, the parameters (equal to ``params`` when given), the filter hash, and
+    then every array against what the parameters imply
+    (:func:`wavetensor._entry_check.check_entry`: dtypes, shapes, index ranges,
+    permutations, finite values and, with ``check_values``, a randomised check of the
+    values).  Raises :class:`CacheFileError` saying what is wrong; FileNotFoundError if
+    absent.
     """
     arrays = _read_arrays(path)
     if "meta/schema" not in arrays:
@@ -267,6 +366,8 @@ def load_file(path, params=None):
         stored = json.loads(_str(arrays, "meta/params"))
     except json.JSONDecodeError:
         raise CacheFileError("meta/params is not valid JSON") from None
+    if not isinstance(stored, dict) or not _params_sane(stored):
+        raise CacheFileError("meta/params does not describe an entry")
     if params is not None and stored != params:
         raise CacheFileError(f"it holds another entry ({_params_json(stored)}, expected "
                              f"{_params_json(params)})")
@@ -276,6 +377,19 @@ def load_file(path, params=None):
         raise CacheFileError(f"meta/params names unusable families ({exc})") from None
     if _str(arrays, "meta/filter_hash") != fh:
         raise CacheFileError("it was built with different filters (filter hash mismatch)")
+    try:
+        drop = float(stored["tol"]) * scale_bound(tuple(stored["families"]),
+                                                  int(stored["shape"][-1]),
+                                                  int(stored["levels"]), stored["mode"])
+        digest = _str(arrays, "meta/checksum")
+        if digest not in _VERIFIED:
+            check_entry(arrays, stored, drop_expected=drop, values=check_values)
+            if check_values:
+                if len(_VERIFIED) >= 4096:
+                    _VERIFIED.clear()
+                _VERIFIED.add(digest)
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise CacheFileError(f"{exc}") from None
     table_arrays = {}
     for key, value in arrays.items():
         group, _, name = key.partition("/")
@@ -286,22 +400,14 @@ def load_file(path, params=None):
     except (KeyError, ValueError, TypeError, IndexError) as exc:
         raise CacheFileError(f"inconsistent branch table ({type(exc).__name__}: {exc})") \
             from None
-    n = stored["shape"][-1]
-    if table.n != n or table.mode != stored["mode"]:
-        raise CacheFileError("the branch table does not match the entry parameters")
     combos = starts = None
-    if "combos/d" in arrays and "levels/block_starts" in arrays:
+    if "combos/d" in arrays:
         sub = {k.partition("/")[2]: v for k, v in arrays.items() if k.startswith("combos/")}
         try:
-            combos = Combos.from_arrays(sub)
+            combos = Combos.from_arrays(sub, nbranches=len(table.items))
         except (KeyError, ValueError, TypeError) as exc:
             raise CacheFileError(f"inconsistent block combinations ({exc})") from None
         starts = np.asarray(arrays["levels/block_starts"], dtype=np.int64)
-        if combos.d != len(stored["families"]):
-            raise CacheFileError("the block combinations do not match the entry parameters")
-        nb = len(table.items)
-        if len(combos.rbranch) and (combos.rbranch.max() >= nb or combos.cbranch.max() >= nb):
-            combos = starts = None     # the table lacks branches: rebuild lazily
     return table, combos, starts, stored
 
 
@@ -312,10 +418,19 @@ def _warn(message):
     warnings.warn(message, CacheWarning, stacklevel=5)
 
 
-def _try_load(path, params, info):
+def _try_load(path, params, info, manifest_sha=None):
     """``(table, combos, starts)`` from a valid file at ``path``, or None (absent, or
-    reported with a CacheWarning)."""
+    reported with a CacheWarning).  Every exception while reading is caught and reported.
+
+    ``manifest_sha``: for a database entry, the SHA-256 its manifest lists (the file is
+    used only if it matches).
+    """
     try:
+        if manifest_sha is not None:
+            if not manifest_sha:
+                raise CacheFileError(f"not listed in its folder's {MANIFEST}")
+            if _sha256(path) != manifest_sha:
+                raise CacheFileError(f"SHA-256 differs from {MANIFEST}")
         loaded = load_file(path, params)
     except (FileNotFoundError, NotADirectoryError):
         return None
@@ -323,11 +438,42 @@ def _try_load(path, params, info):
         _warn(f"cache file {path} cannot be used: {exc}; it is ignored and replaced")
         info["problems"].append(f"{path}: {exc}")
         return None
-    except OSError as exc:
-        _warn(f"cache file {path} cannot be read ({exc}); it is ignored and replaced")
-        info["problems"].append(f"{path}: {exc}")
+    except Exception as exc:  # noqa: BLE001 - any failure to read: report it, rebuild
+        _warn(f"cache file {path} cannot be read ({type(exc).__name__}: {exc}); it is "
+              f"ignored and replaced")
+        info["problems"].append(f"{path}: {type(exc).__name__}: {exc}")
         return None
     return loaded[:3]
+
+
+def _manifest_sha(folder, name):
+    """The SHA-256 the folder's manifest lists for ``name``; "" when it lists none."""
+    manifest = _manifest(folder) or {}
+    for e in manifest.get("entries", []) if isinstance(manifest, dict) else []:
+        if isinstance(e, dict) and e.get("file") == name:
+            return str(e.get("sha256", ""))
+    return ""
+
+
+#: A temporary file of another entry older than this (seconds) is an orphan of a crash.
+STALE_TMP_SECONDS = 3600.0
+
+
+def _tmp_files(folder):
+    return sorted(Path(folder).glob(f".*.npz.*{TMP_SUFFIX}"))
+
+
+def _sweep_tmp(path):
+    """Under ``path``'s lock: delete its orphaned temporary files (a writer holds the lock
+    while writing, so any that exist are left by a crash) and stale ones of other entries."""
+    now = time.time()
+    for tmp in _tmp_files(path.parent):
+        try:
+            mine = tmp.name.startswith(f".{path.name}.")
+            if mine or now - tmp.stat().st_mtime > STALE_TMP_SECONDS:
+                tmp.unlink()
+        except OSError:
+            pass
 
 
 class _Lock:
@@ -352,6 +498,7 @@ class _Lock:
                   f"in memory")
             return False
         self.lock = lock
+        _sweep_tmp(self.path)
         return True
 
     def release(self):
@@ -385,13 +532,16 @@ def _discard_bad(path, params, lock):
 
 
 def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cache_dir=None,
-                progress=None, boundary="periodic"):
+                progress=None, boundary="periodic", databases=None):
     """The branch table and block combinations of a tensor, through the cache.
 
     Parameters are those of :func:`wavetensor.binding_tensor` (validated).  ``progress``,
     if given, is called as ``progress(done, total)`` while branches are computed.
 
-    Lookup: the user directory, then the shipped database.  On a miss the entry is
+    Lookup: the user directory, then the read-only databases in order
+    (:func:`wavetensor._database.database_dirs`: ``databases``, ``$WAVETENSOR_DATABASES``,
+    the shipped database), each file used only if its SHA-256 matches its folder's
+    ``manifest.json``.  On a miss the entry is
     built under the entry's file lock (after checking again whether another builder
     has written it meanwhile) and stored atomically in the user directory.  An entry
     that lacks branches is completed lazily and rewritten.
@@ -403,7 +553,7 @@ def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cac
         ``"miss"``: built and stored, ``"updated"``: a stored entry completed lazily
         and rewritten, ``"memory"``: built but not stored, see the warning),
         ``path`` (the file read or written, or None), ``location``
-        (``"user"``/``"shipped"``/None), ``computed`` (branches computed now) and
+        (``"user"``/``"database"``/``"shipped"``/None), ``computed`` (branches computed now) and
         ``problems`` (files reported as unusable).
     """
     grid_kind = len(grid) if len(grid) < 3 else 2
@@ -415,6 +565,7 @@ def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cac
         return BranchTable(n, mode, tol * scale_bound(specs, n, levels, mode))
 
     if not cache:
+        check_build_budget(families, grid_kind, n, levels, layout, mode)
         table = fresh_table()
         combos, starts = _combos(table, specs, grid_kind, n, levels, layout, progress)
         info["computed"] = len(table.items)
@@ -428,13 +579,21 @@ def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cac
         info.update(status="hit", path=str(path), location="user")
     else:
         ship = shipped_dir()
-        if ship is not None and (ship / name).is_file():
-            found = _try_load(ship / name, params, info)
+        for db in database_dirs(databases):
+            cand = db / name
+            if not cand.is_file():
+                continue
+            found = _try_load(cand, params, info, _manifest_sha(db, name))
             if found is not None:
-                info.update(status="hit", path=str(ship / name), location="shipped")
+                where = "shipped" if ship is not None and db == ship else "database"
+                info.update(status="hit", path=str(cand), location=where)
+                break
+    if found is None or found[1] is None:
+        # something will be built: the memory estimate first (a complete hit needs none)
+        check_build_budget(families, grid_kind, n, levels, layout, mode)
     lock = _Lock(path, info)
     if found is not None and found[1] is not None:          # complete hit
-        if info["location"] == "shipped" and info["problems"]:
+        if info["location"] in ("shipped", "database") and info["problems"]:
             _discard_bad(path, params, lock)                 # a bad user copy shadows it
         return (*found, info)
     try:
@@ -506,90 +665,155 @@ def _files(where, folder):
     return [(where, p) for p in sorted(Path(folder).glob("*.npz"))]
 
 
-def _locations(cache_dir=None, shipped=True):
+def _databases(shipped=True, databases=None):
+    """``(location, folder)`` of every read-only database on the search path."""
+    ship = shipped_dir()
+    out = []
+    for db in database_dirs(databases):
+        is_ship = ship is not None and db == ship
+        if is_ship and not shipped:
+            continue
+        out.append(("shipped" if is_ship else "database", db))
+    return out
+
+
+def _locations(cache_dir=None, shipped=True, databases=None):
     user = _user_dir(cache_dir)
-    out = _files("user", user)
-    if shipped:
-        out += _files("shipped", shipped_dir())
+    out = [(where, p, user) for where, p in _files("user", user)]
+    for where, db in _databases(shipped, databases):
+        out += [(where, p, db) for _, p in _files(where, db)]
     return out
 
 
 def _read_meta(path):
-    """Parameters and sizes from a file, without checking it (for listings)."""
+    """Parameters and sizes from a file, without checking it (for listings).
+
+    Returns ``(params, sizes, error)``; ``params`` is None and ``error`` says why when the
+    file cannot be read.  Never raises.
+    """
+    sizes = {"branches": 0, "entries": 0}
     try:
-        with zipfile.ZipFile(path) as zf:
-            with zf.open("meta/params.npy") as member:
-                params = json.loads(str(np.lib.format.read_array(member, allow_pickle=False)))
-            with zf.open("table/stats_values.npy") as member:
-                stats = np.lib.format.read_array(member, allow_pickle=False)
-            with zf.open("table/stats_names.npy") as member:
-                names = [str(s) for s in np.lib.format.read_array(member, allow_pickle=False)]
-        st = dict(zip(names, stats.tolist()))
-        return params, {"branches": int(st.get("branches", 0)),
-                        "entries": int(st.get("entries", 0))}
-    except Exception:   # noqa: BLE001 - a listing must not fail on one bad file
-        return None, {}
+        with _open_regular(path) as fh, zipfile.ZipFile(fh) as zf:
+            members = {i.filename: i for i in zf.infolist()}
+            got = {}
+            for key in ("meta/params", "table/stats_values", "table/stats_names"):
+                if key + ".npy" not in members:
+                    raise CacheFileError(f"{key} is missing")
+                got[key] = _read_member(zf, members[key + ".npy"])
+        params = json.loads(_str(got, "meta/params"))
+        if not isinstance(params, dict):
+            raise CacheFileError("meta/params is not an object")
+        names = [str(v) for v in np.atleast_1d(got["table/stats_names"])]
+        st = dict(zip(names, np.atleast_1d(got["table/stats_values"]).tolist()))
+        sizes = {"branches": int(st.get("branches", 0)), "entries": int(st.get("entries", 0))}
+        return params, sizes, None
+    except Exception as exc:   # noqa: BLE001 - a listing must not fail on one bad file
+        return None, sizes, f"unreadable: {exc}"
 
 
-def list_entries(cache_dir=None, shipped=True) -> list[dict]:
-    """All entries (user directory first, then the shipped database), unchecked.
+def _size(path):
+    try:
+        return path.stat().st_size
+    except OSError:
+        return 0
 
-    Each dict has ``path``, ``name``, ``location`` (``"user"``/``"shipped"``), ``bytes``,
-    ``params`` (None when unreadable), ``branches`` and ``entries`` (branch entries).
+
+def _orphans(cache_dir=None):
+    user = _user_dir(cache_dir)
+    try:
+        return _tmp_files(user) if user.is_dir() else []
+    except OSError:
+        return []
+
+
+def list_entries(cache_dir=None, shipped=True, databases=None) -> list[dict]:
+    """All entries (user directory first, then every database on the search path), unchecked.
+
+    Each dict has ``path``, ``name``, ``location`` (``"user"``/``"database"``/``"shipped"``),
+    ``folder``, ``kind``
+    (``"entry"``, or ``"orphan"`` for a temporary file a crashed writer left in the user
+    directory), ``bytes``, ``params`` (None when unreadable), ``error`` (why it is
+    unreadable, or None), ``branches`` and ``entries`` (branch entries).
     """
     out = []
-    for where, path in _locations(cache_dir, shipped):
-        params, sizes = _read_meta(path)
-        out.append({"path": str(path), "name": path.name, "location": where,
-                    "bytes": path.stat().st_size, "params": params, **sizes})
+    for where, path, folder in _locations(cache_dir, shipped, databases):
+        params, sizes, error = _read_meta(path)
+        out.append({"path": str(path), "name": path.name, "location": where, "kind": "entry",
+                    "folder": str(folder), "bytes": _size(path), "params": params,
+                    "error": error, **sizes})
+    for path in _orphans(cache_dir):
+        out.append({"path": str(path), "name": path.name, "location": "user",
+                    "kind": "orphan", "folder": str(path.parent), "bytes": _size(path),
+                    "params": None,
+                    "error": "orphaned temporary file of a crashed writer ('cache clear' "
+                             "removes it)", "branches": 0, "entries": 0})
     return out
 
 
 def _sha256(path):
     digest = hashlib.sha256()
-    with open(path, "rb") as fh:
+    with _open_regular(path) as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             digest.update(chunk)
     return digest.hexdigest()
 
 
-def verify(cache_dir=None, shipped=True) -> list[dict]:
+def verify(cache_dir=None, shipped=True, databases=None) -> list[dict]:
     """Check every entry; one dict per file: ``path``, ``location``, ``status``, ``message``.
 
-    ``status`` is ``"ok"`` or ``"bad"``; ``message`` says what is wrong (corrupt,
-    truncated, foreign, wrong schema version, misnamed, or for the shipped database a
-    SHA-256 that differs from ``manifest.json`` or a file the manifest does not list).
-    Files listed in the manifest but absent are reported too.
+    Covers the user directory and every database on the search path
+    (:func:`wavetensor._database.database_dirs`).  ``status`` is ``"ok"``, ``"bad"`` or
+    ``"orphan"`` (a temporary file a crashed writer left; not an entry, removed by
+    :func:`clear`); ``message`` says what is wrong (corrupt, truncated, foreign, crafted,
+    wrong schema version, misnamed, or for a database a SHA-256 that differs from its
+    ``manifest.json`` or a file the manifest does not list).  Files listed in a manifest but
+    absent are reported too.
     """
     out = []
-    ship = shipped_dir() if shipped else None
-    manifest = _manifest(ship) if ship is not None else None
-    listed = {e["file"]: e for e in (manifest or {}).get("entries", [])}
-    for where, path in _locations(cache_dir, shipped):
+    listed = {}
+    for where, db in _databases(shipped, databases):
+        manifest = _manifest(db)
+        entries = manifest.get("entries", []) if isinstance(manifest, dict) else []
+        listed[db] = {e.get("file"): e for e in entries if isinstance(e, dict)}
+        if manifest is None and db.is_dir():
+            out.append({"path": str(db / MANIFEST), "name": MANIFEST, "location": where,
+                        "folder": str(db), "status": "bad",
+                        "message": "manifest is missing or unreadable", "params": None})
+    for where, path, folder in _locations(cache_dir, shipped, databases):
         status, message, params = "ok", "", None
         try:
             *_, params = load_file(path)
             if entry_name(params) != path.name:
                 status, message = "bad", (f"file name does not match its parameters "
                                           f"(expected {entry_name(params)})")
-        except (CacheFileError, OSError) as exc:
+        except CacheFileError as exc:
             status, message = "bad", str(exc)
-        if status == "ok" and where == "shipped":
-            entry = listed.get(path.name)
+        except Exception as exc:  # noqa: BLE001 - report every unreadable file
+            status, message = "bad", f"unreadable ({type(exc).__name__}: {exc})"
+        if status == "ok" and where != "user":
+            entry = listed.get(folder, {}).get(path.name)
             if entry is None:
                 status, message = "bad", f"not listed in {MANIFEST}"
-            elif entry.get("sha256") != _sha256(path):
-                status, message = "bad", f"SHA-256 differs from {MANIFEST}"
+            else:
+                try:
+                    if entry.get("sha256") != _sha256(path):
+                        status, message = "bad", f"SHA-256 differs from {MANIFEST}"
+                except Exception as exc:  # noqa: BLE001
+                    status, message = "bad", f"unreadable ({type(exc).__name__}: {exc})"
         out.append({"path": str(path), "name": path.name, "location": where,
-                    "status": status, "message": message, "params": params})
-    if ship is not None:
-        if manifest is None:
-            out.append({"path": str(ship / MANIFEST), "name": MANIFEST, "location": "shipped",
-                        "status": "bad", "message": "manifest is unreadable", "params": None})
-        for fname, entry in listed.items():
-            if not (ship / fname).is_file():
-                out.append({"path": str(ship / fname), "name": fname, "location": "shipped",
-                            "status": "bad", "message": f"listed in {MANIFEST} but missing",
+                    "folder": str(folder), "status": status, "message": message,
+                    "params": params})
+    for path in _orphans(cache_dir):
+        out.append({"path": str(path), "name": path.name, "location": "user",
+                    "folder": str(path.parent), "status": "orphan",
+                    "message": "orphaned temporary file of a crashed writer ('cache clear' "
+                               "removes it)", "params": None})
+    for where, db in _databases(shipped, databases):
+        for fname, entry in listed.get(db, {}).items():
+            if fname and not (db / str(fname)).is_file():
+                out.append({"path": str(db / str(fname)), "name": fname, "location": where,
+                            "folder": str(db), "status": "bad",
+                            "message": f"listed in {MANIFEST} but missing",
                             "params": entry.get("params")})
     return out
 
@@ -603,9 +827,9 @@ def clear(cache_dir=None) -> list[str]:
     removed = []
     if not user.is_dir():
         return removed
-    for pattern in ("*.npz", "*.npz.lock", ".*.npz.*.tmp"):
+    for pattern in ("*.npz", "*.npz.lock", f".*.npz.*{TMP_SUFFIX}"):
         for path in sorted(user.glob(pattern)):
-            with contextlib.suppress(FileNotFoundError):
+            with contextlib.suppress(OSError):
                 path.unlink()
                 removed.append(str(path))
     return removed

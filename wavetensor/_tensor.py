@@ -9,7 +9,13 @@ import scipy.sparse as sp
 from wavetensor import _cache
 from wavetensor._blocks import item_family
 from wavetensor._config import MemoryBudgetError, get_memory_budget
-from wavetensor._engine import DEFAULT_TOL, BranchTable, build_combos, scale_bound
+from wavetensor._engine import (
+    DEFAULT_TOL,
+    BranchTable,
+    build_combos,
+    check_build_budget,
+    scale_bound,
+)
 from wavetensor._ext import _binding_ext
 from wavetensor._families import canonical
 from wavetensor._interval import check_boundary
@@ -144,7 +150,8 @@ class BindingTensor:
         info = self.cache_info or {}
         return {
             "families": list(self.families), "shape": list(self.grid), "layout": self.layout,
-            "levels": self.levels, "mode": self.mode, "tol": self.tol, "order": self.order,
+            "boundary": self.boundary, "levels": self.levels, "mode": self.mode,
+            "tol": self.tol, "order": self.order,
             "size": self.shape[0], "nnz": int(self.nnz), "branches": int(st["branches"]),
             "entries": int(st["entries"]), "candidates": int(st["candidates"]),
             "ops": int(st["ops"]), "combinations": int(st["combinations"]),
@@ -492,7 +499,7 @@ def _check_families(families):
 
 def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="discrete",
                    tol=DEFAULT_TOL, cache=True, cache_dir=None, lazy=False, progress=None,
-                   boundary="periodic"):
+                   boundary="periodic", databases=None):
     """Binding coefficients C_{ijk} for a mix of orthogonal wavelet families.
 
     Parameters
@@ -532,6 +539,10 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
         function are tabulated explicitly (nothing slides), Haar-only branches slide as
         in the periodic case (Haar is the same basis).  ``mode="continuous"`` is refused
         for interval bases.
+    databases : sequence of path-like, optional
+        Read-only tensor databases searched (in order, each checked against its
+        ``manifest.json``) after the user cache and before ``$WAVETENSOR_DATABASES`` and
+        the shipped database.
 
     Returns
     -------
@@ -567,6 +578,8 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
     if lazy:
         # Branches are computed only when a request touches them, so there is no
         # complete entry to store: lazy tensors bypass the cache.
+        check_build_budget(fams, len(grid) if len(grid) < 3 else 2, n, levels, layout, mode,
+                           lazy=True)
         table = BranchTable(n, mode, tol * scale_bound(specs, n, levels, mode), lazy=True)
         combos, starts = build_combos(table, specs, len(grid) if len(grid) < 3 else 2, n, levels,
                                       layout)
@@ -574,7 +587,8 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
     else:
         table, combos, starts, info = _cache.build_table(fams, grid, n, levels, layout, mode, tol,
                                                          cache=cache, cache_dir=cache_dir,
-                                                         progress=progress, boundary=boundary)
+                                                         progress=progress, boundary=boundary,
+                                                         databases=databases)
     T = BindingTensor(fams, grid, layout, levels, mode, tol, table, combos, starts,
                       boundary=boundary)
     T.cache_info = info

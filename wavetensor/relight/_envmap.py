@@ -48,8 +48,10 @@ Radiance is linear (scene-referred).  8-bit inputs (PNG, JPEG) are decoded from 
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import tempfile
 
 import numpy as np
 
@@ -430,17 +432,27 @@ def write_image(path, rgb, tonemap_method="reinhard", exposure=0.0):
     else:
         raise ValueError(f"{path!r}: unsupported output type {ext or '(none)'}; "
                          f"use .exr or .hdr (linear float) or .png or .jpg (tone-mapped 8-bit)")
-    out = oiio.ImageOutput.create(path)
-    if out is None:
-        raise OSError(f"OpenImageIO cannot write {path!r}: {oiio.geterror()}")
-    spec = oiio.ImageSpec(W, H, C, fmt)
-    if not out.open(path, spec):
-        raise OSError(f"OpenImageIO could not create {path!r}: {out.geterror()}")
+    # written beside the target under a temporary name, then renamed: never half-written
+    folder, name = os.path.split(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=ext, dir=folder)
+    os.close(fd)
     try:
-        if not out.write_image(data):
-            raise OSError(f"OpenImageIO could not write {path!r}: {out.geterror()}")
-    finally:
-        out.close()
+        out = oiio.ImageOutput.create(tmp)
+        if out is None:
+            raise OSError(f"OpenImageIO cannot write {path!r}: {oiio.geterror()}")
+        spec = oiio.ImageSpec(W, H, C, fmt)
+        if not out.open(tmp, spec):
+            raise OSError(f"OpenImageIO could not create {path!r}: {out.geterror()}")
+        try:
+            if not out.write_image(data):
+                raise OSError(f"OpenImageIO could not write {path!r}: {out.geterror()}")
+        finally:
+            out.close()
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
     return path
 
 
@@ -481,6 +493,7 @@ def resample_envmap(image, n, layout=None, supersample=None):
         img = img[..., None]
     if img.ndim != 3:
         raise ValueError(f"image must have shape (H, W) or (H, W, C), got {np.shape(image)}")
+    _check_radiance(img, "image")
     detected = _detect_layout(img.shape)
     layout = detected if layout is None else layout
     if layout not in ("latlong", "cross"):
@@ -525,7 +538,21 @@ def read_envmap(path, n, layout=None, supersample=None, linear=None):
     n = _check_n(n)
     img = read_image(path, linear=linear)
     _detect_layout(img.shape, what=f"{os.fspath(path)!r}")
+    _check_radiance(img, f"{os.fspath(path)!r}")
     return resample_envmap(img, n, layout=layout, supersample=supersample)
+
+
+def _check_radiance(img, what):
+    """Every pixel finite and non-negative, checked on the full image (before resampling
+    could average an inf or NaN away or spread it)."""
+    img = np.asarray(img)
+    finite = np.isfinite(img)
+    if not finite.all():
+        raise ValueError(f"envmap {what}: {int((~finite).sum())} pixel values are NaN or "
+                         f"infinite; clip or repair the image (radiance must be finite)")
+    if (img < 0).any():
+        raise ValueError(f"envmap {what}: {int((img < 0).sum())} pixel values are negative "
+                         f"(min {float(img.min()):.3g}); radiance must be >= 0")
 
 
 def cube_to_latlong(cube, height=None):
