@@ -29,7 +29,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from wavetensor._blocks import blocks_1d, blocks_2d_nonstandard, prototype
+from wavetensor._blocks import INTERVAL_TAG, blocks_1d, blocks_2d_nonstandard, item_family, prototype
 
 __all__ = ["check_entry"]
 
@@ -94,7 +94,10 @@ def _check_table(arrays, params, drop_expected):
     if stats.shape != arrays["table/stats_names"].shape or np.any(stats < 0):
         _fail("table/stats_values does not match table/stats_names or is negative")
     fams = [str(f) for f in arrays["branch/families"]]
-    if fams != sorted(set(fams)) or not set(fams) <= set(params["families"]):
+    # the engine's item families: "db3:interval" on the interval (Haar stays "haar")
+    boundary = params.get("boundary", "periodic")
+    allowed = {item_family(f, boundary) for f in params["families"]}
+    if fams != sorted(set(fams)) or not set(fams) <= allowed:
         _fail("branch/families is not a sorted subset of the entry's families")
     anchors = arrays["branch/anchors"]
     nb = anchors.size
@@ -119,8 +122,14 @@ def _check_table(arrays, params, drop_expected):
     scales = arrays["branch/scales"]
     if scales.shape != (nb, d) or not np.array_equal(scales, K[..., 2]):
         _fail("branch/scales does not follow from the keys' levels")
-    if nb and not np.array_equal(anchors, np.argmax(K[..., 2], axis=1)):
-        _fail("branch/anchors is not the coarsest item of each key")
+    # Branches holding an interval item are tabulated explicitly (anchor -1, nothing
+    # slides); every other branch is anchored at its coarsest item.
+    explicit = np.array([fams[i].endswith(INTERVAL_TAG) for i in range(len(fams))], bool)
+    explicit = explicit[K[..., 0]].any(axis=1) if nb else np.zeros(0, bool)
+    expected = np.where(explicit, -1, np.argmax(K[..., 2], axis=1)) if nb else anchors
+    if nb and not np.array_equal(anchors, expected):
+        _fail("branch/anchors is not the coarsest item of each sliding key (or -1 for an "
+              "explicit one)")
     vals, trans, off = arrays["branch/vals"], arrays["branch/trans"], arrays["branch/offsets"]
     ne = vals.size
     if off.shape != (nb + 1,) or off[0] != 0 or off[-1] != ne or np.any(np.diff(off) < 0):
@@ -135,7 +144,8 @@ def _check_table(arrays, params, drop_expected):
         lim = (np.int64(n) >> scales.astype(np.int64))[owner]
         if np.any(trans < 0) or np.any(trans >= lim):
             _fail("branch/trans holds a translation outside 0 .. n/2^scale - 1")
-        if np.any(trans[np.arange(ne), anchors[owner]] != 0):
+        slid = anchors[owner] >= 0
+        if np.any(trans[np.arange(ne)[slid], anchors[owner][slid]] != 0):
             _fail("branch/trans holds an anchor translation other than 0")
         if np.any(np.abs(vals) <= float(arrays["table/drop"])):
             _fail("branch/vals holds a value at or below the drop threshold")
