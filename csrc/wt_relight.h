@@ -19,4 +19,32 @@ int wt_bilinear(size_t P, size_t C, size_t N, const int64_t *vp, const int64_t *
                 const int64_t *mp, const int32_t *mi, const double *md, double *out,
                 int num_threads, int64_t *scanned);
 
+
+/* The "split" route (Haar visibility, any separable nonstandard transport basis):
+ *
+ * wt_haar_coarse_block fills, for every face f, every Haar function i of the face (nonstandard
+ * order, all levels) and every one of the K^2 coarsest transport functions jc (a separable
+ * function uy[jc](y) * ux[jc](x) of the face), the dense block
+ *
+ *     D[((f * m + i) * K2 + jc) * C + c] = sum_{y,x} Haar_i(y, x) uy[jc](y) ux[jc](x) L[f, y, x, c]
+ *
+ * (m = n * n) by one Haar pyramid per group of transport functions: the products are formed in a
+ * work block of n * n * (Q * C) values and reduced level by level, vectorised over the Q
+ * functions and C channels of the group.  Faces are split over OpenMP threads.
+ *
+ * wt_bilinear_split evaluates out[p, c] = sum_ij V[p, i] M_c[i, j] T[p, j] with M's columns split
+ * in two: the coarse ones through D (one lookup per (i, j) pair on the same face: the cost is
+ * sum_f |V_p,f| |T_p,f coarse|), the fine ones through the columns of a sparse matrix (CSR over
+ * fine columns, rows = global Haar index), scanned with V_p scattered into a work vector. */
+int wt_haar_coarse_block(size_t n, size_t C, size_t K2, const double *L, const double *uy,
+                         const double *ux, double *D, int num_threads);
+
+int wt_bilinear_split(size_t P, size_t C, size_t N, size_t m, size_t K2,
+                      const int64_t *vp, const int64_t *vi, const double *vd,
+                      const int64_t *cp, const int32_t *cj, const double *cd,
+                      const double *D,
+                      const int64_t *fp, const int64_t *fq, const double *fdv,
+                      const int64_t *qp, const int32_t *qi, const double *qd,
+                      double *out, int num_threads, int64_t *pairs);
+
 #endif

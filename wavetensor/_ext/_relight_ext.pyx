@@ -28,3 +28,50 @@ def bilinear(const int64_t[::1] vp, const int64_t[::1] vi, const double[::1] vd,
                             &scanned)
     check_status(st, "relighting bilinear form")
     return int(scanned)
+
+
+def haar_coarse_block(const double[:, :, :, ::1] L, const double[:, ::1] uy,
+                      const double[:, ::1] ux, double[:, :, :, ::1] D, int num_threads):
+    """Fill ``D`` (6, n*n, K2, C) with the Haar coefficients of ``uy[j](y) ux[j](x) L[f, y, x, c]``
+    for every face f, coarse transport function j and channel c (see csrc/wt_relight.h)."""
+    cdef size_t n = L.shape[1], C = L.shape[3], K2 = uy.shape[0]
+    cdef int st
+    if L.shape[0] != 6 or L.shape[2] != n or uy.shape[1] != n or ux.shape[0] != K2 \
+            or ux.shape[1] != n or D.shape[0] != 6 or D.shape[1] != n * n \
+            or D.shape[2] != K2 or D.shape[3] != C:
+        raise ValueError("haar_coarse_block: inconsistent shapes")
+    with nogil:
+        st = ck.wt_haar_coarse_block(n, C, K2, &L[0, 0, 0, 0], &uy[0, 0], &ux[0, 0],
+                                     &D[0, 0, 0, 0], num_threads)
+    check_status(st, "split route: coarse block")
+
+
+def bilinear_split(const int64_t[::1] vp, const int64_t[::1] vi, const double[::1] vd,
+                   const int64_t[::1] cp, const int32_t[::1] cj, const double[::1] cd,
+                   const double[:, :, :, ::1] D,
+                   const int64_t[::1] fp, const int64_t[::1] fq, const double[::1] fdv,
+                   const int64_t[::1] qp, const int32_t[::1] qi, const double[:, ::1] qd,
+                   double[:, ::1] out, int num_threads):
+    """Fill ``out`` (P, C) with V_p^T M_c T_p, M's coarse columns dense in ``D`` and its fine
+    columns sparse (``qp``, ``qi``, ``qd``); returns the pairs and entries visited."""
+    cdef size_t P = out.shape[0], C = out.shape[1]
+    cdef size_t m = D.shape[1], K2 = D.shape[2], N = 6 * D.shape[1]
+    cdef int64_t pairs = 0
+    cdef int st
+    cdef int32_t izero = 0
+    cdef int64_t lzero = 0
+    cdef double dzero = 0.0
+    if P == 0:
+        return 0
+    if D.shape[3] != C or qd.shape[1] != C:
+        raise ValueError("bilinear_split: channel counts differ")
+    with nogil:
+        st = ck.wt_bilinear_split(
+            P, C, N, m, K2, &vp[0], &vi[0] if vi.shape[0] else &lzero,
+            &vd[0] if vd.shape[0] else &dzero, &cp[0], &cj[0] if cj.shape[0] else &izero,
+            &cd[0] if cd.shape[0] else &dzero, &D[0, 0, 0, 0], &fp[0],
+            &fq[0] if fq.shape[0] else &lzero, &fdv[0] if fdv.shape[0] else &dzero, &qp[0],
+            &qi[0] if qi.shape[0] else &izero, &qd[0, 0] if qd.shape[0] else &dzero,
+            &out[0, 0], num_threads, &pairs)
+    check_status(st, "split route: bilinear forms")
+    return int(pairs)

@@ -33,6 +33,17 @@ Three ways to get M (``method=``):
   numbers to round-off; its cost does not depend on the lighting budget.
 * ``"haar"`` (Ng et al. 2004, all three factors in Haar): the closed form of
   :mod:`wavetensor._haar_triple`, no tensor at all.
+* ``"split"`` (the fast route for Haar visibility with a smooth transport basis, e.g. the
+  default ``haar, db3, db3`` on interval faces): M's columns are split in two.  The K^2
+  coarsest transport functions of every face (``split_coarse = K`` per axis, default 16) cover
+  whole faces, so their columns of M are dense; they are stored as a dense block
+  ``D[f, i, jc, c]`` for every Haar function i of the face, formed per frame by one Haar
+  pyramid per group of coarse transport functions (the function is separable,
+  ``uy(y) ux(x)``, so the pyramid input is ``uy(y) ux(x) L~(y, x)``), and a vertex looks each
+  pair (i, jc) up in O(1): its cost is ``sum_f |V_p,f| |T_p,f|``, not a scan of M's rows.  The
+  remaining (fine) columns that any vertex uses are formed by the factored contraction
+  restricted to them and scanned as sparse columns.  Same numbers as ``"basis"`` to round-off;
+  needs Haar visibility, the nonstandard layout and all levels.
 
 M's entries at round-off (``|M| <= 64 eps max|M|``, SPEC §3) are dropped.
 """
@@ -57,7 +68,10 @@ __all__ = ["WaveletRelighter", "ChannelMatrix", "truncate_rows", "truncate_globa
 DEFAULT_FAMILIES = ("haar", "db3", "db3")
 
 #: Ways of contracting the lighting (see the module docstring).
-METHODS = ("tensor", "basis", "haar")
+METHODS = ("tensor", "basis", "haar", "split")
+
+#: Coarse transport functions per face axis kept dense by the ``"split"`` route.
+SPLIT_COARSE = 16
 
 _CHUNK_ELEMENTS = 1 << 22
 _ROUNDOFF = 64 * np.finfo(np.float64).eps
@@ -496,11 +510,12 @@ class WaveletRelighter:
             Lighting coefficients kept (global, shared by the channels; None: all).
         chunk : int, optional
             Ignored (kept for compatibility: the bilinear kernel needs no vertex chunks).
-        method : {"tensor", "basis", "haar"}
+        method : {"tensor", "basis", "haar", "split"}
             How M = sum_k C_ijk L_k is formed (see the module docstring): ``"tensor"`` through
             the binding tensor (the method), ``"basis"`` by the factored contraction
             W_V diag(L~) W_T^T (tensor-free, same numbers), ``"haar"`` by Ng et al.'s closed
-            form (all three families Haar).
+            form (all three families Haar), ``"split"`` with M's coarse columns dense and one
+            lookup per (V, T) pair (Haar visibility; same numbers as ``"basis"``).
 
         Returns
         -------
@@ -508,16 +523,22 @@ class WaveletRelighter:
         """
         if method not in METHODS:
             raise ValueError(f"method={method!r}: use 'tensor' (binding tensor), 'basis' "
-                             f"(factored contraction) or 'haar' (Ng et al. closed form)")
+                             f"(factored contraction), 'haar' (Ng et al. closed form) or "
+                             f"'split' (dense coarse block, Haar visibility)")
         if method == "haar":
             self._check_haar()
         if method == "tensor":
             self._check_tensor_route()
+        if method == "split":
+            self._check_split()
         t0 = time.perf_counter()
         Lc = self.lighting_coefficients(L, l_budget)
         scalar = Lc.ndim == 1
         Lc = Lc[:, None] if scalar else Lc
         t1 = time.perf_counter()
+        if method == "split":
+            out = self._split_relight(Lc, t0, t1, l_budget)
+            return out[:, 0] if scalar else out
         M = self.contract_channels(Lc, method)
         t2 = time.perf_counter()
         info = {}
@@ -565,7 +586,8 @@ class WaveletRelighter:
 
     def contract_channels(self, Lc, method="tensor"):
         """The contracted lighting M_c = sum_k C_ijk Lc[k, c] of every channel, as a
-        :class:`ChannelMatrix`; ``method`` as in :meth:`relight`."""
+        :class:`ChannelMatrix`; ``method`` as in :meth:`relight` (``"split"`` gives the
+        factored contraction's matrix: the same numbers, one CSR pattern)."""
         Lc = np.asarray(Lc, dtype=np.float64)
         Lc = Lc[:, None] if Lc.ndim == 1 else Lc
         if method == "tensor":
@@ -580,7 +602,7 @@ class WaveletRelighter:
                 except MemoryBudgetError:
                     pass
             return stack_csr([self.contract(Lc[:, c]) for c in range(Lc.shape[1])])
-        if method == "basis":
+        if method in ("basis", "split"):
             return self._basis_matrix(Lc)
         if method == "haar":
             self._check_haar()
@@ -676,6 +698,138 @@ class WaveletRelighter:
         k = vals.shape[0]
         data = vals.reshape(k, C, 6).transpose(2, 0, 1).reshape(6 * k, C)
         return _prune(indptr, indices, np.ascontiguousarray(data), self.N)
+
+    # -- the "split" route ------------------------------------------------------------------------
+    def _check_split(self):
+        J = self.n.bit_length() - 1
+        if self.families[0] != "haar" or self.layout != "nonstandard" or \
+                self.levels not in (None, J):
+            raise ValueError(f"method='split' needs Haar visibility, the nonstandard layout "
+                             f"and all levels, got {self.families} ({self.layout}, levels="
+                             f"{self.levels}); use method='basis'")
+
+    def _split_coarse_functions(self, K):
+        """The K^2 coarsest transport functions of one face as separable factors
+        ``uy[j](y) ux[j](x)`` (rank-1 splits of the basis images, checked)."""
+        n, m, K2 = self.n, self.n * self.n, K * K
+        eye = np.zeros((K2, m))
+        eye[np.arange(K2), np.arange(K2)] = 1.0
+        img = inverse(eye, self.families[1], shape=(n, n), levels=self.levels,
+                      layout=self.layout, boundary=self.boundary).reshape(K2, n, n)
+        u, sv, vt = np.linalg.svd(img)
+        if K2 and np.any(sv[:, 1] > 1e-11 * sv[:, 0]):
+            raise ValueError(f"method='split': the coarse functions of {self.families[1]!r} "
+                             f"are not separable; use method='basis'")
+        r = np.sqrt(sv[:, 0])
+        uy = np.ascontiguousarray(u[:, :, 0] * r[:, None])
+        ux = np.ascontiguousarray(vt[:, 0, :] * r[:, None])
+        return uy, ux
+
+    def _split_plan(self):
+        """Everything of the split route that depends on the bases and the stored T rows only
+        (cached): the separable coarse functions, T's rows split into coarse (face-local code)
+        and fine (sparse column ids) entries, and the pixel-lighting tensor of the fine columns
+        that any vertex uses."""
+        Tc = self.Tc
+        key = (id(Tc), Tc.nnz, self.__dict__.get("split_coarse", SPLIT_COARSE))
+        plan = self.__dict__.get("_split")
+        if plan is not None and plan["key"] == key:
+            return plan
+        n, m = self.n, self.n * self.n
+        K = max(1, min(int(self.__dict__.get("split_coarse", SPLIT_COARSE)), n))
+        K2 = K * K
+        uy, ux = self._split_coarse_functions(K)
+        tp, tj, td = self._rows64("T")
+        face, local = np.divmod(tj, m)
+        coarse = local < K2
+        rows = np.repeat(np.arange(tp.size - 1), np.diff(tp))
+
+        def csr(sel, codes):
+            ptr = np.zeros(tp.size, dtype=np.int64)
+            np.cumsum(np.bincount(rows[sel], minlength=tp.size - 1), out=ptr[1:])
+            return ptr, codes, np.ascontiguousarray(td[sel])
+
+        cp, cj, cd = csr(coarse, (face[coarse] * K2 + local[coarse]).astype(np.int32))
+        fine_local = np.unique(local[~coarse])                 # union over faces
+        nf = fine_local.size
+        rank = np.searchsorted(fine_local, local[~coarse])
+        fp, fq, fdv = csr(~coarse, (face[~coarse] * nf + rank).astype(np.int64))
+        if nf:
+            Q, irow, ptr0 = self._column_products(fine_local)
+        else:
+            Q, irow, ptr0 = sp.csr_array((0, m)), np.zeros(0, np.int64), np.zeros(1, np.int64)
+        k = Q.shape[0]
+        qp = np.concatenate([[0], (ptr0[1:][None, :] + k * np.arange(6)[:, None]).ravel()])
+        qi = (irow[None, :] + m * np.arange(6)[:, None]).ravel().astype(np.int32)
+        plan = dict(key=key, K=K, K2=K2, uy=uy, ux=ux, cp=cp, cj=cj, cd=cd, fp=fp, fq=fq,
+                    fdv=fdv, Q=Q, qp=qp.astype(np.int64), qi=qi, nf=nf)
+        self._split = plan
+        return plan
+
+    def _column_products(self, cols):
+        """Pixel-lighting tensor of the transport columns ``cols`` (face-local) against every
+        visibility function: Q[e, x] = W_V[i, x] W_T[j, x] for the overlapping pairs
+        e = (i, j), ordered column by column (j, then i); returns (Q, i of each e, column
+        pointer over ``cols``)."""
+        m = self.n * self.n
+        Wv = sp.csc_array(self._sparse_basis(self.families[0]))
+        Wt = sp.csc_array(sp.csr_array(self._sparse_basis(self.families[1]))[cols])
+        Wv.sort_indices()
+        Wt.sort_indices()
+        a, b = np.diff(Wv.indptr), np.diff(Wt.indptr)
+        cnt = a * b
+        total = int(cnt.sum())
+        base = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+        x = np.repeat(np.arange(m, dtype=np.int64), cnt)
+        loc = np.arange(total, dtype=np.int64) - base[x]
+        bx = b[x]
+        vi = Wv.indptr[x] + loc // bx
+        ti = Wt.indptr[x] + loc % bx
+        key = Wt.indices[ti].astype(np.int64) * m + Wv.indices[vi]      # column-major
+        ukey, e = np.unique(key, return_inverse=True)
+        Q = sp.csr_array((Wv.data[vi] * Wt.data[ti], (e.ravel(), x)), shape=(ukey.size, m))
+        r, irow = np.divmod(ukey, m)
+        ptr0 = np.zeros(len(cols) + 1, dtype=np.int64)
+        np.cumsum(np.bincount(r, minlength=len(cols)), out=ptr0[1:])
+        return Q, irow, ptr0
+
+    def _split_relight(self, Lc, t0, t1, l_budget):
+        from wavetensor._ext import _relight_ext
+
+        plan = self._split_plan()
+        n, m, K2 = self.n, self.n * self.n, plan["K2"]
+        C = Lc.shape[1]
+        Lpix = inverse(Lc.T, self.families[2], shape=self.shape, levels=self.levels,
+                       layout=self.layout, boundary=self.boundary)       # (C, 6, n, n)
+        L6 = np.ascontiguousarray(np.moveaxis(Lpix, 0, -1))
+        D = self.__dict__.get("_split_D")
+        if D is None or D.shape != (6, m, K2, C):
+            D = self._split_D = np.empty((6, m, K2, C))
+        threads = _threads()
+        _relight_ext.haar_coarse_block(L6, plan["uy"], plan["ux"], D, threads)
+        Q = plan["Q"]
+        k = Q.shape[0]
+        if k:
+            vals = Q @ Lpix.reshape(C * 6, m).T                  # (k, C * 6): [c, f]
+            qd = np.ascontiguousarray(vals.reshape(k, C, 6).transpose(2, 0, 1).reshape(6 * k, C))
+        else:
+            qd = np.zeros((0, C))
+        t2 = time.perf_counter()
+        vp, vi, vd = self._rows64("V")
+        out = np.empty((vp.size - 1, C))
+        pairs = _relight_ext.bilinear_split(vp, vi, vd, plan["cp"], plan["cj"], plan["cd"], D,
+                                            plan["fp"], plan["fq"], plan["fdv"], plan["qp"],
+                                            plan["qi"], qd, out, threads)
+        t3 = time.perf_counter()
+        self.last_timing = {"transform_s": t1 - t0, "contract_s": t2 - t1,
+                            "bilinear_s": t3 - t2, "total_s": t3 - t0, "method": "split",
+                            "l_budget": l_budget,
+                            "l_nonzeros": int(np.count_nonzero(np.any(Lc != 0, axis=1))),
+                            "nnz_M": int(D.size // C + qd.shape[0]),
+                            "scanned_per_vertex": pairs / max(1, out.shape[0]),
+                            "orientation": "pairs", "coarse": plan["K"],
+                            "fine_columns": plan["nf"]}
+        return out
 
     def bilinear(self, M, chunk=None):
         """B_p = V_p^T M T_p for every vertex, for one (N, N) sparse matrix M (or a
