@@ -58,162 +58,38 @@ int wt_bilinear(size_t P, size_t C, size_t N, const int64_t *vp, const int64_t *
 /* ------------------------------------------------------------------------------------------ */
 #define WT_SPLIT_GROUP 8            /* transport functions per pyramid pass */
 
-int wt_haar_coarse_block(size_t n, size_t C, size_t K2, const double *L, const double *uy,
-                         const double *ux, double *D, int num_threads)
+typedef double wt_v4d __attribute__((vector_size(32)));
+typedef float wt_v4f __attribute__((vector_size(16)));
+
+/* Load 4 consecutive values of the template's TYPE as 4 doubles. */
+#define WT_LOAD4(dst, ptr)                                                               \
+    do {                                                                                 \
+        if (sizeof(*(ptr)) == sizeof(double)) {                                          \
+            __builtin_memcpy(&(dst), (ptr), sizeof(wt_v4d));                             \
+        } else {                                                                         \
+            wt_v4f f_;                                                                   \
+            __builtin_memcpy(&f_, (ptr), sizeof f_);                                     \
+            (dst) = __builtin_convertvector(f_, wt_v4d);                                 \
+        }                                                                                \
+    } while (0)
+
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#define WT_HAVE_AVX2_PATH 1
+#endif
+
+static int wt_use_avx2 = -1;
+
+static void wt_detect_avx2(void)
 {
-    if (n < 1 || (n & (n - 1)) != 0) return WT_ERR_SIZE;
-    if (C < 1 || K2 < 1) return WT_ERR_BLOCK;
-    const size_t m = n * n;
-    const size_t ngroups = (K2 + WT_SPLIT_GROUP - 1) / WT_SPLIT_GROUP;
-    const long ntasks = (long)(6 * ngroups);
-    int status = WT_OK;
-    if (num_threads < 1) num_threads = 1;
-    #pragma omp parallel num_threads(num_threads)
-    {
-        double *buf = malloc(m * WT_SPLIT_GROUP * C * sizeof(double));
-        if (!buf) {
-            #pragma omp atomic write
-            status = WT_ERR_NOMEM;
-        } else {
-            #pragma omp for schedule(dynamic, 1)
-            for (long t = 0; t < ntasks; ++t) {
-                const size_t f = (size_t)t / ngroups, g = (size_t)t % ngroups;
-                const size_t j0 = g * WT_SPLIT_GROUP;
-                const size_t q = (K2 - j0 < WT_SPLIT_GROUP) ? K2 - j0 : WT_SPLIT_GROUP;
-                const size_t W = q * C;
-                const double *Lf = L + f * m * C;
-                for (size_t y = 0; y < n; ++y)
-                    for (size_t x = 0; x < n; ++x) {
-                        const double *l = Lf + (y * n + x) * C;
-                        double *b = buf + (y * n + x) * W;
-                        for (size_t k = 0; k < q; ++k) {
-                            const double u = uy[(j0 + k) * n + y] * ux[(j0 + k) * n + x];
-                            for (size_t c = 0; c < C; ++c) b[k * C + c] = u * l[c];
-                        }
-                    }
-                double *Df = D + f * m * K2 * C + j0 * C;
-                const size_t rs = K2 * C;             /* stride between Haar functions in D */
-                for (size_t s = n; s > 1; s >>= 1) {
-                    const size_t h = s >> 1, base = h * h;
-                    for (size_t ky = 0; ky < h; ++ky)
-                        for (size_t kx = 0; kx < h; ++kx) {
-                            const double *a = buf + ((2 * ky) * s + 2 * kx) * W;
-                            const double *b = a + W, *cc = a + s * W, *d = cc + W;
-                            const size_t il = ky * h + kx;
-                            double *oh = Df + (base + il) * rs;
-                            double *ov = Df + (2 * base + il) * rs;
-                            double *od = Df + (3 * base + il) * rs;
-                            double *ap = buf + il * W;   /* in place: never ahead of a read */
-                            for (size_t w = 0; w < W; ++w) {
-                                const double s0 = a[w] + b[w], s1 = cc[w] + d[w];
-                                const double d0 = a[w] - b[w], d1 = cc[w] - d[w];
-                                oh[w] = 0.5 * (s0 - s1);
-                                ov[w] = 0.5 * (d0 + d1);
-                                od[w] = 0.5 * (d0 - d1);
-                                ap[w] = 0.5 * (s0 + s1);
-                            }
-                        }
-                }
-                for (size_t w = 0; w < W; ++w) Df[w] = buf[w];
-            }
-        }
-        free(buf);
+#ifdef WT_HAVE_AVX2_PATH
+    if (wt_use_avx2 < 0) {
+        __builtin_cpu_init();
+        wt_use_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
     }
-    return status;
+#else
+    wt_use_avx2 = 0;
+#endif
 }
 
-int wt_bilinear_split(size_t P, size_t C, size_t N, size_t m, size_t K2,
-                      const int64_t *vp, const int64_t *vi, const double *vd,
-                      const int64_t *cp, const int32_t *cj, const double *cd,
-                      const double *D,
-                      const int64_t *fp, const int64_t *fq, const double *fdv,
-                      const int64_t *qp, const int32_t *qi, const double *qd,
-                      double *out, int num_threads, int64_t *pairs)
-{
-    int status = WT_OK;
-    int64_t total = 0;
-    if (C < 1 || m < 1 || K2 < 1) return WT_ERR_BLOCK;
-    if (num_threads < 1) num_threads = 1;
-    #pragma omp parallel num_threads(num_threads) reduction(+:total)
-    {
-        double *buf = calloc(N + 1, sizeof(double));
-        double *acc = calloc(2 * C + 2, sizeof(double));
-        unsigned char *hit = calloc(N + 1, 1);
-        if (!buf || !acc || !hit) {
-            #pragma omp atomic write
-            status = WT_ERR_NOMEM;
-        } else {
-            double *ai = acc + C + 1;
-            #pragma omp for schedule(dynamic, 32)
-            for (size_t p = 0; p < P; ++p) {
-                for (size_t c = 0; c < C; ++c) acc[c] = 0.0;
-                /* coarse columns: one lookup in D per (i, j) pair on the same face */
-                int64_t t0 = cp[p], t1 = cp[p], tend = cp[p + 1];
-                int64_t face = -1;
-                for (int64_t a = vp[p]; a < vp[p + 1]; ++a) {
-                    const int64_t f = vi[a] / (int64_t)m;
-                    if (f != face) {
-                        face = f;
-                        t0 = t1;
-                        while (t0 < tend && cj[t0] / (int64_t)K2 < f) ++t0;
-                        t1 = t0;
-                        while (t1 < tend && cj[t1] / (int64_t)K2 == f) ++t1;
-                    }
-                    if (t1 == t0) continue;
-                    total += t1 - t0;
-                    const double *row = D + (size_t)vi[a] * K2 * C;
-                    const int64_t off = f * (int64_t)K2;
-                    if (C == 3) {
-                        double s0 = 0.0, s1 = 0.0, s2 = 0.0;
-                        for (int64_t q = t0; q < t1; ++q) {
-                            const double *r = row + (size_t)(cj[q] - off) * 3;
-                            const double w = cd[q];
-                            s0 += w * r[0];
-                            s1 += w * r[1];
-                            s2 += w * r[2];
-                        }
-                        acc[0] += vd[a] * s0;
-                        acc[1] += vd[a] * s1;
-                        acc[2] += vd[a] * s2;
-                    } else {
-                        for (size_t c = 0; c < C; ++c) ai[c] = 0.0;
-                        for (int64_t q = t0; q < t1; ++q) {
-                            const double *r = row + (size_t)(cj[q] - off) * C;
-                            const double w = cd[q];
-                            for (size_t c = 0; c < C; ++c) ai[c] += w * r[c];
-                        }
-                        for (size_t c = 0; c < C; ++c) acc[c] += vd[a] * ai[c];
-                    }
-                }
-                /* fine columns: scan each column of the sparse part, V_p scattered */
-                if (fp[p + 1] > fp[p]) {
-                    for (int64_t a = vp[p]; a < vp[p + 1]; ++a) {
-                        buf[vi[a]] = vd[a];
-                        hit[vi[a]] = 1;
-                    }
-                    for (int64_t q = fp[p]; q < fp[p + 1]; ++q) {
-                        const double t = fdv[q];
-                        const int64_t col = fq[q];
-                        total += qp[col + 1] - qp[col];
-                        for (int64_t e = qp[col]; e < qp[col + 1]; ++e) {
-                            if (!hit[qi[e]]) continue;
-                            const double w = t * buf[qi[e]];
-                            const double *r = qd + (size_t)e * C;
-                            for (size_t c = 0; c < C; ++c) acc[c] += w * r[c];
-                        }
-                    }
-                    for (int64_t a = vp[p]; a < vp[p + 1]; ++a) {
-                        buf[vi[a]] = 0.0;
-                        hit[vi[a]] = 0;
-                    }
-                }
-                for (size_t c = 0; c < C; ++c) out[p * C + c] = acc[c];
-            }
-        }
-        free(buf);
-        free(acc);
-        free(hit);
-    }
-    *pairs = total;
-    return status;
-}
+#define WT_TEMPLATE "wt_relight_template.h"
+#include "wt_instantiate.h"

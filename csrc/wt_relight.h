@@ -35,14 +35,25 @@ int wt_bilinear(size_t P, size_t C, size_t N, const int64_t *vp, const int64_t *
  * wt_bilinear_split evaluates out[p, c] = sum_ij V[p, i] M_c[i, j] T[p, j] with M's columns split
  * in two: the coarse ones through D (one lookup per (i, j) pair on the same face: the cost is
  * sum_f |V_p,f| |T_p,f coarse|), the fine ones through the columns of a sparse matrix (CSR over
- * fine columns, rows = global Haar index), scanned with V_p scattered into a work vector. */
-int wt_haar_coarse_block(size_t n, size_t C, size_t K2, const double *L, const double *uy,
-                         const double *ux, double *D, int num_threads);
+ * fine columns, rows = global Haar index), scanned with V_p scattered into a work vector.
+ * D carries CD >= C lanes per entry; with CD = 4 a pair is one 4-lane load and multiply-add.
+ * D is stored in double (_d) or float (_f); every sum is accumulated in double. */
+int wt_haar_coarse_block_d(size_t n, size_t C, size_t K2, const double *L, const double *uy,
+                           const double *ux, double *D, int num_threads);
+int wt_haar_coarse_block_f(size_t n, size_t C, size_t K2, const double *L, const double *uy,
+                           const double *ux, float *D, int num_threads);
 
-int wt_bilinear_split(size_t P, size_t C, size_t N, size_t m, size_t K2,
+int wt_bilinear_split_d(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2,
                       const int64_t *vp, const int64_t *vi, const double *vd,
                       const int64_t *cp, const int32_t *cj, const double *cd,
                       const double *D,
+                      const int64_t *fp, const int64_t *fq, const double *fdv,
+                      const int64_t *qp, const int32_t *qi, const double *qd,
+                      double *out, int num_threads, int64_t *pairs);
+int wt_bilinear_split_f(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2,
+                      const int64_t *vp, const int64_t *vi, const double *vd,
+                      const int64_t *cp, const int32_t *cj, const double *cd,
+                      const float *D,
                       const int64_t *fp, const int64_t *fq, const double *fdv,
                       const int64_t *qp, const int32_t *qi, const double *qd,
                       double *out, int num_threads, int64_t *pairs);

@@ -4,6 +4,7 @@ wavetensor.relight._relighter validates shapes and index ranges and passes int64
 indices (int32 column indices for M); this wrapper releases the GIL.
 """
 from libc.stdint cimport int32_t, int64_t
+from cython cimport floating
 from wavetensor._ext cimport _ckernels as ck
 from wavetensor._ext._status cimport check_status
 
@@ -31,8 +32,8 @@ def bilinear(const int64_t[::1] vp, const int64_t[::1] vi, const double[::1] vd,
 
 
 def haar_coarse_block(const double[:, :, :, ::1] L, const double[:, ::1] uy,
-                      const double[:, ::1] ux, double[:, :, :, ::1] D, int num_threads):
-    """Fill ``D`` (6, n*n, K2, C) with the Haar coefficients of ``uy[j](y) ux[j](x) L[f, y, x, c]``
+                      const double[:, ::1] ux, floating[:, :, :, ::1] D, int num_threads):
+    """Fill ``D`` (6, n*n, K2, C) (float64 or float32; C lanes: pad the lighting with zero channels for more) with the Haar coefficients of ``uy[j](y) ux[j](x) L[f, y, x, c]``
     for every face f, coarse transport function j and channel c (see csrc/wt_relight.h)."""
     cdef size_t n = L.shape[1], C = L.shape[3], K2 = uy.shape[0]
     cdef int st
@@ -41,14 +42,18 @@ def haar_coarse_block(const double[:, :, :, ::1] L, const double[:, ::1] uy,
             or D.shape[2] != K2 or D.shape[3] != C:
         raise ValueError("haar_coarse_block: inconsistent shapes")
     with nogil:
-        st = ck.wt_haar_coarse_block(n, C, K2, &L[0, 0, 0, 0], &uy[0, 0], &ux[0, 0],
-                                     &D[0, 0, 0, 0], num_threads)
+        if floating is double:
+            st = ck.wt_haar_coarse_block_d(n, C, K2, &L[0, 0, 0, 0], &uy[0, 0], &ux[0, 0],
+                                           &D[0, 0, 0, 0], num_threads)
+        else:
+            st = ck.wt_haar_coarse_block_f(n, C, K2, &L[0, 0, 0, 0], &uy[0, 0], &ux[0, 0],
+                                           &D[0, 0, 0, 0], num_threads)
     check_status(st, "split route: coarse block")
 
 
 def bilinear_split(const int64_t[::1] vp, const int64_t[::1] vi, const double[::1] vd,
                    const int64_t[::1] cp, const int32_t[::1] cj, const double[::1] cd,
-                   const double[:, :, :, ::1] D,
+                   const floating[:, :, :, ::1] D,
                    const int64_t[::1] fp, const int64_t[::1] fq, const double[::1] fdv,
                    const int64_t[::1] qp, const int32_t[::1] qi, const double[:, ::1] qd,
                    double[:, ::1] out, int num_threads):
@@ -63,15 +68,25 @@ def bilinear_split(const int64_t[::1] vp, const int64_t[::1] vi, const double[::
     cdef double dzero = 0.0
     if P == 0:
         return 0
-    if D.shape[3] != C or qd.shape[1] != C:
+    cdef size_t CD = D.shape[3]
+    if CD < C or qd.shape[1] != C:
         raise ValueError("bilinear_split: channel counts differ")
     with nogil:
-        st = ck.wt_bilinear_split(
-            P, C, N, m, K2, &vp[0], &vi[0] if vi.shape[0] else &lzero,
-            &vd[0] if vd.shape[0] else &dzero, &cp[0], &cj[0] if cj.shape[0] else &izero,
-            &cd[0] if cd.shape[0] else &dzero, &D[0, 0, 0, 0], &fp[0],
-            &fq[0] if fq.shape[0] else &lzero, &fdv[0] if fdv.shape[0] else &dzero, &qp[0],
-            &qi[0] if qi.shape[0] else &izero, &qd[0, 0] if qd.shape[0] else &dzero,
-            &out[0, 0], num_threads, &pairs)
+        if floating is double:
+            st = ck.wt_bilinear_split_d(
+                P, C, CD, N, m, K2, &vp[0], &vi[0] if vi.shape[0] else &lzero,
+                &vd[0] if vd.shape[0] else &dzero, &cp[0], &cj[0] if cj.shape[0] else &izero,
+                &cd[0] if cd.shape[0] else &dzero, &D[0, 0, 0, 0], &fp[0],
+                &fq[0] if fq.shape[0] else &lzero, &fdv[0] if fdv.shape[0] else &dzero, &qp[0],
+                &qi[0] if qi.shape[0] else &izero, &qd[0, 0] if qd.shape[0] else &dzero,
+                &out[0, 0], num_threads, &pairs)
+        else:
+            st = ck.wt_bilinear_split_f(
+                P, C, CD, N, m, K2, &vp[0], &vi[0] if vi.shape[0] else &lzero,
+                &vd[0] if vd.shape[0] else &dzero, &cp[0], &cj[0] if cj.shape[0] else &izero,
+                &cd[0] if cd.shape[0] else &dzero, &D[0, 0, 0, 0], &fp[0],
+                &fq[0] if fq.shape[0] else &lzero, &fdv[0] if fdv.shape[0] else &dzero, &qp[0],
+                &qi[0] if qi.shape[0] else &izero, &qd[0, 0] if qd.shape[0] else &dzero,
+                &out[0, 0], num_threads, &pairs)
     check_status(st, "split route: bilinear forms")
     return int(pairs)

@@ -44,6 +44,10 @@ Three ways to get M (``method=``):
   remaining (fine) columns that any vertex uses are formed by the factored contraction
   restricted to them and scanned as sparse columns.  Same numbers as ``"basis"`` to round-off;
   needs Haar visibility, the nonstandard layout and all levels.
+* ``"split32"``: ``"split"`` with the dense block stored in float32 (half the bytes a pair
+  lookup moves; every sum is still accumulated in float64).  Not exact: its error against
+  ``"split"`` is float32 rounding of M's entries, about 1e-7 relative (measured in
+  ``benchmarks/bench_speed.py``).
 
 M's entries at round-off (``|M| <= 64 eps max|M|``, SPEC §3) are dropped.
 """
@@ -68,7 +72,7 @@ __all__ = ["WaveletRelighter", "ChannelMatrix", "truncate_rows", "truncate_globa
 DEFAULT_FAMILIES = ("haar", "db3", "db3")
 
 #: Ways of contracting the lighting (see the module docstring).
-METHODS = ("tensor", "basis", "haar", "split")
+METHODS = ("tensor", "basis", "haar", "split", "split32")
 
 #: Coarse transport functions per face axis kept dense by the ``"split"`` route.
 SPLIT_COARSE = 16
@@ -331,6 +335,25 @@ def _bilinear_scipy(V, T, M, out, chunk=4096):
     return int(M.row_nnz()[V[1]].sum())
 
 
+def _coarse_order(K):
+    """Nonstandard indices 0 .. K^2 - 1 of one face sorted by (level, Morton code of the
+    position, type)."""
+    idx = np.arange(K * K)
+    level = np.zeros(K * K, dtype=np.int64)
+    for lv in range(1, K.bit_length()):
+        level[idx >= 4 ** lv] = lv
+    base = 4 ** level
+    within = np.where(idx == 0, 0, idx - base)
+    side = np.maximum(1, 2 ** level)
+    typ = np.where(idx == 0, -1, within // (side * side))
+    pos = np.where(idx == 0, 0, within % (side * side))
+    ky, kx = np.divmod(pos, side)
+    morton = np.zeros_like(idx)
+    for bit in range(max(1, K.bit_length())):
+        morton |= ((ky >> bit) & 1) << (2 * bit + 1) | ((kx >> bit) & 1) << (2 * bit)
+    return np.lexsort((typ, morton, level))
+
+
 class WaveletRelighter:
     """Precomputed, truncated per-vertex visibility and transport in wavelet bases.
 
@@ -510,12 +533,13 @@ class WaveletRelighter:
             Lighting coefficients kept (global, shared by the channels; None: all).
         chunk : int, optional
             Ignored (kept for compatibility: the bilinear kernel needs no vertex chunks).
-        method : {"tensor", "basis", "haar", "split"}
+        method : {"tensor", "basis", "haar", "split", "split32"}
             How M = sum_k C_ijk L_k is formed (see the module docstring): ``"tensor"`` through
             the binding tensor (the method), ``"basis"`` by the factored contraction
             W_V diag(L~) W_T^T (tensor-free, same numbers), ``"haar"`` by Ng et al.'s closed
             form (all three families Haar), ``"split"`` with M's coarse columns dense and one
-            lookup per (V, T) pair (Haar visibility; same numbers as ``"basis"``).
+            lookup per (V, T) pair (Haar visibility; same numbers as ``"basis"``),
+            ``"split32"`` the same with M's dense block in float32.
 
         Returns
         -------
@@ -529,15 +553,15 @@ class WaveletRelighter:
             self._check_haar()
         if method == "tensor":
             self._check_tensor_route()
-        if method == "split":
+        if method in ("split", "split32"):
             self._check_split()
         t0 = time.perf_counter()
         Lc = self.lighting_coefficients(L, l_budget)
         scalar = Lc.ndim == 1
         Lc = Lc[:, None] if scalar else Lc
         t1 = time.perf_counter()
-        if method == "split":
-            out = self._split_relight(Lc, t0, t1, l_budget)
+        if method in ("split", "split32"):
+            out = self._split_relight(Lc, t0, t1, l_budget, method)
             return out[:, 0] if scalar else out
         M = self.contract_channels(Lc, method)
         t2 = time.perf_counter()
@@ -602,7 +626,7 @@ class WaveletRelighter:
                 except MemoryBudgetError:
                     pass
             return stack_csr([self.contract(Lc[:, c]) for c in range(Lc.shape[1])])
-        if method in ("basis", "split"):
+        if method in ("basis", "split", "split32"):
             return self._basis_matrix(Lc)
         if method == "haar":
             self._check_haar()
@@ -739,6 +763,13 @@ class WaveletRelighter:
         K = max(1, min(int(self.__dict__.get("split_coarse", SPLIT_COARSE)), n))
         K2 = K * K
         uy, ux = self._split_coarse_functions(K)
+        # D's columns in the order (level, Morton order of the position, type): a vertex's
+        # transport coefficients are clustered in space, so its lookups in a row of D fall
+        # into fewer cache lines than in the nonstandard order.
+        order = _coarse_order(K)
+        uy, ux = np.ascontiguousarray(uy[order]), np.ascontiguousarray(ux[order])
+        slot = np.empty(K2, dtype=np.int64)
+        slot[order] = np.arange(K2)
         tp, tj, td = self._rows64("T")
         face, local = np.divmod(tj, m)
         coarse = local < K2
@@ -749,7 +780,10 @@ class WaveletRelighter:
             np.cumsum(np.bincount(rows[sel], minlength=tp.size - 1), out=ptr[1:])
             return ptr, codes, np.ascontiguousarray(td[sel])
 
-        cp, cj, cd = csr(coarse, (face[coarse] * K2 + local[coarse]).astype(np.int32))
+        code = face[coarse] * K2 + slot[local[coarse]]
+        srt = np.lexsort((code, rows[coarse]))          # ascending codes within each row
+        cp, cj, cd = csr(coarse, code[srt].astype(np.int32))
+        cd = np.ascontiguousarray(cd[srt])
         fine_local = np.unique(local[~coarse])                 # union over faces
         nf = fine_local.size
         rank = np.searchsorted(fine_local, local[~coarse])
@@ -793,7 +827,7 @@ class WaveletRelighter:
         np.cumsum(np.bincount(r, minlength=len(cols)), out=ptr0[1:])
         return Q, irow, ptr0
 
-    def _split_relight(self, Lc, t0, t1, l_budget):
+    def _split_relight(self, Lc, t0, t1, l_budget, method="split"):
         from wavetensor._ext import _relight_ext
 
         plan = self._split_plan()
@@ -801,10 +835,14 @@ class WaveletRelighter:
         C = Lc.shape[1]
         Lpix = inverse(Lc.T, self.families[2], shape=self.shape, levels=self.levels,
                        layout=self.layout, boundary=self.boundary)       # (C, 6, n, n)
-        L6 = np.ascontiguousarray(np.moveaxis(Lpix, 0, -1))
+        CD = 4 if C <= 4 else C              # 4 lanes: one vector load per pair
+        L6 = np.zeros((6, n, n, CD))
+        L6[..., :C] = np.moveaxis(Lpix, 0, -1)
+        dtype = np.float32 if method == "split32" else np.float64
         D = self.__dict__.get("_split_D")
-        if D is None or D.shape != (6, m, K2, C):
-            D = self._split_D = np.empty((6, m, K2, C))
+        if D is None or D.shape != (6, m, K2, CD) or D.dtype != dtype:
+            D = self._split_D = None          # (free the old block first)
+            D = self._split_D = np.empty((6, m, K2, CD), dtype=dtype)
         threads = _threads()
         _relight_ext.haar_coarse_block(L6, plan["uy"], plan["ux"], D, threads)
         Q = plan["Q"]
@@ -822,10 +860,10 @@ class WaveletRelighter:
                                             plan["qi"], qd, out, threads)
         t3 = time.perf_counter()
         self.last_timing = {"transform_s": t1 - t0, "contract_s": t2 - t1,
-                            "bilinear_s": t3 - t2, "total_s": t3 - t0, "method": "split",
+                            "bilinear_s": t3 - t2, "total_s": t3 - t0, "method": method,
                             "l_budget": l_budget,
                             "l_nonzeros": int(np.count_nonzero(np.any(Lc != 0, axis=1))),
-                            "nnz_M": int(D.size // C + qd.shape[0]),
+                            "nnz_M": int(D.size // CD + qd.shape[0]),
                             "scanned_per_vertex": pairs / max(1, out.shape[0]),
                             "orientation": "pairs", "coarse": plan["K"],
                             "fine_columns": plan["nf"]}
