@@ -58,4 +58,18 @@ int wt_bilinear_split_f(size_t P, size_t C, size_t CD, size_t N, size_t m, size_
                       const int64_t *qp, const int32_t *qi, const double *qd,
                       double *out, int num_threads, int64_t *pairs);
 
+/* The coarse pairs of wt_bilinear_split visited row by row of D instead of vertex by vertex
+ * (each row of D is read once per frame and stays in L1 while every vertex that keeps that
+ * visibility function is served): ip/iv/ivd are V's columns (CSC: the vertices and values of
+ * each global Haar index i), tfs[p * 7 + f] .. tfs[p * 7 + f + 1] the range of vertex p's
+ * coarse transport entries (cj, cd) on face f.  Needs CD = 4.  out is overwritten. */
+int wt_bilinear_split_rows_d(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2,
+                             const int64_t *ip, const int32_t *iv, const double *ivd,
+                             const int64_t *tfs, const int32_t *cj, const double *cd,
+                             const double *D, double *out, int num_threads, int64_t *pairs);
+int wt_bilinear_split_rows_f(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2,
+                             const int64_t *ip, const int32_t *iv, const double *ivd,
+                             const int64_t *tfs, const int32_t *cj, const double *cd,
+                             const float *D, double *out, int num_threads, int64_t *pairs);
+
 #endif

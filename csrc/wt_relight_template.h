@@ -207,3 +207,47 @@ int SUFFIX(wt_bilinear_split)(size_t P, size_t C, size_t CD, size_t N, size_t m,
     *pairs = total;
     return status;
 }
+
+int SUFFIX(wt_bilinear_split_rows)(size_t P, size_t C, size_t CD, size_t N, size_t m,
+                                   size_t K2, const int64_t *ip, const int32_t *iv,
+                                   const double *ivd, const int64_t *tfs, const int32_t *cj,
+                                   const double *cd, const TYPE *D, double *out,
+                                   int num_threads, int64_t *pairs)
+{
+    int status = WT_OK;
+    int64_t total = 0;
+    if (C < 1 || CD < C || CD != 4 || m < 1 || K2 < 1) return WT_ERR_BLOCK;
+    if (num_threads < 1) num_threads = 1;
+    wt_detect_avx2();
+    for (size_t k = 0; k < P * C; ++k) out[k] = 0.0;
+    #pragma omp parallel num_threads(num_threads) reduction(+:total)
+    {
+        double *mine = calloc(P * C + 1, sizeof(double));
+        if (!mine) {
+            #pragma omp atomic write
+            status = WT_ERR_NOMEM;
+        } else {
+            #pragma omp for schedule(dynamic, 64)
+            for (size_t i = 0; i < N; ++i) {
+                if (ip[i + 1] == ip[i]) continue;
+                const size_t f = i / m;
+                const TYPE *row = D + i * K2 * CD;     /* stays in L1 for all its vertices */
+                const int64_t off = (int64_t)(f * K2);
+                for (int64_t a = ip[i]; a < ip[i + 1]; ++a) {
+                    const size_t p = (size_t)iv[a];
+                    const int64_t t0 = tfs[p * 7 + f], t1 = tfs[p * 7 + f + 1];
+                    if (t1 == t0) continue;
+                    total += t1 - t0;
+                    double sv[4];
+                    SUFFIX(coarse_row4)(row, cj + t0, cd + t0, t1 - t0, off, sv);
+                    for (size_t c = 0; c < C; ++c) mine[p * C + c] += ivd[a] * sv[c];
+                }
+            }
+            #pragma omp critical
+            for (size_t k = 0; k < P * C; ++k) out[k] += mine[k];
+        }
+        free(mine);
+    }
+    *pairs = total;
+    return status;
+}

@@ -90,3 +90,35 @@ def bilinear_split(const int64_t[::1] vp, const int64_t[::1] vi, const double[::
                 &out[0, 0], num_threads, &pairs)
     check_status(st, "split route: bilinear forms")
     return int(pairs)
+
+
+def bilinear_split_rows(const int64_t[::1] ip, const int32_t[::1] iv, const double[::1] ivd,
+                        const int64_t[::1] tfs, const int32_t[::1] cj, const double[::1] cd,
+                        const floating[:, :, :, ::1] D, double[:, ::1] out, int num_threads):
+    """Overwrite ``out`` (P, C) with the coarse part of V_p^T M_c T_p, visiting D row by row
+    (V given by columns: ``ip``, ``iv``, ``ivd``); returns the pairs visited."""
+    cdef size_t P = out.shape[0], C = out.shape[1]
+    cdef size_t m = D.shape[1], K2 = D.shape[2], CD = D.shape[3], N = 6 * D.shape[1]
+    cdef int64_t pairs = 0
+    cdef int st
+    cdef int32_t izero = 0
+    cdef double dzero = 0.0
+    if P == 0:
+        return 0
+    if CD != 4 or C > 4 or ip.shape[0] != N + 1 or tfs.shape[0] != 7 * P:
+        raise ValueError("bilinear_split_rows: inconsistent shapes")
+    with nogil:
+        if floating is double:
+            st = ck.wt_bilinear_split_rows_d(
+                P, C, CD, N, m, K2, &ip[0], &iv[0] if iv.shape[0] else &izero,
+                &ivd[0] if ivd.shape[0] else &dzero, &tfs[0],
+                &cj[0] if cj.shape[0] else &izero, &cd[0] if cd.shape[0] else &dzero,
+                &D[0, 0, 0, 0], &out[0, 0], num_threads, &pairs)
+        else:
+            st = ck.wt_bilinear_split_rows_f(
+                P, C, CD, N, m, K2, &ip[0], &iv[0] if iv.shape[0] else &izero,
+                &ivd[0] if ivd.shape[0] else &dzero, &tfs[0],
+                &cj[0] if cj.shape[0] else &izero, &cd[0] if cd.shape[0] else &dzero,
+                &D[0, 0, 0, 0], &out[0, 0], num_threads, &pairs)
+    check_status(st, "split route: bilinear forms by rows")
+    return int(pairs)

@@ -50,6 +50,9 @@ def register(subparsers):
                         help="contraction: tensor (binding tensor), basis (factored, "
                              "tensor-free), haar (Ng et al. closed form); auto: haar for "
                              "haar,haar,haar, else tensor (basis with --boundary interval)")
+    parser.add_argument("--frames", type=int, default=3, metavar="F",
+                        help="frames timed per lighting budget after one untimed warm-up "
+                             "(the median is reported; default 3)")
     parser.add_argument("--out", "-o", default="wavetensor-relight", metavar="DIR",
                         help="output folder (default %(default)s)")
     parser.add_argument("--target-error", type=float, default=None, metavar="E",
@@ -78,7 +81,8 @@ def run(args):
         else:
             _print_adaptive(doc)
         return 0
-    doc = relight(method=args.method, image_size=args.image_size, **scene_kw, **kwargs)
+    doc = relight(method=args.method, image_size=args.image_size, frames=args.frames,
+                  **scene_kw, **kwargs)
     if args.json:
         print_json(doc)
     else:

@@ -15,7 +15,7 @@ __all__ = ["BRDFS", "ROUTES", "resolve_scene", "resolve_brdf", "resolve_envmap",
            "check_row_memory", "budget_label"]
 
 BRDFS = ("lambert", "glossy", "blinn")
-ROUTES = ("auto", "tensor", "basis", "haar")
+ROUTES = ("auto", "tensor", "basis", "haar", "split", "split32")
 #: Built-in environment maps (beside ``skimage:<name>`` and image files).
 BUILTIN_MAPS = ("sky", "sun", "constant")
 #: Bytes per stored sparse coefficient: float64 value + int32 index.
@@ -77,12 +77,17 @@ def route_for(families, route, boundary="periodic"):
         if route == "haar" and not all_haar:
             raise ValueError(f"method 'haar' (Ng et al.'s closed form) needs families "
                              f"haar,haar,haar, got {','.join(families)}")
+        if route in ("split", "split32") and tuple(families)[0] != "haar":
+            raise ValueError(f"method {route!r} needs Haar visibility, got "
+                             f"{','.join(families)}; use method 'basis'")
         if route == "tensor" and boundary != "periodic" and not all_haar:
             raise ValueError("method 'tensor': binding tensors are built for the periodized "
                              "bases; with boundary 'interval' use method 'basis' (or 'auto')")
         return route
     if all_haar:
         return "haar"
+    if boundary != "periodic" and tuple(families)[0] == "haar":
+        return "split"           # the factored contraction's numbers, dense coarse block
     return "tensor" if boundary == "periodic" else "basis"
 
 

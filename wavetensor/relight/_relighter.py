@@ -754,8 +754,9 @@ class WaveletRelighter:
         (cached): the separable coarse functions, T's rows split into coarse (face-local code)
         and fine (sparse column ids) entries, and the pixel-lighting tensor of the fine columns
         that any vertex uses."""
-        Tc = self.Tc
-        key = (id(Tc), Tc.nnz, self.__dict__.get("split_coarse", SPLIT_COARSE))
+        Tc, Vc = self.Tc, self.Vc
+        key = (id(Tc), Tc.nnz, id(Vc), Vc.nnz,
+               self.__dict__.get("split_coarse", SPLIT_COARSE))
         plan = self.__dict__.get("_split")
         if plan is not None and plan["key"] == key:
             return plan
@@ -784,6 +785,19 @@ class WaveletRelighter:
         srt = np.lexsort((code, rows[coarse]))          # ascending codes within each row
         cp, cj, cd = csr(coarse, code[srt].astype(np.int32))
         cd = np.ascontiguousarray(cd[srt])
+        # range of every vertex's coarse entries on each face (7 boundaries per vertex)
+        P = tp.size - 1
+        per = np.bincount(rows[coarse] * 6 + face[coarse], minlength=6 * P).reshape(P, 6)
+        tfs = np.zeros((P, 7), dtype=np.int64)
+        tfs[:, 0] = cp[:-1]
+        tfs[:, 1:] = cp[:-1, None] + np.cumsum(per, axis=1)
+        # V by columns (the vertices keeping each visibility function), for the row-major pass
+        Vcsc = sp.csc_array(sp.csr_array((self._rows64("V")[2], self._rows64("V")[1],
+                                          self._rows64("V")[0]), shape=(P, self.N)))
+        Vcsc.sort_indices()
+        ip = np.ascontiguousarray(Vcsc.indptr, dtype=np.int64)
+        iv = np.ascontiguousarray(Vcsc.indices, dtype=np.int32)
+        ivd = np.ascontiguousarray(Vcsc.data, dtype=np.float64)
         fine_local = np.unique(local[~coarse])                 # union over faces
         nf = fine_local.size
         rank = np.searchsorted(fine_local, local[~coarse])
@@ -795,7 +809,8 @@ class WaveletRelighter:
         k = Q.shape[0]
         qp = np.concatenate([[0], (ptr0[1:][None, :] + k * np.arange(6)[:, None]).ravel()])
         qi = (irow[None, :] + m * np.arange(6)[:, None]).ravel().astype(np.int32)
-        plan = dict(key=key, K=K, K2=K2, uy=uy, ux=ux, cp=cp, cj=cj, cd=cd, fp=fp, fq=fq,
+        plan = dict(key=key, K=K, K2=K2, uy=uy, ux=ux, cp=cp, cj=cj, cd=cd, tfs=tfs.ravel(),
+                    ip=ip, iv=iv, ivd=ivd, fp=fp, fq=fq,
                     fdv=fdv, Q=Q, qp=qp.astype(np.int64), qi=qi, nf=nf)
         self._split = plan
         return plan
@@ -854,10 +869,26 @@ class WaveletRelighter:
             qd = np.zeros((0, C))
         t2 = time.perf_counter()
         vp, vi, vd = self._rows64("V")
-        out = np.empty((vp.size - 1, C))
-        pairs = _relight_ext.bilinear_split(vp, vi, vd, plan["cp"], plan["cj"], plan["cd"], D,
-                                            plan["fp"], plan["fq"], plan["fdv"], plan["qp"],
-                                            plan["qi"], qd, out, threads)
+        P = vp.size - 1
+        out = np.empty((P, C))
+        if CD == 4:
+            # coarse pairs row by row of D (each row read once, from L1), then the fine
+            # columns vertex by vertex
+            pairs = _relight_ext.bilinear_split_rows(plan["ip"], plan["iv"], plan["ivd"],
+                                                     plan["tfs"], plan["cj"], plan["cd"], D,
+                                                     out, threads)
+            if plan["fq"].size:
+                fine = np.empty((P, C))
+                pairs += _relight_ext.bilinear_split(
+                    vp, vi, vd, np.zeros(P + 1, dtype=np.int64), plan["cj"], plan["cd"], D,
+                    plan["fp"], plan["fq"], plan["fdv"], plan["qp"], plan["qi"], qd, fine,
+                    threads)
+                out += fine
+        else:
+            pairs = _relight_ext.bilinear_split(vp, vi, vd, plan["cp"], plan["cj"],
+                                                plan["cd"], D, plan["fp"], plan["fq"],
+                                                plan["fdv"], plan["qp"], plan["qi"], qd, out,
+                                                threads)
         t3 = time.perf_counter()
         self.last_timing = {"transform_s": t1 - t0, "contract_s": t2 - t1,
                             "bilinear_s": t3 - t2, "total_s": t3 - t0, "method": method,

@@ -6,6 +6,7 @@ prints with ``--json`` (and writes as ``metrics.json``).
 from __future__ import annotations
 
 import os
+import statistics
 import sys
 import time
 
@@ -27,7 +28,7 @@ DEFAULT_FAMILIES = ("haar", "db3", "db3")
 def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_budget=128,
             t_budget=128, l_budget=(16, 64, 128), boundary="periodic", method="auto",
             brdf="glossy", exponent=32.0, size=64, up="y", image_size=None,
-            out="wavetensor-relight", progress=True):
+            out="wavetensor-relight", progress=True, frames=3):
     """Relight ``scene`` under ``envmap`` with wavelet triple products; write views and metrics.
 
     Parameters
@@ -48,8 +49,10 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         Lighting budgets, one image each.
     boundary : {"periodic", "interval"}
         Wavelets on each cube face.
-    method : {"auto", "tensor", "basis", "haar"}
-        Contraction route.
+    method : {"auto", "tensor", "basis", "haar", "split", "split32"}
+        Contraction route (see :class:`~wavetensor.relight.WaveletRelighter`; ``"auto"``:
+        ``"haar"`` for three Haar bases, ``"split"`` for Haar visibility on interval faces,
+        ``"tensor"`` on periodized faces, ``"basis"`` otherwise).
     brdf : str or BRDF
         ``lambert``, ``glossy`` or ``blinn`` (with lobe ``exponent``), or a BRDF object.
     exponent : float
@@ -64,12 +67,17 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         Output folder.
     progress : bool
         Progress bars on stderr.
+    frames : int
+        Frames timed per budget, as the demo times them: one untimed warm-up frame before the
+        first budget (one-off setup: bases, tables, first-touch memory), then the median of
+        ``frames`` frames.
 
     Returns
     -------
     dict
         The summary written to ``out/metrics.json``: settings, per-budget errors (relative L2,
-        PSNR, SSIM) and median time per frame, and the paths of the written views.
+        PSNR, SSIM) and median time per frame (``times_s``: every timed frame), and the paths
+        of the written views.
     """
     from tqdm import tqdm
 
@@ -96,14 +104,23 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     views = {"ground_truth": write_view(out, "ground_truth", truth_img, out)}
     rl = WaveletRelighter.from_coefficients(pre.Vc[kv], pre.Tc[kt], (6, n, n), families,
                                             v_budget, t_budget, boundary=boundary)
+    frames = int(frames)
+    if frames < 1:
+        raise ValueError(f"frames {frames}: time at least one frame")
     results = []
+    if l_budget:
+        rl.relight(L, l_budget[0], method=route)          # warm-up, not timed
     for b in tqdm(l_budget, desc="relight", unit="frame", file=sys.stderr,
                   disable=not progress, leave=False):
-        B = rl.relight(L, b, method=route)
-        tim = dict(rl.last_timing)
+        times, B, tim = [], None, None
+        for k in range(frames):
+            Bk = rl.relight(L, b, method=route)
+            times.append(rl.last_timing["total_s"])
+            if k == 0:
+                B, tim = Bk, dict(rl.last_timing)
         img = imager(B)
         stem = f"relit_l{budget_label(b)}"
-        rec = {"l_budget": b, "time_per_frame_s": tim["total_s"],
+        rec = {"l_budget": b, "time_per_frame_s": statistics.median(times), "times_s": times,
                "contract_s": tim["contract_s"], "bilinear_s": tim["bilinear_s"],
                "nnz_M": tim["nnz_M"]}
         rec.update(image_record(img, truth_img, imager.mask, B, pre.truth["env"]))
@@ -114,6 +131,8 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         "envmap": envmap if isinstance(envmap, str) else "array", "brdf": repr(brdf),
         "families": list(families), "method": route, "boundary": boundary,
         "v_budget": v_budget, "t_budget": t_budget, "stored_per_vertex": rl.stored_per_vertex,
+        "frames": frames,
+        "time_per_frame": "median of the timed frames after one untimed warm-up frame",
         "precompute_s": sum(pre.timing[k] for k in ("visibility_s", "transport_s", "encode_s",
                                                      "truth_s")),
         "ground_truth_frame_s": pre.timing["pixel_frame_s"],
