@@ -59,7 +59,7 @@ def test_relight_interval_uses_the_factored_route(tmp_path, capsys):
                 "--v-budget", "all", "--t-budget", "all", "--l-budget", "all",
                 "--out", str(tmp_path), "--json"], capsys)
     doc = json.loads(cap.out)
-    assert doc["method"] == "basis" and doc["boundary"] == "interval"
+    assert doc["method"] == "split" and doc["boundary"] == "interval"
     assert doc["results"][0]["relative_l2"] < 1e-10     # nothing truncated: exact
 
 
