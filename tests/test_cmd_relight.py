@@ -57,10 +57,12 @@ def test_relight_writes_views_and_metrics(tmp_path, capsys):
 def test_relight_interval_uses_the_factored_route(tmp_path, capsys):
     cap = _run(["relight", *TINY, "--boundary", "interval", "--families", "haar,db3,db3",
                 "--v-budget", "all", "--t-budget", "all", "--l-budget", "all",
-                "--out", str(tmp_path), "--json"], capsys)
+                "--frames", "2", "--out", str(tmp_path), "--json"], capsys)
     doc = json.loads(cap.out)
     assert doc["method"] == "split" and doc["boundary"] == "interval"
     assert doc["results"][0]["relative_l2"] < 1e-10     # nothing truncated: exact
+    # timed like the demo: one untimed warm-up, then the median of the frames
+    assert doc["frames"] == 2 and len(doc["results"][0]["times_s"]) == 2
 
 
 def test_relight_haar_uses_the_closed_form(tmp_path, capsys):
