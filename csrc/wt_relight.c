@@ -52,3 +52,44 @@ int wt_bilinear(size_t P, size_t C, size_t N, const int64_t *vp, const int64_t *
     *scanned = total;
     return status;
 }
+
+/* ------------------------------------------------------------------------------------------ */
+/* The "split" route: the dense coarse block through a Haar pyramid, and the split bilinear.  */
+/* ------------------------------------------------------------------------------------------ */
+#define WT_SPLIT_GROUP 8            /* transport functions per pyramid pass */
+
+typedef double wt_v4d __attribute__((vector_size(32)));
+typedef float wt_v4f __attribute__((vector_size(16)));
+
+/* Load 4 consecutive values of the template's TYPE as 4 doubles. */
+#define WT_LOAD4(dst, ptr)                                                               \
+    do {                                                                                 \
+        if (sizeof(*(ptr)) == sizeof(double)) {                                          \
+            __builtin_memcpy(&(dst), (ptr), sizeof(wt_v4d));                             \
+        } else {                                                                         \
+            wt_v4f f_;                                                                   \
+            __builtin_memcpy(&f_, (ptr), sizeof f_);                                     \
+            (dst) = __builtin_convertvector(f_, wt_v4d);                                 \
+        }                                                                                \
+    } while (0)
+
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#define WT_HAVE_AVX2_PATH 1
+#endif
+
+static int wt_use_avx2 = -1;
+
+static void wt_detect_avx2(void)
+{
+#ifdef WT_HAVE_AVX2_PATH
+    if (wt_use_avx2 < 0) {
+        __builtin_cpu_init();
+        wt_use_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    }
+#else
+    wt_use_avx2 = 0;
+#endif
+}
+
+#define WT_TEMPLATE "wt_relight_template.h"
+#include "wt_instantiate.h"

@@ -52,8 +52,11 @@ def register(subparsers):
     parser.add_argument("--method", choices=ROUTES, default="auto",
                         help="contraction: tensor (binding tensor), basis (factored, "
                              "tensor-free), haar (Ng et al. closed form); auto: haar for "
-                             "haar,haar,haar, else tensor, or basis on interval faces "
-                             "(their tensors are denser; same numbers)")
+                             "haar,haar,haar, else tensor; on interval faces split for Haar "
+                             "visibility, else basis (same numbers)")
+    parser.add_argument("--frames", type=int, default=3, metavar="F",
+                        help="frames timed per lighting budget after one untimed warm-up "
+                             "(the median is reported; default 3)")
     parser.add_argument("--out", "-o", default="wavetensor-relight", metavar="DIR",
                         help="output folder (default %(default)s)")
     parser.add_argument("--target-error", type=float, default=None, metavar="E",
@@ -82,7 +85,8 @@ def run(args):
         else:
             _print_adaptive(doc)
         return 0
-    doc = relight(method=args.method, image_size=args.image_size, **scene_kw, **kwargs)
+    doc = relight(method=args.method, image_size=args.image_size, frames=args.frames,
+                  **scene_kw, **kwargs)
     if args.json:
         print_json(doc)
     else:

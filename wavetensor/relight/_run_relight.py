@@ -6,6 +6,7 @@ prints with ``--json`` (and writes as ``metrics.json``).
 from __future__ import annotations
 
 import os
+import statistics
 import sys
 import time
 
@@ -35,7 +36,7 @@ DEFAULT_BOUNDARY = "interval"
 def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_budget=128,
             t_budget=128, l_budget=(16, 64, 128), boundary=DEFAULT_BOUNDARY, method="auto",
             brdf="glossy", exponent=32.0, size=64, up="y", image_size=None,
-            out="wavetensor-relight", progress=True, reference_sample=192):
+            out="wavetensor-relight", progress=True, reference_sample=192, frames=3):
     """Relight ``scene`` under ``envmap`` with wavelet triple products; write views and metrics.
 
     Parameters
@@ -58,10 +59,11 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         Wavelets on each cube face.  Default ``"interval"`` (boundary-adapted, no wrap at
         the face edges), which smooth maps need (see :data:`DEFAULT_BOUNDARY`); Haar is the
         same either way.
-    method : {"auto", "tensor", "basis", "haar"}
-        Contraction route (``auto``: Haar closed form for haar³, the binding tensor for
-        periodic bases, the factored contraction for interval bases, whose tensors exist
-        but are denser).
+    method : {"auto", "tensor", "basis", "haar", "split", "split32"}
+        Contraction route (see :class:`~wavetensor.relight.WaveletRelighter`; ``"auto"``:
+        ``"haar"`` for three Haar bases, ``"split"`` for Haar visibility on interval faces,
+        ``"tensor"`` on periodized faces, ``"basis"`` otherwise: interval tensors exist but
+        are denser; every route gives the same numbers).
     brdf : str or BRDF
         ``lambert``, ``glossy`` or ``blinn`` (with lobe ``exponent``), or a BRDF object.
     exponent : float
@@ -78,14 +80,19 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         Progress bars on stderr.
     reference_sample : int
         Vertices on which the ground truth's own error is measured (against 2n); 0 skips it.
+    frames : int
+        Frames timed per budget, as the demo times them: one untimed warm-up frame before the
+        first budget (one-off setup: bases, tables, first-touch memory), then the median of
+        ``frames`` frames.
 
     Returns
     -------
     dict
         The summary written to ``out/metrics.json``: settings, per-budget errors (relative L2,
-        PSNR, SSIM) and median time per frame, the paths of the written views, and
-        ``reference``: the ground truth's own error (``reference_error`` in
-        ``wavetensor/relight/_reference.py``: n against 2n on a vertex sample).
+        PSNR, SSIM) and median time per frame (``times_s``: every timed frame), the paths of
+        the written views, and ``reference``: the ground truth's own error
+        (``reference_error`` in ``wavetensor/relight/_reference.py``: n against 2n on a
+        vertex sample).
     """
     from tqdm import tqdm
 
@@ -104,6 +111,9 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     N = 6 * n * n
     check_row_memory(scene.n_vertices, N, v_budget, t_budget)
     L = resolve_envmap(envmap, n)
+    frames = int(frames)
+    if frames < 1:
+        raise ValueError(f"frames {frames}: time at least one frame")
     final = out
     with staged_folder(final) as out:
         kv, kt = basis_key(spec(fv)), basis_key(spec(ft))
@@ -115,15 +125,21 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         rl = WaveletRelighter.from_coefficients(pre.Vc[kv], pre.Tc[kt], (6, n, n), families,
                                                 v_budget, t_budget, boundary=boundary)
         results = []
+        if l_budget:
+            rl.relight(L, l_budget[0], method=route)          # warm-up, not timed
         for b in tqdm(l_budget, desc="relight", unit="frame", file=sys.stderr,
                       disable=not progress, leave=False):
-            B = rl.relight(L, b, method=route)
-            tim = dict(rl.last_timing)
+            times, B, tim = [], None, None
+            for k in range(frames):
+                Bk = rl.relight(L, b, method=route)
+                times.append(rl.last_timing["total_s"])
+                if k == 0:
+                    B, tim = Bk, dict(rl.last_timing)
             img = imager(B)
             stem = f"relit_l{budget_label(b)}"
-            rec = {"l_budget": b, "time_per_frame_s": tim["total_s"],
-                   "contract_s": tim["contract_s"], "bilinear_s": tim["bilinear_s"],
-                   "nnz_M": tim["nnz_M"]}
+            rec = {"l_budget": b, "time_per_frame_s": statistics.median(times),
+                   "times_s": times, "contract_s": tim["contract_s"],
+                   "bilinear_s": tim["bilinear_s"], "nnz_M": tim["nnz_M"]}
             rec.update(image_record(img, truth_img, imager.mask, B, pre.truth["env"]))
             rec["files"] = write_view(out, stem, img, out)
             results.append(rec)
@@ -131,9 +147,11 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
             "scene": scene.name, "vertices": scene.n_vertices, "n": n,
             "envmap": envmap if isinstance(envmap, str) else "array", "brdf": repr(brdf),
             "families": list(families), "method": route, "boundary": boundary,
-            "v_budget": v_budget, "t_budget": t_budget, "stored_per_vertex": rl.stored_per_vertex,
-            "precompute_s": sum(pre.timing[k] for k in ("visibility_s", "transport_s", "encode_s",
-                                                         "truth_s")),
+            "v_budget": v_budget, "t_budget": t_budget,
+            "stored_per_vertex": rl.stored_per_vertex, "frames": frames,
+            "time_per_frame": "median of the timed frames after one untimed warm-up frame",
+            "precompute_s": sum(pre.timing[k] for k in ("visibility_s", "transport_s",
+                                                         "encode_s", "truth_s")),
             "ground_truth_frame_s": pre.timing["pixel_frame_s"],
             "image_size": [imager.width, imager.height],
             "views": views, "results": results,
