@@ -68,7 +68,7 @@ def test_relight_interval_uses_the_factored_route(tmp_path, capsys):
 def test_relight_defaults_to_interval_faces_and_reports_the_reference(tmp_path, capsys):
     cap = _run(["relight", *TINY, "--l-budget", "16", "--out", str(tmp_path), "--json"], capsys)
     doc = json.loads(cap.out)
-    assert doc["boundary"] == "interval" and doc["method"] == "basis"
+    assert doc["boundary"] == "interval" and doc["method"] == "split"
     ref = doc["reference"]
     assert ref["n"] == 8 and ref["against_n"] == 16 and ref["relative_l2"] > 0
 
