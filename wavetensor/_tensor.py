@@ -499,7 +499,7 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
         ``progress(done, total)`` is called as branches are computed (for a progress bar).
     boundary : {"periodic", "interval"}
         Basis of every factor on each axis / face (SPEC §2.1): periodized, or the
-        boundary-adapted interval wavelets of :mod:`wavetensor._interval`.  The tensor is
+        boundary-adapted interval wavelets (docs/interval.md).  The tensor is
         the same discrete sum Σ_x W_a W_b W_c, exact; branches holding an interval
         function are tabulated explicitly (nothing slides), Haar-only branches slide as
         in the periodic case (Haar is the same basis).  ``mode="continuous"`` is refused

@@ -84,8 +84,8 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     dict
         The summary written to ``out/metrics.json``: settings, per-budget errors (relative L2,
         PSNR, SSIM) and median time per frame, the paths of the written views, and
-        ``reference``: the ground truth's own error (:func:`~wavetensor.relight._reference.
-        reference_error`, n against 2n on a vertex sample).
+        ``reference``: the ground truth's own error (n against 2n on a vertex sample: ``n``,
+        ``against_n``, ``sample``, ``relative_l2``).
     """
     from tqdm import tqdm
 
@@ -170,7 +170,7 @@ def relight_adaptive(scene="knot", envmap="sky", target_error=0.01, *, n=32,
     progress : bool
         Progress bars on stderr.
     **search
-        Passed to :func:`wavetensor.relight._adaptive.choose_model` (``sample``,
+        Passed to the model search (``sample``,
         ``family_sets``, ``level_options``, ``boundaries``, ``pixel_steps``, ...).
 
     Returns
