@@ -567,3 +567,54 @@ int wt_contract_dense(const wt_branch_store *st, const wt_combos *cb, int logN, 
     free(rk); free(ck); free(rv); free(cv);
     return WT_OK;
 }
+
+/* Product integral over the entries with factor `axis` held at the pair indices:
+ * sum_p w_p sum_{entries e of pair p} C_e prod_{f != axis} vecs[f][index_f(e)]
+ * for one face (vecs[f] has F = 2^logN entries; vecs[axis] is not read).  Nothing
+ * is stored: the cost is the expansion of those entries, no sort, no list. */
+int wt_product_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
+                     const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo,
+                     const int64_t *pair_index, const double *pair_weight,
+                     const double *const *vecs, double *out)
+{
+    const int d = st->d;
+    *out = 0.0;
+    if (axis < 0 || axis >= d) return WT_ERR_BLOCK;
+    const uint64_t mask = ((uint64_t)1 << logN) - 1;
+    size_t maxr = 1, maxc = 1;
+    for (size_t p = 0; p < npairs; ++p) {
+        size_t r = 0, k = 0;
+        fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &r, &k,
+                    NULL, NULL, NULL, NULL);
+        if (r > maxr) maxr = r;
+        if (k > maxc) maxc = k;
+    }
+    uint64_t *rk = malloc(maxr * sizeof(uint64_t)), *ck = malloc(maxc * sizeof(uint64_t));
+    double *rv = malloc(maxr * sizeof(double)), *cv = malloc(maxc * sizeof(double));
+    if (!rk || !ck || !rv || !cv) { free(rk); free(ck); free(rv); free(cv); return WT_ERR_NOMEM; }
+    int others[WT_MAX_ORDER], shifts[WT_MAX_ORDER], no = 0;
+    for (int f = 0; f < d; ++f)
+        if (f != axis) { others[no] = f; shifts[no] = logN * (d - 1 - f); ++no; }
+    double total = 0.0;
+    for (size_t p = 0; p < npairs; ++p) {
+        size_t nr = 0, nc = 0;
+        fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &nr, &nc,
+                    rk, rv, ck, cv);
+        double acc = 0.0;
+        for (size_t r = 0; r < nr; ++r) {
+            double racc = 0.0;
+            for (size_t q = 0; q < nc; ++q) {
+                const uint64_t key = rk[r] + ck[q];
+                double v = cv[q];
+                for (int o = 0; o < no; ++o)
+                    v *= vecs[others[o]][(key >> shifts[o]) & mask];
+                racc += v;
+            }
+            acc += rv[r] * racc;
+        }
+        total += pair_weight[p] * acc;
+    }
+    free(rk); free(ck); free(rv); free(cv);
+    *out = total;
+    return WT_OK;
+}

@@ -118,4 +118,11 @@ int wt_contract_dense(const wt_branch_store *st, const wt_combos *cb, int logN, 
                       const int64_t *pair_index, const double *pair_weight, size_t C,
                       double *dense);
 
+/* Sum over the pairs (as in wt_emit_fixed) of w_p C_e prod_{f != axis} vecs[f][i_f]
+ * (one face, vecs[f] of length 2^logN), accumulated without storing entries. */
+int wt_product_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
+                     const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo,
+                     const int64_t *pair_index, const double *pair_weight,
+                     const double *const *vecs, double *out);
+
 #endif

@@ -2,6 +2,9 @@
 from __future__ import annotations
 
 import math
+import os
+from collections import OrderedDict
+from functools import lru_cache
 
 import numpy as np
 import scipy.sparse as sp
@@ -11,6 +14,8 @@ from wavetensor._config import MemoryBudgetError, get_memory_budget
 from wavetensor._engine import DEFAULT_TOL, BranchTable, build_combos, scale_bound
 from wavetensor._ext import _binding_ext
 from wavetensor._families import canonical
+from wavetensor._interval import check_boundary
+from wavetensor._transforms import inverse
 from wavetensor._validation import check_finite, check_grid, check_layout, check_levels
 
 __all__ = ["BindingTensor", "binding_tensor", "product_integral"]
@@ -40,9 +45,14 @@ class BindingTensor:
         multiply-adds, combinations, pruning error.
     cache_info : dict or None
         How :func:`binding_tensor` used the tensor cache (status, path, …).
+    from_memory : bool
+        True when :func:`binding_tensor` reused a tensor this process had already looked
+        up (an in-process LRU, checked against the cache files), instead of reading it.
     """
 
     cache_info = None
+    #: True when :func:`binding_tensor` reused a tensor this process had already looked up.
+    from_memory = False
 
     def __init__(self, families, grid, layout, levels, mode, tol, table, combos, block_starts):
         self.families = tuple(families)
@@ -397,9 +407,24 @@ class BindingTensor:
     def block(self, ranges):
         """COO entries inside a box of indices: ``(coords, data)``, lexicographically sorted.
 
-        ``ranges`` has one entry per axis: ``None`` (the whole axis), a ``(start, stop)``
-        pair, a ``range`` with step 1 or a ``slice``.  Only the block combinations that
-        meet the box are reconstructed.
+        Parameters
+        ----------
+        ranges : sequence
+            One entry per axis: ``None`` (the whole axis), a ``(start, stop)`` pair, a
+            ``range`` with step 1 or a ``slice``.
+
+        Returns
+        -------
+        coords : ndarray, int64 (order, nnz)
+        data : ndarray, float64 (nnz,)
+
+        Notes
+        -----
+        The narrowest restricted axis is held fixed at each of its indices and only the
+        entries with those indices are expanded (as :meth:`slice` does, so a one-row block
+        costs about one slice); the other ranges are then applied.  A block whose
+        expansion would exceed the memory budget is refused with a message naming that
+        block.  With every axis whole, this is the whole tensor (:attr:`coords`).
         """
         if len(ranges) != self.order:
             raise ValueError(f"ranges has {len(ranges)} entries for an order-{self.order} tensor")
@@ -421,59 +446,156 @@ class BindingTensor:
                 if not 0 <= lo <= hi <= N:
                     raise ValueError(f"ranges[{axis}] = {r!r} is not within 0..{N}")
             bounds.append((lo, max(lo, hi)))
+        empty = (np.zeros((self.order, 0), dtype=np.int64), np.zeros(0))
         if any(lo == hi for lo, hi in bounds):
-            return np.zeros((self.order, 0), dtype=np.int64), np.zeros(0)
-        presorted = True
-        if self._coo is not None:
+            return empty
+        restricted = [a for a, b in enumerate(bounds) if b != (0, N)]
+        if self._coo is not None or not restricted:
+            if self._coo is None:
+                try:
+                    self._materialise()
+                except MemoryBudgetError as exc:
+                    raise MemoryBudgetError(
+                        f"the block {self._describe(bounds)} is the whole tensor: "
+                        f"{exc}") from None
             coords, data = self._coo
-        else:
-            select = None
-            for axis, (lo, hi) in enumerate(bounds):
-                if (lo, hi) != (0, N):
-                    ids = self._blocks_touching(axis, np.arange(lo, min(hi, lo + self._face_size)))
-                    select = ids if select is None else np.intersect1d(select, ids)
-            if select is not None and select.size == 0:
-                return np.zeros((self.order, 0), dtype=np.int64), np.zeros(0)
-            if select is None:
-                coords, data = self._materialise()
-            else:
-                coords, data = self._emit(select, sort=False)
-                presorted = False
-        mask = np.ones(data.size, dtype=bool)
-        for axis, (lo, hi) in enumerate(bounds):
-            if (lo, hi) != (0, N):
+            mask = np.ones(data.size, dtype=bool)
+            for axis in restricted:
+                lo, hi = bounds[axis]
                 mask &= (coords[axis] >= lo) & (coords[axis] < hi)
+            return coords[:, mask], data[mask]
+        axis = min(restricted, key=lambda a: bounds[a][1] - bounds[a][0])
+        lo, hi = bounds[axis]
+        idx = np.arange(lo, hi, dtype=np.int64)
+        try:
+            coords, data = self._fixed(axis, idx, np.ones(idx.size))
+        except MemoryBudgetError:
+            budget = get_memory_budget()
+            raise MemoryBudgetError(
+                f"the block {self._describe(bounds)} needs every entry with index {lo}..{hi - 1} "
+                f"on axis {axis} expanded, more than the memory budget of "
+                f"{budget / 2**30:.2f} GiB allows; ask for a narrower range on one axis "
+                f"(a one-index range costs one T.slice), split the block, or raise the budget "
+                f"with wavetensor.set_memory_budget / WAVETENSOR_MEMORY_BUDGET") from None
+        mask = np.ones(data.size, dtype=bool)
+        for a in restricted:
+            if a != axis:
+                blo, bhi = bounds[a]
+                mask &= (coords[a] >= blo) & (coords[a] < bhi)
         coords, data = coords[:, mask], data[mask]
-        if presorted:
-            return coords, data
         order = np.lexsort(coords[::-1])
         return coords[:, order], data[order]
+
+    def _describe(self, bounds):
+        N = self.shape[0]
+        return "[" + ", ".join(":" if b == (0, N) else f"{b[0]}:{b[1]}" for b in bounds) + "]"
+
+    def _haar_closed_form(self):
+        """The Ng et al. closed form for this tensor (and its scale), or None."""
+        if (self.order != 3 or len(self.grid) < 2 or self.layout != "nonstandard"
+                or any(f != "haar" for f in self.families)):
+            return None
+        n = self.grid[-1]
+        # Every closed-form entry has |C| >= 1/n (discrete) and S <= 1, so the engine prunes
+        # none of them unless tol is huge; then the engine's own pruned tensor is used.
+        if self.tol >= 0.25 / n:
+            return None
+        scale = float(n) if self.mode == "continuous" else 1.0
+        return _haar_triple(self.grid, self.levels), scale
 
     def contract(self, vector, axis=-1):
         """Σ_k C_{…k…} v_k over one axis.
 
-        ``vector`` may be a dense 1-D array or a scipy sparse vector.  Only the
-        entries whose index on ``axis`` is a nonzero of ``vector`` are
-        reconstructed (nothing else is expanded), so a sparse lighting vector
-        costs in proportion to its support.
-        Returns a csr_array for order 3, a dense vector for order 2 and a 3-D
-        coo_array for order 4.
+        Parameters
+        ----------
+        vector : array_like or scipy sparse
+            Dense 1-D array (N,) or a scipy sparse vector/matrix with N entries.
+        axis : int
+            The axis summed over.
+
+        Returns
+        -------
+        scipy.sparse.csr_array or ndarray or scipy.sparse.coo_array
+            A csr_array (N, N) for order 3, a dense vector for order 2 and a 3-D
+            coo_array for order 4.
+
+        Notes
+        -----
+        Nothing of the tensor is materialised.  Only the entries whose index on ``axis``
+        is a nonzero of ``vector`` are expanded, so a sparse vector costs in proportion to
+        its support.  For order 3, when that expansion would be larger than dense
+        accumulators for the answer, the entries are summed straight into those
+        (:meth:`contract_channels`), never listed.  Haar³ tensors of 2-D grids and cube
+        maps (nonstandard layout) contract through Ng et al.'s closed form
+        (``wavetensor/_haar_triple.py``).
         """
         axis = self._check_axis(axis)
         N = self.shape[0]
-        if sp.issparse(vector):
-            vec = np.asarray(vector.toarray()).ravel()
-        else:
-            vec = np.asarray(vector, dtype=np.float64).ravel()
-        if vec.size != N:
-            raise ValueError(f"vector has {vec.size} entries; axis {axis} has length {N}")
+        vec = _as_vector(vector, N, f"vector has {{size}} entries; axis {axis} has length {N}")
         check_finite(vec, "vector")
         support = np.flatnonzero(vec)
         rest = [a for a in range(self.order) if a != axis]
         if support.size == 0:
             return self._assemble(np.zeros((len(rest), 0), dtype=np.int64), np.zeros(0))
+        haar = self._haar_closed_form()
+        if haar is not None:
+            H, scale = haar
+            M = H.contract(vec)
+            if scale != 1.0:
+                M = M * scale
+            return sp.csr_array(M)
+        if self.order == 3 and self._dense_pays(support.size):
+            return self.contract_channels(vec[:, None], axis)[0]
         coords, data = self._fixed(axis, support, vec[support])
         return self._assemble(coords[rest], data)
+
+    def _dense_pays(self, nsupport):
+        """Order 3: whether dense per-face accumulators beat listing the expanded entries."""
+        F = self._face_size
+        dense = 8 * F * F
+        if dense > get_memory_budget():
+            return False
+        expected = self.nnz * nsupport / self.shape[0]        # entries on the support
+        return expected * (8 * self.order + 40) > 4 * dense * self._faces
+
+    def _product(self, axis, vecs):
+        """Σ C Π_f vecs[f][i_f], expanding only the entries whose index on `axis` is in the
+        support of vecs[axis] (csrc/wt_binding.c: wt_product_fixed); nothing is stored."""
+        t, F = self._table, self._face_size
+        face_logN = int(F).bit_length() - 1
+        va = vecs[axis]
+        support = np.flatnonzero(va)
+        total = 0.0
+        for face in np.unique(support // F):
+            lo = face * F
+            local = np.ascontiguousarray(np.stack([v[lo:lo + F] for v in vecs]))
+            if any(not local[f].any() for f in range(self.order)):
+                continue
+            sel = support[(support >= lo) & (support < lo + F)]
+            pair_combo, pair_index, counts = self._pairs(axis, sel - lo)
+            weights = np.ascontiguousarray(np.repeat(va[sel], counts))
+            total += _binding_ext.product_fixed(
+                self.order, t.J, face_logN, axis, *self._store_args(), *self._combos.arrays(),
+                t.residue_index(), pair_combo, pair_index, weights, local)
+        return float(total)
+
+
+@lru_cache(maxsize=8)
+def _haar_triple(grid, levels):
+    from wavetensor._haar_triple import HaarTriple
+
+    return HaarTriple(grid, levels=levels)
+
+
+def _as_vector(v, N, message):
+    """A float64 (N,) copy-free view of a dense or scipy sparse vector; ValueError if the
+    size differs (``message`` may use ``{size}``)."""
+    if sp.issparse(v):
+        v = v.toarray()
+    v = np.asarray(v, dtype=np.float64).ravel()
+    if v.size != N:
+        raise ValueError(message.format(size=v.size))
+    return v
 
 
 def _check_families(families):
@@ -509,7 +631,9 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
     cache : bool
         Look the tensor's branches up in the tensor cache (user directory, then the
         shipped database) and store them there after a build (SPEC §5); ``False``
-        computes in memory only.  ``T.cache_info`` says what happened.
+        computes in memory only.  ``T.cache_info`` says what happened.  Tensors already
+        looked up in this process are reused from memory (a small LRU) while their cache
+        files are unchanged; ``T.from_memory`` says so.
     cache_dir : str or path-like, optional
         User cache directory (default ``$WAVETENSOR_CACHE`` or the platform's cache).
     lazy : bool
@@ -543,6 +667,13 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
     tol = float(tol)
     if not (tol >= 0 and math.isfinite(tol)):
         raise ValueError(f"tol = {tol} must be a finite number >= 0")
+    memo_key = None
+    if cache and not lazy:
+        memo_key = (fams, grid, layout, levels, mode, tol,
+                    str(_cache._user_dir(cache_dir)))
+        found = _MEMO.get(memo_key)
+        if found is not None:
+            return found
     if lazy:
         # Branches are computed only when a request touches them, so there is no
         # complete entry to store: lazy tensors bypass the cache.
@@ -556,17 +687,85 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
                                                          progress=progress)
     T = BindingTensor(fams, grid, layout, levels, mode, tol, table, combos, starts)
     T.cache_info = info
+    if memo_key is not None:
+        _MEMO.put(memo_key, T, fams, grid, layout, levels, mode, tol, cache_dir)
     return T
 
 
+class _Memo:
+    """In-process LRU of the tensors :func:`binding_tensor` looked up through the cache.
+
+    Keyed like the cache entry (and the user directory).  An entry is reused only while
+    the files it was found among are unchanged (same size, mtime and inode of the user
+    and shipped files), so a cleared, rewritten or corrupted file is looked up again
+    through the cache with its usual reporting.  A reuse costs two ``os.stat`` calls.
+    """
+
+    def __init__(self, maxsize=8):
+        self.maxsize = maxsize
+        self._items = OrderedDict()
+
+    @staticmethod
+    def _signature(paths):
+        sig = []
+        for path in paths:
+            try:
+                st = os.stat(path)
+            except OSError:
+                sig.append(None)
+            else:
+                sig.append((st.st_size, st.st_mtime_ns, st.st_ino))
+        return tuple(sig)
+
+    def get(self, key):
+        item = self._items.get(key)
+        if item is None:
+            return None
+        T, paths, sig = item
+        if self._signature(paths) != sig:
+            del self._items[key]
+            return None
+        self._items.move_to_end(key)
+        out = BindingTensor(T.families, T.grid, T.layout, T.levels, T.mode, T.tol, T._table,
+                            T._combos, T._block_starts)
+        out._nnz = T._nnz
+        info = dict(T.cache_info)
+        info.update(status="hit", computed=0, problems=[])
+        out.cache_info = info
+        out.from_memory = True
+        return out
+
+    def put(self, key, T, fams, grid, layout, levels, mode, tol, cache_dir):
+        info = T.cache_info or {}
+        if info.get("status") not in ("hit", "miss", "updated") or T._table.pending:
+            return
+        params = _cache.entry_params(fams, grid, layout, levels, mode, tol)
+        name = _cache.entry_name(params)
+        paths = [_cache._user_dir(cache_dir) / name]
+        ship = _cache.shipped_dir()
+        if ship is not None:
+            paths.append(ship / name)
+        self._items[key] = (T, paths, self._signature(paths))
+        self._items.move_to_end(key)
+        while len(self._items) > self.maxsize:
+            self._items.popitem(last=False)
+
+    def clear(self):
+        self._items.clear()
+
+
+_MEMO = _Memo()
+
+
 def product_integral(factors, families, shape, layout="nonstandard", levels=None,
-                     mode="discrete"):
+                     mode="discrete", boundary="periodic"):
     """Σ C_{i…} F_i G_j H_k … for coefficient vectors in their own bases.
 
     Parameters
     ----------
-    factors : sequence of array_like
-        One coefficient vector (N,) per factor, each in its family's canonical order.
+    factors : sequence of array_like or scipy sparse
+        One coefficient vector (N,) per factor, each in its family's canonical order;
+        dense arrays or scipy sparse vectors/matrices with N entries.
     families : sequence of str
         One family per factor (2, 3 or 4).
     shape : int or tuple
@@ -577,11 +776,24 @@ def product_integral(factors, families, shape, layout="nonstandard", levels=None
         Decomposition levels (default log2 n).
     mode : {"discrete", "continuous"}
         Pixel-exact sums or exact integrals (see :func:`binding_tensor`).
+    boundary : {"periodic", "interval"}
+        Basis of the coefficients (as in :func:`forward`); ``"interval"`` needs
+        ``mode="discrete"`` unless every family is Haar.
 
     Returns
     -------
     float
         The product integral.
+
+    Notes
+    -----
+    No tensor is built or materialised.  In discrete mode the sum is the identity
+    Σ C F G H = Σ_x f g h (SPEC §2.2) with f = ``inverse(F)`` etc., so it costs the
+    inverse transforms and one pixel sum.  In continuous mode Haar-only products are
+    the discrete sum times n^{(d-2)/2} per grid dimension; other mixes use the cached
+    tensor (looked up once per process) and expand only the entries whose index is a
+    nonzero of the sparsest factor, summing them on the fly: the cost falls with that
+    factor's nonzeros.
 
     Examples
     --------
@@ -596,15 +808,37 @@ def product_integral(factors, families, shape, layout="nonstandard", levels=None
     fams = _check_families(families)
     if len(factors) != len(fams):
         raise ValueError(f"{len(factors)} factors given for {len(fams)} families")
-    T = binding_tensor(fams, shape, layout=layout, levels=levels, mode=mode)
+    grid, n, J = check_grid(shape)
+    levels = check_levels(levels, J)
+    layout = check_layout(layout)
+    if mode not in MODES:
+        raise ValueError(f"mode = {mode!r} is unknown; use 'discrete' or 'continuous'")
+    boundary = check_boundary(boundary)
+    N = math.prod(grid)
     vecs = []
     for i, v in enumerate(factors):
-        v = np.asarray(v, dtype=np.float64).ravel()
-        if v.size != T.shape[0]:
-            raise ValueError(f"factor {i} has {v.size} coefficients; shape {T.grid} needs {T.shape[0]}")
+        v = _as_vector(v, N, f"factor {i} has {{size}} coefficients; shape {grid} needs {N}")
         check_finite(v, f"factors[{i}]")
         vecs.append(v)
-    prod = T.data.copy()
-    for axis, v in enumerate(vecs):
-        prod *= v[T.coords[axis]]
-    return float(prod.sum())
+    haar_only = all(f == "haar" for f in fams)
+    if mode == "discrete" or haar_only:
+        if any(not v.any() for v in vecs):
+            return 0.0
+        prod = None
+        for v, f in zip(vecs, fams):
+            x = inverse(v, f, grid, levels=levels, layout=layout, boundary=boundary)
+            prod = x if prod is None else np.multiply(prod, x, out=prod)
+        total = float(prod.sum())
+        if mode == "continuous":
+            # continuous Haar = discrete x 2^{J/2} per dimension and extra factor (SPEC §2.3)
+            total *= 2.0 ** (J / 2 * (len(fams) - 2) * (1 if len(grid) == 1 else 2))
+        return total
+    if boundary != "periodic":
+        raise ValueError("mode='continuous' is not available with boundary='interval' "
+                         "(the boundary functions have no connection coefficients); use "
+                         "mode='discrete', exact on the pixel grid")
+    nnz = [np.count_nonzero(v) for v in vecs]
+    if min(nnz) == 0:
+        return 0.0
+    T = binding_tensor(fams, grid, layout=layout, levels=levels, mode=mode)
+    return T._product(int(np.argmin(nnz)), vecs)

@@ -209,3 +209,34 @@ def contract_dense(int d, int log2n, int logN, int axis, bstart, bcount, bscale,
         st = ck.wt_contract_dense(&store, &cb, logN, axis, rix, npairs, &pair_combo[0],
                                   &pair_index[0], &pair_weight[0, 0], C, &dense[0, 0, 0])
     check_status(st, "dense contraction")
+
+
+def product_fixed(int d, int log2n, int logN, int axis, bstart, bcount, bscale, banchor, trans,
+                  vals, rbranch, rperm, cbranch, cperm, rstart, mult, cstart, residue_index,
+                  const int64_t[::1] pair_combo, const int64_t[::1] pair_index,
+                  const double[::1] pair_weight, const double[:, ::1] vecs):
+    """Σ over the pairs' entries of w C Π_{f≠axis} vecs[f, i_f] (one face); a float.
+
+    ``vecs`` is (d, F): row f holds factor f's face coefficients (row ``axis`` unused).
+    """
+    cdef ck.wt_branch_store store
+    cdef ck.wt_combos cb
+    cdef ck.wt_residue_index rix[4]
+    cdef const double *ptrs[4]
+    cdef size_t npairs = pair_combo.shape[0]
+    cdef double out = 0.0
+    cdef int st, f
+    if npairs == 0 or len(rbranch) == 0:
+        return 0.0
+    if vecs.shape[0] != d or vecs.shape[1] != (1 << logN) or d > 4:
+        raise ValueError("vecs must have shape (d, 2**logN)")
+    for f in range(d):
+        ptrs[f] = &vecs[f, 0]
+    _fill_residues(rix, residue_index, d)
+    _fill(&store, &cb, d, log2n, bstart, bcount, bscale, banchor, trans, vals,
+          rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
+    with nogil:
+        st = ck.wt_product_fixed(&store, &cb, logN, axis, rix, npairs, &pair_combo[0],
+                                 &pair_index[0], &pair_weight[0], ptrs, &out)
+    check_status(st, "product integral")
+    return out

@@ -91,6 +91,7 @@ cdef extern from "wt_binding.h" nogil:
     int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis, const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index, const double *pair_weight, size_t limit, uint64_t **keys_out, double **vals_out, size_t *count_out) noexcept
     void wt_free(void *p) noexcept
     int wt_contract_dense(const wt_branch_store *st, const wt_combos *cb, int logN, int axis, const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index, const double *pair_weight, size_t C, double *dense) noexcept
+    int wt_product_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis, const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index, const double *pair_weight, const double *const *vecs, double *out) noexcept
 
 cdef extern from "wt_relight.h" nogil:
     int wt_bilinear(size_t P, size_t C, size_t N, const int64_t *vp, const int64_t *vi, const double *vd, const int64_t *tp, const int64_t *ti, const double *td, const int64_t *mp, const int32_t *mi, const double *md, double *out, int num_threads, int64_t *scanned) noexcept
