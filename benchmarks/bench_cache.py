@@ -37,7 +37,7 @@ import time
 import numpy as np
 
 import wavetensor as wt
-from wavetensor import _blocks, _cache, _connection
+from wavetensor import _blocks, _cache, _connection, _tensor
 from wavetensor._atomic import write_json
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -62,6 +62,7 @@ def clear_engine_caches():
     """Forget the per-process prototype / support / stencil caches (a fresh process)."""
     _blocks.prototype.cache_clear()
     _blocks.support_arc.cache_clear()
+    _tensor._MEMO.clear()                 # the in-process LRU of looked-up tensors
     for name in dir(_connection):
         fn = getattr(_connection, name)
         if callable(getattr(fn, "cache_clear", None)):

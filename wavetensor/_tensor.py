@@ -334,7 +334,7 @@ class BindingTensor:
         return [sp.csr_array(sp.block_diag(b, format="csr")) if self._faces > 1 else b[0]
                 for b in blocks]
 
-    def _fixed(self, axis, indices, weights):
+    def _fixed(self, axis, indices, weights, sort=False):
         """COO (coords of all axes, data) of Σ over the given indices on `axis`, weighted.
 
         Only the branch entries whose slide puts `axis` at a requested index are
@@ -366,6 +366,9 @@ class BindingTensor:
                     f"({budget / 2**30:.2f} GiB memory budget); contract with fewer nonzeros at "
                     f"a time (split the vector), or raise the budget with "
                     f"wavetensor.set_memory_budget / WAVETENSOR_MEMORY_BUDGET") from exc
+            if sort:                     # face-local keys sort lexicographically
+                order = np.argsort(keys)
+                keys, data = keys[order], data[order]
             coords = np.empty((d, keys.size), dtype=np.int64)
             for f in range(d):
                 coords[f] = ((keys >> np.uint64(face_logN * (d - 1 - f))) & mask).astype(np.int64)
@@ -468,7 +471,7 @@ class BindingTensor:
         lo, hi = bounds[axis]
         idx = np.arange(lo, hi, dtype=np.int64)
         try:
-            coords, data = self._fixed(axis, idx, np.ones(idx.size))
+            coords, data = self._fixed(axis, idx, np.ones(idx.size), sort=True)
         except MemoryBudgetError:
             budget = get_memory_budget()
             raise MemoryBudgetError(
@@ -477,14 +480,14 @@ class BindingTensor:
                 f"{budget / 2**30:.2f} GiB allows; ask for a narrower range on one axis "
                 f"(a one-index range costs one T.slice), split the block, or raise the budget "
                 f"with wavetensor.set_memory_budget / WAVETENSOR_MEMORY_BUDGET") from None
-        mask = np.ones(data.size, dtype=bool)
-        for a in restricted:
-            if a != axis:
+        others = [a for a in restricted if a != axis]
+        if others:
+            mask = np.ones(data.size, dtype=bool)
+            for a in others:
                 blo, bhi = bounds[a]
                 mask &= (coords[a] >= blo) & (coords[a] < bhi)
-        coords, data = coords[:, mask], data[mask]
-        order = np.lexsort(coords[::-1])
-        return coords[:, order], data[order]
+            coords, data = coords[:, mask], data[mask]
+        return coords, data
 
     def _describe(self, bounds):
         N = self.shape[0]
