@@ -69,3 +69,41 @@ def test_errors():
         Bm.transport(Bm.Lambert([0.1, 0.2]), np.eye(3), np.eye(3), 4)
     with pytest.raises(ValueError, match="power of two"):
         Bm.transport("lambert", np.eye(3), np.eye(3), 6)
+
+
+# ----------------------------------------------------------------------------- furnace
+def _views(angles_deg):
+    t = np.radians(np.asarray(angles_deg, dtype=float))
+    return np.stack([np.sin(t), np.zeros_like(t), np.cos(t)], axis=1)
+
+
+@pytest.mark.parametrize("brdf, weight", [
+    (Bm.Lambert(albedo=1.0), 1.0),
+    (Bm.Glossy(8, specular=1.0, diffuse=0.0, model="phong"), 1.0),
+    (Bm.Glossy(32, specular=0.7, diffuse=0.3, model="phong"), 1.0),
+    (Bm.Glossy(8, specular=1.0, diffuse=0.0, model="blinn"), 1.0),
+    (Bm.Glossy(32, specular=1.0, diffuse=0.0, model="blinn"), 1.0),
+    (Bm.Glossy(32, specular=0.6, diffuse=0.2, model="blinn"), 0.8),
+])
+def test_furnace_at_most_the_weights(brdf, weight):
+    """Σ_x T_p[x] under a uniform white environment (the furnace) on a fine cube map: at
+    most the BRDF's weights to 1e-3, for views from normal incidence to grazing."""
+    angles = [0, 15, 30, 45, 60, 75, 89]
+    view = _views(angles)
+    normals = np.tile([0.0, 0.0, 1.0], (len(angles), 1))
+    T = Bm.transport(brdf, normals, view, 128)
+    albedo = T.reshape(len(angles), -1).sum(axis=1)
+    assert np.all(albedo <= weight * (1 + 1e-3)), albedo
+    assert albedo[0] >= weight * (1 - 1e-3)             # tight at normal incidence
+
+
+@pytest.mark.parametrize("s", [0.5, 1, 8, 32, 200, 1000])
+def test_blinn_normalisation_is_the_worst_view(s):
+    """The closed-form c(s) against quadrature of the lobe over view angles: the albedo is
+    largest at normal incidence, where c(s) makes it exactly 1."""
+    a = Bm.blinn_albedo(s, np.radians([0, 10, 30, 50, 70, 89]), nodes=(192, 128))
+    c = Bm.blinn_normalisation(s)
+    assert abs(c * a[0] - 1) < 1e-4
+    assert np.all(np.diff(a) <= 1e-6) and np.all(c * a <= 1 + 1e-4)
+    if s in (8, 32):                                   # what (s + 8) / (8 pi) overshot
+        assert (s + 8) / (8 * np.pi) / c > 1.04

@@ -159,3 +159,63 @@ def test_errors(tmp_path):
     E.write_image(tmp_path / "square.exr", np.ones((8, 8, 3)))
     with pytest.raises(ValueError, match="aspect"):
         E.read_envmap(tmp_path / "square.exr", 8)
+
+
+def test_latlong_solid_angles():
+    om = E.latlong_solid_angles(16)
+    assert om.shape == (16, 32)
+    assert abs(om.sum() - 4 * np.pi) < 1e-13
+    # against a fine midpoint rule in elevation, per row
+    t = np.linspace(0, 1, 20001)
+    for r in (0, 5, 15):
+        th = np.pi * (0.5 - (r + t) / 16)
+        assert abs(om[r, 0] - np.trapezoid(np.cos(th), t) * np.pi / 16 * 2 * np.pi / 32) < 1e-9
+
+
+def test_small_sun_keeps_its_energy_anywhere():
+    """A 0.5 deg sun at 1e5 x the sky, at 10 positions (poles, face centres, edges, corners,
+    random): its energy in the cube map (Σ_x ΔL_x dω_x) equals the source's (Σ_t ΔL_t ω_t)
+    to 1 %, and it stays local (99 % within 3 pixels of the sun).  The former bilinear
+    gather misses texels and fails this."""
+    H, n = 256, 16                 # texels below a quarter of a pixel: the energy-exact path
+    dirs = E.latlong_directions(H)
+    om = E.latlong_solid_angles(H)
+    dw = E.cube_solid_angles(n)
+    cd = E.cube_directions(n)
+    sky = np.ones((H, 2 * H))
+    base = E.resample_envmap(sky, n)
+    rng = np.random.default_rng(7)
+    suns = [[0, 1, 0], [0, -1, 0], [1, 0, 0], [0, 0, -1], [1, 1, 0], [1, 1, 1], [-1, 0.3, 1]]
+    suns += list(rng.standard_normal((3, 3)))
+    worst_bilinear = 0.0
+    for s in suns:
+        s = np.asarray(s, float) / np.linalg.norm(s)
+        sun = dirs @ s > np.cos(np.radians(0.5))
+        img = sky.copy()
+        img[sun] += 1e5
+        want = 1e5 * om[sun].sum()
+        extra = (E.resample_envmap(img, n) - base) * dw
+        assert abs(extra.sum() / want - 1) < 1e-2
+        near = cd @ s > np.cos(3 * 2.0 / n)
+        assert extra[near].sum() / want > 0.99
+        bil = (E.resample_envmap(img, n, method="bilinear")
+               - E.resample_envmap(sky, n, method="bilinear")) * dw     # the former way
+        worst_bilinear = max(worst_bilinear, abs(bil.sum() / want - 1))
+    assert worst_bilinear > 1e-2
+
+
+def test_constant_map_and_round_trips():
+    """Constant maps stay constant; cube <-> cross is exact; lat-long -> cube -> lat-long and
+    cross -> cube at another size keep energy."""
+    c = E.resample_envmap(np.full((512, 1024), 2.0), 32)
+    dw = E.cube_solid_angles(32)
+    assert abs((c * dw).sum() / (8 * np.pi) - 1) < 1e-12            # energy exact
+    assert np.abs(c[:, 1:-1, 1:-1] - 2).max() < 2 * 2e-3             # interior
+    assert np.abs(c - 2).max() < 2 * 3e-2                            # along face edges
+    cube = E.sky_envmap(16)
+    assert np.array_equal(E.resample_envmap(E.cube_to_cross(cube), 16), cube)
+    coarse = E.resample_envmap(E.cube_to_cross(cube), 8)             # exact area weights
+    w16, w8 = E.cube_solid_angles(16), E.cube_solid_angles(8)
+    assert abs((coarse * w8[..., None]).sum() / (cube * w16[..., None]).sum() - 1) < 1e-13
+    ones = E.resample_envmap(np.ones((24, 32)), 16)                  # a cross of side 8
+    assert np.allclose(ones, 1, atol=1e-14, rtol=0)

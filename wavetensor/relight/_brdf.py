@@ -12,15 +12,20 @@ Two models, vectorised over vertices and directions:
   - ``model="phong"``: rho_s = specular (s + 2) / (2 pi) max(0, r . omega_x)^s around the mirror
     direction r = 2 (n . omega_o) n - omega_o (energy-normalised: with omega_o = n the lobe
     reflects exactly ``specular`` of a uniform environment);
-  - ``model="blinn"``: rho_s = specular (s + 8) / (8 pi) max(0, n . h)^s, h = (omega_x + omega_o)/|.|.
+  - ``model="blinn"``: rho_s = specular c(s) max(0, n . h)^s, h = (omega_x + omega_o)/|.|, with
+    c(s) = 1 / max over view angles of the lobe's directional albedo (:func:`blinn_normalisation`,
+    computed by quadrature, not the usual (s + 8) / (8 pi) approximation, which reflects up to
+    7.5 % more than ``specular``), so the furnace gives at most ``specular``.
 """
 from __future__ import annotations
+
+from functools import lru_cache
 
 import numpy as np
 
 from wavetensor.relight._envmap import cube_directions, cube_solid_angles
 
-__all__ = ["Lambert", "Glossy", "transport", "make_brdf"]
+__all__ = ["Lambert", "Glossy", "transport", "make_brdf", "blinn_albedo", "blinn_normalisation"]
 
 _CHUNK_ELEMENTS = 1 << 22
 
@@ -103,8 +108,85 @@ class Glossy:
             h = dirs[None, :, :] + view[:, None, :]
             h /= np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-300)
             c = np.maximum(np.einsum("pk,pdk->pd", normals, h), 0.0)
-            lobe = (s + 8.0) / (8.0 * np.pi) * c ** s
+            lobe = blinn_normalisation(s) * c ** s
         return kd / np.pi + ks * lobe
+
+
+def _gauss(m):
+    x, w = np.polynomial.legendre.leggauss(m)
+    return 0.5 * (x + 1.0), 0.5 * w
+
+
+def blinn_albedo(exponent, view_angle, nodes=(256, 256)):
+    """Directional albedo of the unnormalised Blinn lobe, ∫ (n·h)^s max(0, n·ω_i) dω_i.
+
+    Integrated over the half vector h (dω_i = 4 (ω_o·h) dω_h) with u = cos θ_h mapped to
+    t = u^(s+1) (so the lobe's peak is smooth in t) and Gauss-Legendre nodes in t and in
+    the azimuth.
+
+    Parameters
+    ----------
+    exponent : float
+        Lobe exponent s > 0.
+    view_angle : float or array_like
+        Angle between the normal and ω_o, radians, in [0, π/2].
+    nodes : (int, int)
+        Quadrature nodes in t and in the azimuth.
+
+    Returns
+    -------
+    ndarray
+        The albedo per view angle (multiply by the normalisation for the BRDF's).
+    """
+    s = float(exponent)
+    theta = np.atleast_1d(np.asarray(view_angle, dtype=np.float64))
+    t, wt = _gauss(nodes[0])
+    p, wp = _gauss(nodes[1])
+    phi = 2.0 * np.pi * p
+    wp = 2.0 * np.pi * wp
+    u = t ** (1.0 / (s + 1.0))                           # cos θ_h; u^s du = dt / (s + 1)
+    sin_h = np.sqrt(np.maximum(0.0, 1.0 - u * u))
+    hx = sin_h[:, None] * np.cos(phi)[None, :]
+    hz = np.broadcast_to(u[:, None], hx.shape)
+    out = np.empty(theta.shape)
+    for i, th in enumerate(theta):
+        ox, oz = np.sin(th), np.cos(th)                  # ω_o in the x-z plane, n = z
+        oh = ox * hx + oz * hz
+        wi_z = 2.0 * oh * hz - oz                        # n · ω_i
+        f = np.where(oh > 0, np.maximum(wi_z, 0.0) * 4.0 * oh, 0.0)
+        out[i] = (wt[:, None] * wp[None, :] * f).sum() / (s + 1.0)
+    return out
+
+
+@lru_cache(maxsize=256)
+def blinn_normalisation(exponent):
+    """c(s) making the Blinn lobe c (n·h)^s reflect at most all of a uniform environment.
+
+    The lobe's directional albedo is largest at normal incidence (ω_o = n; it falls
+    monotonically with the view angle, checked by :func:`blinn_albedo` in the tests for
+    s from 0.5 to 1000), where it has the closed form
+
+        A(s) = 8π [2 (1 - a^(s+4)) / (s + 4) - (1 - a^(s+2)) / (s + 2)],  a = 2^(-1/2)
+
+    (h at half the angle of ω_i, n·ω_i = 2 (n·h)^2 - 1 > 0).  c(s) = 1 / A(s), so the furnace
+    gives exactly ``specular`` at normal incidence and less elsewhere; the usual
+    (s + 8) / (8π) overshoots it by 7.5 % at s = 8 and 4.6 % at s = 32.
+
+    Parameters
+    ----------
+    exponent : float
+        Lobe exponent s > 0.
+
+    Returns
+    -------
+    float
+        The normalisation constant c(s).
+    """
+    s = float(exponent)
+    a = 2.0 ** -0.5
+    area = 8.0 * np.pi * (2.0 * (1.0 - a ** (s + 4.0)) / (s + 4.0)
+                          - (1.0 - a ** (s + 2.0)) / (s + 2.0))
+    return float(1.0 / area)
 
 
 def make_brdf(spec="lambert", **params):

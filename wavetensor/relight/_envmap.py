@@ -62,6 +62,7 @@ __all__ = [
     "direction_to_cube",
     "sample_cube",
     "resample_envmap",
+    "latlong_solid_angles",
     "read_envmap",
     "read_image",
     "write_image",
@@ -457,12 +458,35 @@ def _detect_layout(shape, what="image"):
                      f"lat-long (width = 2 x height) or a horizontal cube cross (4:3)")
 
 
-def resample_envmap(image, n, layout=None, supersample=None):
+def resample_envmap(image, n, layout=None, supersample=None, method="area"):
     """Resample a lat-long or cube-cross image to a radiance cube map (6, n, n, C).
 
-    Each output pixel is the solid-angle-weighted mean of ``supersample``\\ :sup:`2` bilinear
-    lookups of the source (default: enough that every source pixel is visited, at least 2,
-    at most 8).
+    ``method="area"`` (default) conserves every source texel's energy (radiance times
+    its exact solid angle): the cube map's energy Σ_x L_x dω_x equals the source's to
+    round-off, and a small bright light (a sun) lands with its energy wherever it is.
+
+    * Cube crosses: exact area weighting.  Source texels and cube pixels are rectangles in
+      the same face coordinates; each output pixel is the solid-angle-weighted mean of the
+      texels it overlaps, with the overlaps' exact solid angles (a cross of face side n
+      gives the cube back unchanged).
+    * Lat-long, texels at most a quarter of the smallest cube pixel (the default then uses
+      ``supersample=1``): each texel's energy (radiance times its exact solid angle,
+      between two parallels and two meridians) is split among the cube pixels of the face
+      its centre lies on, with weights that sum to 1 (the bilinear tent of each pixel
+      centre averaged over the texel's extent on the face); each pixel's energy is divided
+      by its exact solid angle.  Every texel's energy is kept exactly.  A constant map
+      comes out constant to about 1e-3 inside the faces (tent against box: second order
+      in the pixel size) and to about 1 % in the pixels along face edges (first order
+      there, and texels straddling two faces go to one).
+    * Lat-long sources coarser than that use the bilinear gather below, which then visits
+      every texel (a light cannot be smaller than a texel; constant maps stay constant).
+      An explicit ``supersample`` > 1 instead cuts each texel into that many cells per
+      axis, carrying the bilinear reconstruction, each pixel the mean over the area it
+      received.
+
+    ``method="bilinear"`` is the former gather: the solid-angle-weighted mean of
+    ``supersample``\\ :sup:`2` bilinear lookups per cube pixel (at most 8 by default),
+    which misses texels and so does not conserve a small light's energy.
 
     Parameters
     ----------
@@ -473,6 +497,15 @@ def resample_envmap(image, n, layout=None, supersample=None):
     layout : {"latlong", "cross"}, optional
         Detected from the aspect ratio when omitted.
     supersample : int, optional
+        Cells per texel axis (``"area"``, lat-long) or lookups per pixel axis
+        (``"bilinear"``); ignored for an area-weighted cross.
+    method : {"area", "bilinear"}
+        Energy-conserving (default) or the bilinear gather.
+
+    Returns
+    -------
+    ndarray, shape (6, n, n, C) or (6, n, n)
+        Radiance per cube-map pixel.
     """
     n = _check_n(n)
     img = np.asarray(image, dtype=np.float64)
@@ -481,6 +514,9 @@ def resample_envmap(image, n, layout=None, supersample=None):
         img = img[..., None]
     if img.ndim != 3:
         raise ValueError(f"image must have shape (H, W) or (H, W, C), got {np.shape(image)}")
+    if method not in ("area", "bilinear"):
+        raise ValueError(f"method {method!r} is unknown; use 'area' (energy-conserving) or "
+                         f"'bilinear'")
     detected = _detect_layout(img.shape)
     layout = detected if layout is None else layout
     if layout not in ("latlong", "cross"):
@@ -488,12 +524,21 @@ def resample_envmap(image, n, layout=None, supersample=None):
     if layout != detected:
         raise ValueError(f"layout={layout!r} does not match the {img.shape[1]}x{img.shape[0]} image "
                          f"(its aspect ratio means {detected!r})")
+    if supersample is not None:
+        supersample = int(supersample)
+        if supersample < 1:
+            raise ValueError(f"supersample must be >= 1, got {supersample}")
+    if method == "area":
+        if layout == "cross":
+            out = _faces_to_cube_area(_cross_faces(img), n)
+            return out[..., 0] if scalar else out
+        if supersample is not None or _latlong_cells_per_texel(img.shape[0], n) == 1:
+            out = _latlong_to_cube_area(img, n, supersample)
+            return out[..., 0] if scalar else out
+        # texels larger than a quarter of a cube pixel: the well-sampled gather below
     src_face = img.shape[1] / 4.0 if layout == "latlong" else img.shape[0] / 3.0
     if supersample is None:
         supersample = int(min(_MAX_SUPERSAMPLE, max(2, math.ceil(src_face / n))))
-    supersample = int(supersample)
-    if supersample < 1:
-        raise ValueError(f"supersample must be >= 1, got {supersample}")
     if layout == "latlong":
         fn = lambda d: _lookup_latlong(img, d)  # noqa: E731
     else:
@@ -501,6 +546,142 @@ def resample_envmap(image, n, layout=None, supersample=None):
         fn = lambda d: _lookup_faces(faces, d)  # noqa: E731
     out = _integrate_cube(fn, n, supersample, img.shape[2])
     return out[..., 0] if scalar else out
+
+
+def latlong_solid_angles(height):
+    """Exact solid angle of every texel of a (height, 2*height) lat-long image.
+
+    Parameters
+    ----------
+    height : int
+        Rows of the image.
+
+    Returns
+    -------
+    ndarray, shape (height, 2*height)
+        ``(sin θ_top - sin θ_bottom) Δφ`` per texel (θ the elevation); the total is 4π.
+    """
+    H = int(height)
+    theta = np.pi * (0.5 - np.arange(H + 1) / H)
+    band = np.sin(theta[:-1]) - np.sin(theta[1:])
+    return np.broadcast_to((band * (np.pi / H))[:, None], (H, 2 * H)).copy()
+
+
+def _tent_cdf(x):
+    """Antiderivative of the tent max(0, 1 - |x|) (0 below -1, 1 above 1)."""
+    x = np.clip(x, -1.0, 1.0)
+    return np.where(x < 0, 0.5 * (x + 1.0) ** 2, 1.0 - 0.5 * (1.0 - x) ** 2)
+
+
+def _box_tent_weights(lo, hi, n):
+    """1-D weights of an interval [lo, hi] (pixel coordinates, centres at integers): the
+    tent of every pixel centre averaged over the interval, folded into 0..n-1 at the face
+    edges.  Returns (index (M, 4), weight (M, 4)); each row sums to 1."""
+    width = np.maximum(hi - lo, 1e-12)
+    k0 = np.floor(lo).astype(np.int64)
+    idx = np.empty((lo.size, 4), dtype=np.int64)
+    w = np.empty((lo.size, 4))
+    for j in range(4):
+        k = k0 - 1 + j
+        w[:, j] = (_tent_cdf(hi - k) - _tent_cdf(lo - k)) / width
+        idx[:, j] = np.clip(k, 0, n - 1)
+    w /= w.sum(axis=1, keepdims=True)
+    return idx, w
+
+
+def _splat_cells(E, centre, corners, energy, n):
+    """Add each cell's energy (M, C) to the cube pixels, spread over the cell's extent on
+    its face (tent filter averaged over the cell): weights per cell sum to 1."""
+    face, _, _ = direction_to_cube(centre)
+    fwd, right, down = _FORWARD[face], _RIGHT[face], _DOWN[face]
+    us, vs = [], []
+    for c in corners:                                   # project the corners on that face
+        z = np.maximum(np.einsum("mk,mk->m", c, fwd), 1e-12)
+        us.append(np.einsum("mk,mk->m", c, right) / z)
+        vs.append(np.einsum("mk,mk->m", c, down) / z)
+    to_pix = lambda t: (t + 1.0) * n / 2.0 - 0.5          # noqa: E731
+    ci, cw = _box_tent_weights(to_pix(np.minimum.reduce(us)), to_pix(np.maximum.reduce(us)), n)
+    ri, rw = _box_tent_weights(to_pix(np.minimum.reduce(vs)), to_pix(np.maximum.reduce(vs)), n)
+    base = face.astype(np.int64) * n * n
+    size = 6 * n * n
+    for a in range(4):
+        for b in range(4):
+            idx = base + ri[:, a] * n + ci[:, b]
+            w = rw[:, a] * cw[:, b]
+            for ch in range(energy.shape[1]):
+                E[:, ch] += np.bincount(idx, weights=w * energy[:, ch], minlength=size)
+
+
+def _latlong_dirs(ye, xe, H, W):
+    """Unit directions at image coordinates (rows ye, cols xe; edges at integers)."""
+    theta = np.pi * (0.5 - ye / H)
+    phi = np.pi * (1.0 - 2.0 * xe / W)
+    ct = np.cos(theta)
+    return np.stack(np.broadcast_arrays(ct[:, None] * np.sin(phi)[None, :],
+                                        np.sin(theta)[:, None],
+                                        ct[:, None] * np.cos(phi)[None, :]), axis=-1)
+
+
+def _latlong_cells_per_texel(H, n):
+    """Cells per texel axis that make cells at most a quarter of the smallest cube pixel
+    (about 0.94 / n rad, at a face corner)."""
+    return max(1, math.ceil(4.0 * (np.pi / H) / (0.94 / n)))
+
+
+def _latlong_to_cube_area(img, n, supersample=None):
+    H, W, C = img.shape
+    s = int(_latlong_cells_per_texel(H, n) if supersample is None else supersample)
+    E = np.zeros((6 * n * n, C + (s > 1)))
+    xe = np.arange(W * s + 1) / s                       # cell edges, image coordinates
+    xc = (np.arange(W * s) + 0.5) / s
+    rows_per_chunk = max(1, (1 << 20) // (W * s * s))
+    for r0 in range(0, H, rows_per_chunk):
+        r1 = min(H, r0 + rows_per_chunk)
+        ye = np.arange(r0 * s, r1 * s + 1) / s
+        yc = (np.arange(r0 * s, r1 * s) + 0.5) / s
+        band = (np.sin(np.pi * (0.5 - ye[:-1] / H)) - np.sin(np.pi * (0.5 - ye[1:] / H)))
+        band *= 2.0 * np.pi / (W * s)                   # exact solid angle of each cell
+        centre = _latlong_dirs(yc, xc, H, W).reshape(-1, 3)
+        edge = _latlong_dirs(ye, xe, H, W)
+        corners = [edge[:-1, :-1].reshape(-1, 3), edge[:-1, 1:].reshape(-1, 3),
+                   edge[1:, :-1].reshape(-1, 3), edge[1:, 1:].reshape(-1, 3)]
+        if s == 1:                  # cells are texels: each texel's energy exactly
+            rad = img[r0:r1].reshape(-1, C)
+        else:                       # a coarse source: its bilinear reconstruction
+            rad = _lookup_latlong(img, centre)
+        area = np.repeat(band, W * s)[:, None]
+        if s > 1:                   # last channel: the area each pixel receives
+            rad = np.concatenate([rad, np.ones((rad.shape[0], 1))], axis=1)
+        _splat_cells(E, centre, corners, rad * area, n)
+    if s == 1:                      # energy-exact: each pixel's energy over its solid angle
+        dw = cube_solid_angles(n).reshape(-1, 1)
+        return (E / dw).reshape(6, n, n, C)
+    # a coarse source: the mean of the reconstruction over the area each pixel received
+    return (E[:, :C] / E[:, C:]).reshape(6, n, n, C)
+
+
+def _faces_to_cube_area(faces, n):
+    """Exact area-weighted resampling of a face stack (6, S, S, C) to (6, n, n, C)."""
+    S, C = faces.shape[1], faces.shape[3]
+    es = 2.0 * np.arange(S + 1) / S - 1.0
+    ed = 2.0 * np.arange(n + 1) / n - 1.0
+    if S == n:
+        return np.array(faces, dtype=np.float64)
+    edges = np.unique(np.concatenate([es, ed]))
+    mid = 0.5 * (edges[:-1] + edges[1:])
+    si = np.clip(np.searchsorted(es, mid, side="right") - 1, 0, S - 1)
+    di = np.clip(np.searchsorted(ed, mid, side="right") - 1, 0, n - 1)
+    A = _corner_area(edges[:, None], edges[None, :])
+    fine = A[1:, 1:] - A[:-1, 1:] - A[1:, :-1] + A[:-1, :-1]          # (m, m) solid angles
+    target = (di[:, None] * n + di[None, :]).ravel()
+    dw = np.bincount(target, weights=fine.ravel(), minlength=n * n).reshape(n, n)
+    out = np.empty((6, n, n, C))
+    for f in range(6):
+        vals = faces[f][si[:, None], si[None, :]]                        # (m, m, C)
+        for ch in range(C):
+            e = np.bincount(target, weights=(vals[..., ch] * fine).ravel(), minlength=n * n)
+            out[f, ..., ch] = e.reshape(n, n) / dw
+    return out
 
 
 def read_envmap(path, n, layout=None, supersample=None, linear=None):
