@@ -214,7 +214,7 @@ def main(argv=None):
     if not args.no_chart:
         chart(doc, FIGURE)
     d = doc["discrete"]
-    print(f"discrete: " + "; ".join(f"{'/'.join(r['families'])} {r['product_integral_s']*1e6:.0f} µs"
+    print("discrete: " + "; ".join(f"{'/'.join(r['families'])} {r['product_integral_s']*1e6:.0f} µs"
                                     f" vs floor {r['three_inverse_plus_sum_s']*1e6:.0f} µs "
                                     f"(x{r['ratio']:.2f}), rel err {r['rel_error']:.1e}" for r in d))
     print("continuous: " + ", ".join(f"K={r['K']}: {r['seconds']*1e3:.2f} ms"

@@ -47,3 +47,25 @@ def test_errors():
         M.psnr(np.ones((4, 4)), np.zeros((4, 4)))
     with pytest.raises(ValueError, match="3x3"):
         M.ssim(np.ones((2, 5)), np.ones((2, 5)))
+
+
+def test_ssim_over_the_object(rng):
+    """Against a direct masked mean of skimage's SSIM map; the shared black background no
+    longer lifts the score."""
+    from skimage.metrics import structural_similarity
+    ref = np.zeros((48, 48, 3))
+    mask = np.zeros((48, 48), bool)
+    mask[12:36, 10:40] = True
+    ref[mask] = 0.2 + rng.random((mask.sum(), 3))
+    est = ref.copy()
+    est[mask] += 0.4 * rng.standard_normal((mask.sum(), 3))
+    _, smap = structural_similarity(ref, est, data_range=float(ref.max()), win_size=7,
+                                    channel_axis=-1, full=True)
+    want = float(smap.mean(axis=-1)[mask].mean())
+    assert M.ssim(est, ref, mask=mask) == pytest.approx(want, rel=1e-12)
+    d = M.image_metrics(est, ref, mask=mask)
+    assert d["ssim_over"] == "object" and d["ssim"] == pytest.approx(want, rel=1e-12)
+    assert d["ssim"] < d["ssim_image"]
+    assert M.image_metrics(est, ref)["ssim_over"] == "image"
+    with pytest.raises(ValueError, match="selects no pixel"):
+        M.ssim(est, ref, mask=np.zeros((48, 48), bool))

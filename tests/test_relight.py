@@ -126,6 +126,27 @@ def test_truncation_helpers(rng):
     assert set(kept) == set(np.argsort(np.linalg.norm(c, axis=1))[-2:])
 
 
+def test_truncation_ties_broken_by_index(rng):
+    """Magnitude, then index: the same set as a stable sort by decreasing magnitude, for
+    rows full of equal magnitudes (as Haar coefficients of binary visibility are)."""
+    x = rng.choice([-1.0, -0.5, 0.0, 0.5, 1.0], size=(50, 64))
+    for budget in (1, 5, 17, 40):
+        got = W.truncate_rows(x, budget).toarray()
+        order = np.argsort(-np.abs(x), axis=1, kind="stable")[:, :budget]
+        want = np.zeros_like(x)
+        np.put_along_axis(want, order, np.take_along_axis(x, order, axis=1), axis=1)
+        assert np.array_equal(got, want)
+        c = x[:, :3]
+        g = W.truncate_global(c, budget)
+        keep = np.argsort(-np.linalg.norm(c, axis=1), kind="stable")[:budget]
+        want = np.zeros_like(c)
+        want[keep] = c[keep]
+        assert np.array_equal(g, want)
+    # permuting equal-magnitude entries never changes which indices are kept
+    row = np.ones((1, 16))
+    assert np.array_equal(np.flatnonzero(W.truncate_rows(row, 4).toarray()), [0, 1, 2, 3])
+
+
 def test_errors(factors):
     _, V, T = factors
     with pytest.raises(ValueError, match="at least one"):

@@ -3,6 +3,11 @@
 * relative L2: ||est - ref||_2 / ||ref||_2 (over pixels or vertices, all channels);
 * PSNR (dB) and SSIM through :mod:`skimage.metrics`, with ``data_range`` the reference's
   peak (``max(ref) - min(0, min(ref))``) unless given;
+* with a mask (the object's pixels), every metric is taken over the object only: SSIM is
+  the mean of skimage's local SSIM map (7 x 7 windows) over the masked pixels, so the
+  black background, which both images share, does not inflate it; ``ssim_over`` in the
+  dict says which region was used (``"object"`` or ``"image"``), and ``ssim_image`` gives
+  the whole-image value beside it;
 
 All values are plain Python floats.  A PSNR of an exact match (zero error) is infinite and is
 reported as ``None`` (JSON ``null``) so that the dicts always serialise as strict JSON.
@@ -75,8 +80,23 @@ def psnr(est, ref, data_range=None, mask=None):
     return float(peak_signal_noise_ratio(ref, est, data_range=dr))
 
 
-def ssim(est, ref, data_range=None):
-    """Structural similarity (skimage) of two images (H, W) or (H, W, C)."""
+def ssim(est, ref, data_range=None, mask=None):
+    """Structural similarity (skimage) of two images (H, W) or (H, W, C).
+
+    Parameters
+    ----------
+    est, ref : array_like
+        Estimate and reference images.
+    data_range : float, optional
+        Peak value (default: the reference's peak).
+    mask : (H, W) bool array, optional
+        Average the local SSIM map over these pixels only (e.g. the object); default the
+        whole image.
+
+    Returns
+    -------
+    float
+    """
     from skimage.metrics import structural_similarity
     est, ref = _pair(est, ref)
     if est.ndim not in (2, 3):
@@ -86,36 +106,52 @@ def ssim(est, ref, data_range=None):
         raise ValueError(f"SSIM needs images of at least 3x3 pixels, got {est.shape[:2]}")
     win = min(7, side if side % 2 else side - 1)
     kw = {"channel_axis": -1} if est.ndim == 3 else {}
-    return float(structural_similarity(ref, est, data_range=_data_range(ref, data_range),
-                                       win_size=win, **kw))
+    dr = _data_range(ref, data_range)
+    if mask is None:
+        return float(structural_similarity(ref, est, data_range=dr, win_size=win, **kw))
+    mask = np.asarray(mask, dtype=bool)
+    if mask.shape != est.shape[:2]:
+        raise ValueError(f"mask {mask.shape} does not match the image {est.shape}")
+    if not mask.any():
+        raise ValueError("mask selects no pixel")
+    _, smap = structural_similarity(ref, est, data_range=dr, win_size=win, full=True, **kw)
+    if smap.ndim == 3:
+        smap = smap.mean(axis=-1)
+    return float(smap[mask].mean())
 
 
 def image_metrics(est, ref, mask=None, data_range=None):
-    """Relative L2, RMSE, max |error|, PSNR (over ``mask`` if given) and SSIM (whole image).
+    """Relative L2, RMSE, max |error|, PSNR and SSIM, over ``mask`` if given.
 
     Parameters
     ----------
     est, ref : (H, W) or (H, W, C) arrays
         Rendered image and ground-truth image, linear values.
     mask : (H, W) bool array, optional
-        Pixels covered by the object (background excluded from the pixel metrics).
+        Pixels covered by the object: every metric, SSIM included, is taken over these
+        (SSIM: the local SSIM map averaged over them).
     data_range : float, optional
         Peak value for PSNR/SSIM (default: the reference's peak).
 
     Returns
     -------
     dict
-        ``{"relative_l2", "rmse", "max_abs_error", "psnr", "ssim", "pixels", "data_range"}``.
+        ``{"relative_l2", "rmse", "max_abs_error", "psnr", "ssim", "ssim_over",
+        "ssim_image", "pixels", "data_range"}``; ``ssim_over`` is ``"object"`` (with a
+        mask) or ``"image"``, ``ssim_image`` the whole-image SSIM.
     """
     est, ref = _pair(est, ref)
     dr = _data_range(ref, data_range)
     e, r = _masked(est, ref, mask)
+    whole = ssim(est, ref, dr)
     return {
         "relative_l2": relative_l2(est, ref, mask),
         "rmse": float(np.sqrt(np.mean((e - r) ** 2))) if e.size else 0.0,
         "max_abs_error": float(np.max(np.abs(e - r))) if e.size else 0.0,
         "psnr": psnr(est, ref, dr, mask),
-        "ssim": ssim(est, ref, dr),
+        "ssim": whole if mask is None else ssim(est, ref, dr, mask),
+        "ssim_over": "image" if mask is None else "object",
+        "ssim_image": whole,
         "pixels": int(est.shape[0] * est.shape[1] if mask is None else np.count_nonzero(mask)),
         "data_range": dr,
     }

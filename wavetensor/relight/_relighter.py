@@ -49,7 +49,7 @@ from wavetensor._interval import check_boundary
 from wavetensor._transforms import forward, inverse
 from wavetensor._validation import check_finite, check_grid
 
-__all__ = ["WaveletRelighter", "ChannelMatrix", "truncate_rows", "truncate_global",
+__all__ = ["WaveletRelighter", "ChannelMatrix", "truncate_rows", "truncate_global", "keep_largest",
            "stack_channels", "stack_csr", "bilinear_channels", "DEFAULT_FAMILIES", "METHODS"]
 
 #: (visibility, transport, lighting): Haar for the piecewise-constant visibility, D6 otherwise.
@@ -73,31 +73,70 @@ def _check_budget(budget, N, what):
     return min(budget, N)
 
 
+def keep_largest(mag, budget):
+    """Boolean mask of the ``budget`` largest entries of each row of ``mag`` (last axis).
+
+    The rule is deterministic: larger magnitude first, and among equal magnitudes the
+    lower index first (what a stable sort by decreasing magnitude keeps), so ties such as
+    the equal Haar coefficients of binary visibility are broken the same way by every
+    implementation.  O(N) per row: the budget-th largest value is found by partition,
+    every larger entry is kept, and the ties at that value are taken in index order.
+
+    Parameters
+    ----------
+    mag : (..., N) array
+        Non-negative ranking values (magnitudes or norms over channels).
+    budget : int
+        1 <= budget <= N.
+
+    Returns
+    -------
+    ndarray of bool, shape of ``mag``
+        Exactly ``budget`` True entries per row.
+    """
+    mag = np.asarray(mag, dtype=np.float64)
+    N = mag.shape[-1]
+    if budget >= N:
+        return np.ones(mag.shape, dtype=bool)
+    thr = -np.partition(-mag, budget - 1, axis=-1)[..., budget - 1:budget]
+    greater = mag > thr
+    equal = mag == thr
+    need = budget - greater.sum(axis=-1, keepdims=True)
+    return greater | (equal & (np.cumsum(equal, axis=-1) <= need))
+
+
 def truncate_rows(coeffs, budget):
     """Keep the ``budget`` largest-magnitude entries of every row; return a CSR array.
+
+    Ties are broken by index (the lower index is kept), see :func:`keep_largest`.
 
     Parameters
     ----------
     coeffs : (P, N) dense array
     budget : int or None
         None keeps every nonzero.
+
+    Returns
+    -------
+    scipy.sparse.csr_array, shape (P, N)
+        At most ``budget`` nonzeros per row, sorted indices.
     """
     coeffs = np.asarray(coeffs, dtype=np.float64)
     P, N = coeffs.shape
     budget = _check_budget(budget, N, "budget")
     if budget is None or budget >= N:
         return sp.csr_array(coeffs)
-    keep = np.argpartition(-np.abs(coeffs), budget - 1, axis=1)[:, :budget]
-    keep.sort(axis=1)
-    rows = np.repeat(np.arange(P), budget)
-    vals = np.take_along_axis(coeffs, keep, axis=1).ravel()
-    out = sp.csr_array((vals, (rows, keep.ravel())), shape=(P, N))
+    mask = keep_largest(np.abs(coeffs), budget)
+    rows, cols = np.nonzero(mask)                      # row-major: sorted within rows
+    out = sp.csr_array((coeffs[rows, cols], (rows, cols)), shape=(P, N))
     out.eliminate_zeros()
     return out
 
 
 def truncate_global(coeffs, budget):
     """Keep the ``budget`` coefficients of largest norm over the channels.
+
+    Ties are broken by index (the lower index is kept), see :func:`keep_largest`.
 
     Parameters
     ----------
@@ -114,8 +153,8 @@ def truncate_global(coeffs, budget):
     if budget is None or budget >= N:
         return coeffs.copy()
     mag = np.abs(coeffs) if coeffs.ndim == 1 else np.linalg.norm(coeffs, axis=1)
-    keep = np.argpartition(-mag, budget - 1)[:budget]
     out = np.zeros_like(coeffs)
+    keep = keep_largest(mag, budget)
     out[keep] = coeffs[keep]
     return out
 

@@ -29,6 +29,7 @@ import scipy.sparse as sp
 
 from wavetensor.relight._inputs import resolve_brdf, resolve_scene
 from wavetensor.relight._outputs import write_json
+from wavetensor.relight._relighter import keep_largest
 
 __all__ = ["bench", "retruncate"]
 
@@ -55,11 +56,10 @@ def retruncate(X, budget):
     rows = np.repeat(np.arange(P), counts)
     vals[rows, pos] = X.data
     cols[rows, pos] = X.indices
-    keep = np.argpartition(-np.abs(vals), budget - 1, axis=1)[:, :budget]
-    v = np.take_along_axis(vals, keep, axis=1)
-    c = np.take_along_axis(cols, keep, axis=1)
-    out = sp.csr_array((v.ravel(), (np.repeat(np.arange(P), budget), c.ravel())),
-                       shape=X.shape)
+    # the relighter's deterministic rule (magnitude, then stored position = column order)
+    keep = keep_largest(np.abs(vals), budget)
+    r, k = np.nonzero(keep)
+    out = sp.csr_array((vals[r, k], (r, cols[r, k])), shape=X.shape)
     out.eliminate_zeros()
     return out
 
