@@ -74,7 +74,7 @@ def lighting(n=32):
         X = np.moveaxis(L, -1, 0)
         for fam in ("haar", "db3", "sym5", "coif5"):
             for boundary in (("periodic",) if fam == "haar" else ("periodic", "interval")):
-                c = wt.forward(X, fam, grid=(6, n, n), boundary=boundary).T
+                c = wt.forward(X, fam, shape=(6, n, n), boundary=boundary).T
                 errs = {}
                 for b in BUDGETS:
                     y = wt.inverse(truncate_global(c, b).T, fam, shape=(6, n, n),
@@ -94,7 +94,7 @@ def speed(n=32, batch=1000, repeats=5):
             ts = []
             for _ in range(repeats):
                 t0 = time.perf_counter()
-                wt.forward(x, fam, grid=(6, n, n), boundary=boundary)
+                wt.forward(x, fam, shape=(6, n, n), boundary=boundary)
                 ts.append(time.perf_counter() - t0)
             rec[f"{boundary}_s"] = statistics.median(ts)
         rec["ratio_interval_over_periodic"] = rec["interval_s"] / rec["periodic_s"]

@@ -93,7 +93,7 @@ def ref_forward_2d(x, name, levels, layout):
 
 
 def ref_forward(x, name, grid, levels, layout="nonstandard"):
-    """Reference for ``wt.forward(x, name, grid=grid, levels=levels, layout=layout)``."""
+    """Reference for ``wt.forward(x, name, shape=grid, levels=levels, layout=layout)``."""
     grid = tuple(grid)
     if len(grid) == 1:
         return ref_forward_1d(x, name, levels)

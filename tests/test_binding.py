@@ -341,7 +341,7 @@ def test_product_integral_matches_pixel_sum(fam, grid, layout, rng):
     if len(fam) == 4 and len(grid) > 1:
         grid = grid[:-2] + (4, 4)           # order 4: small faces (the tensor is materialised)
     signals = rng.standard_normal((len(fam),) + grid)
-    coeffs = [wt.forward(x, f, grid=grid, layout=layout) for x, f in zip(signals, fam)]
+    coeffs = [wt.forward(x, f, shape=grid, layout=layout) for x, f in zip(signals, fam)]
     got = wt.product_integral(coeffs, fam, shape=grid, layout=layout)
     ref = float(np.sum(np.prod(signals, axis=0)))
     scale = float(np.sum(np.abs(np.prod(signals, axis=0))))

@@ -15,8 +15,8 @@ import pywt
 import wavetensor as wt
 
 FAMILIES = wt.families()
-EXPECTED = (["haar"] + [f"db{i}" for i in range(2, 11)] + [f"sym{i}" for i in range(2, 11)]
-            + [f"coif{i}" for i in range(1, 6)])
+EXPECTED = (["haar"] + [f"db{i}" for i in range(2, 39)] + [f"sym{i}" for i in range(2, 21)]
+            + [f"coif{i}" for i in range(1, 18)])
 ALIASES = {"H": "haar", "D4": "db2", "D6": "db3", "D8": "db4", "Coif5": "coif5", "Sym5": "sym5"}
 # Symlets whose published PyWavelets table is measurably not orthonormal (docs/filters.md);
 # sym9 (4e-15) and sym10 (8e-14) are published accurately enough to fall below 1e-13.
@@ -59,8 +59,8 @@ def test_aliases(alias, name):
 def test_alias_transform_is_identical():
     x = np.random.default_rng(7).standard_normal((3, 32))
     for alias, name in ALIASES.items():
-        np.testing.assert_array_equal(wt.forward(x, alias, grid=(32,)),
-                                      wt.forward(x, name, grid=(32,)))
+        np.testing.assert_array_equal(wt.forward(x, alias, shape=(32,)),
+                                      wt.forward(x, name, shape=(32,)))
 
 
 @pytest.mark.parametrize("spelling, name", [("Haar", "haar"), ("HAAR", "haar"), ("db1", "haar"),
@@ -86,8 +86,8 @@ def test_non_orthogonal_families_are_refused(bad):
         wt.forward(np.zeros(8), bad)
 
 
-@pytest.mark.parametrize("bad", ["foo", "", "db0", "db11", "db20", "sym1", "sym11", "coif0",
-                                 "coif6", "d6", "haar2"])
+@pytest.mark.parametrize("bad", ["foo", "", "db0", "db39", "db50", "sym1", "sym21", "coif0",
+                                 "coif18", "d5", "haar2"])
 def test_unknown_families_are_refused(bad):
     with pytest.raises(ValueError, match="unknown wavelet family") as info:
         wt.get_family(bad)

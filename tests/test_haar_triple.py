@@ -107,10 +107,10 @@ def test_haar_triple_product_function(factors):
     from wavetensor.relight import _envmap as E
     V, T = factors
     shape = (6, N_SIDE, N_SIDE)
-    Vc = W.truncate_rows(wt.forward(V.astype(float), "haar", grid=shape), 40)
-    Tc = W.truncate_rows(wt.forward(T, "haar", grid=shape), 40)
+    Vc = W.truncate_rows(wt.forward(V.astype(float), "haar", shape=shape), 40)
+    Tc = W.truncate_rows(wt.forward(T, "haar", shape=shape), 40)
     Lc = W.truncate_global(wt.forward(np.moveaxis(E.sky_envmap(N_SIDE), -1, 0), "haar",
-                                      grid=shape).T, 30)
+                                      shape=shape).T, 30)
     B = haar_triple_product(Vc, Tc, Lc, shape)
     ref = np.array([[Vc[[p]].toarray()[0] @ (wt.binding_tensor(("haar",) * 3, shape=shape)
                                              .contract(Lc[:, c], axis=2) @ Tc[[p]].toarray()[0])

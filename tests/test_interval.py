@@ -50,8 +50,8 @@ def test_haar_on_the_interval_is_periodized_haar(shape, layout, levels):
     if len(shape) == 1 and layout == "standard":
         pytest.skip("1-D has one layout")
     x = np.random.default_rng(3).standard_normal((2,) + shape)
-    a = wt.forward(x, "haar", grid=shape, layout=layout, levels=levels)
-    b = wt.forward(x, "haar", grid=shape, layout=layout, levels=levels, boundary="interval")
+    a = wt.forward(x, "haar", shape=shape, layout=layout, levels=levels)
+    b = wt.forward(x, "haar", shape=shape, layout=layout, levels=levels, boundary="interval")
     assert np.array_equal(a, b)
 
 
@@ -88,8 +88,8 @@ def test_vanishing_moments_at_the_boundaries(family):
     x = (np.arange(n) + 0.5) / n
     polys = np.stack([x ** d for d in range(p)])
     J = n.bit_length() - 1
-    c = wt.forward(polys, family, grid=(n,), boundary="interval")
-    per = wt.forward(polys, family, grid=(n,))
+    c = wt.forward(polys, family, shape=(n,), boundary="interval")
+    per = wt.forward(polys, family, shape=(n,))
     scale = np.abs(c).max()
     m = n
     for _level in range(J):
@@ -137,12 +137,12 @@ def test_forward_inverse_match_the_dense_reference(family, shape, layout, levels
     J = shape[-1].bit_length() - 1
     lev = J if levels is None else min(levels, J)
     x = np.random.default_rng(5).standard_normal((3,) + shape)
-    c = wt.forward(x, family, grid=shape, levels=lev, layout=layout, boundary="interval")
+    c = wt.forward(x, family, shape=shape, levels=lev, layout=layout, boundary="interval")
     ref = _reference_interval(x, family, shape, lev, layout)
     assert np.abs(c - ref).max() < 1e-13 * np.abs(x).max() * 10
     back = wt.inverse(c, family, shape=shape, levels=lev, layout=layout, boundary="interval")
     assert np.abs(back - x).max() < 1e-13 * 10
-    c32 = wt.forward(x.astype(np.float32), family, grid=shape, levels=lev, layout=layout,
+    c32 = wt.forward(x.astype(np.float32), family, shape=shape, levels=lev, layout=layout,
                      boundary="interval")
     assert c32.dtype == np.float32 and np.abs(c32 - c).max() < 1e-6 * np.abs(c).max()
 

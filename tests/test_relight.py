@@ -177,7 +177,7 @@ def test_interval_bases_untruncated_equal_ground_truth(factors, families):
     assert _per_vertex_rel(B, ref) < 1e-10
     # the encoded rows are the interval transforms, not the periodized ones
     fam_t = wt.canonical(families[1])
-    c = wt.forward(T[:1], fam_t, grid=(6, N_SIDE, N_SIDE), boundary="interval")
+    c = wt.forward(T[:1], fam_t, shape=(6, N_SIDE, N_SIDE), boundary="interval")
     assert np.allclose(rl.Tc[[0]].toarray(), c, atol=1e-14)
     with pytest.raises(ValueError, match="method='basis'"):
         rl.relight(L, method="tensor")

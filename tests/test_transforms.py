@@ -87,7 +87,7 @@ def test_matches_pywavelets_and_reconstructs(name, kind, n, rng, pywt_ref):
     J = int(math.log2(n))
     x = rng.standard_normal(BATCH + grid)
     for levels in range(J + 1):
-        c = wt.forward(x, name, grid=grid, levels=levels, layout=layout)
+        c = wt.forward(x, name, shape=grid, levels=levels, layout=layout)
         assert c.shape == BATCH + (math.prod(grid),) and c.dtype == np.float64
         ref = pywt_ref.forward(x, name, grid, levels, layout)
         assert np.abs(c - ref).max() <= 1e-12, levels
@@ -113,8 +113,8 @@ def test_pywavelets_docstring_form(pywt_ref):
 def test_cube_is_six_independent_faces(rng):
     x = rng.standard_normal((2, 6, 16, 16))
     for layout in ("nonstandard", "standard"):
-        c = wt.forward(x, "db3", grid=(6, 16, 16), layout=layout, levels=3)
-        faces = wt.forward(x, "db3", grid=(16, 16), layout=layout, levels=3)
+        c = wt.forward(x, "db3", shape=(6, 16, 16), layout=layout, levels=3)
+        faces = wt.forward(x, "db3", shape=(16, 16), layout=layout, levels=3)
         np.testing.assert_array_equal(c, faces.reshape(2, 6 * 256))
 
 
@@ -165,15 +165,15 @@ def test_roundtrip_parseval_linearity(problem):
     x = rng.standard_normal(batch + grid)
     y = rng.standard_normal(batch + grid)
     a = float(rng.uniform(-3, 3))
-    c = wt.forward(x, name, grid=grid, levels=levels, layout=layout)
+    c = wt.forward(x, name, shape=grid, levels=levels, layout=layout)
     assert c.shape == batch + (math.prod(grid),)
     np.testing.assert_allclose(wt.inverse(c, name, shape=grid, levels=levels, layout=layout), x,
                                rtol=0, atol=1e-12)
     # orthonormal: energy preserved per signal
     np.testing.assert_allclose(np.linalg.norm(c, axis=-1),
                                np.linalg.norm(x.reshape(c.shape), axis=-1), rtol=1e-13)
-    cy = wt.forward(y, name, grid=grid, levels=levels, layout=layout)
-    np.testing.assert_allclose(wt.forward(a * x + y, name, grid=grid, levels=levels,
+    cy = wt.forward(y, name, shape=grid, levels=levels, layout=layout)
+    np.testing.assert_allclose(wt.forward(a * x + y, name, shape=grid, levels=levels,
                                           layout=layout), a * c + cy, rtol=0, atol=1e-12)
 
 
@@ -190,21 +190,21 @@ def test_inverse_is_transpose(name, J, seed):
 # --------------------------------------------------------------------------------------
 def test_defaults(rng):
     x = rng.standard_normal((16, 16))
-    full = wt.forward(x, "db2", grid=(16, 16), levels=4, layout="nonstandard")
+    full = wt.forward(x, "db2", shape=(16, 16), levels=4, layout="nonstandard")
     np.testing.assert_array_equal(wt.forward(x, "db2"), full)
-    np.testing.assert_array_equal(wt.forward(x, "db2", grid=[16, 16]), full)
+    np.testing.assert_array_equal(wt.forward(x, "db2", shape=[16, 16]), full)
     v = rng.standard_normal((5, 32))
-    np.testing.assert_array_equal(wt.forward(v, "db2", grid=32), wt.forward(v, "db2", grid=(32,)))
+    np.testing.assert_array_equal(wt.forward(v, "db2", shape=32), wt.forward(v, "db2", shape=(32,)))
     np.testing.assert_array_equal(wt.forward(v[0], "db2", levels=np.int64(5)),
                                   wt.forward(v[0], "db2"))
 
 
 def test_batch_shapes(rng):
     x = rng.standard_normal((2, 3, 4, 8, 8))
-    c = wt.forward(x, "db3", grid=(8, 8))
+    c = wt.forward(x, "db3", shape=(8, 8))
     assert c.shape == (2, 3, 4, 64)
     np.testing.assert_array_equal(c[1, 2, 3], wt.forward(x[1, 2, 3], "db3"))
-    assert wt.forward(np.zeros((0, 8)), "db2", grid=(8,)).shape == (0, 8)
+    assert wt.forward(np.zeros((0, 8)), "db2", shape=(8,)).shape == (0, 8)
     assert wt.inverse(np.zeros((0, 3, 64)), "db2", shape=(8, 8)).shape == (0, 3, 8, 8)
     assert wt.inverse(np.zeros((2, 6 * 16)), "db2", shape=(6, 4, 4)).shape == (2, 6, 4, 4)
 
@@ -212,13 +212,13 @@ def test_batch_shapes(rng):
 def test_input_is_not_modified_and_layout_in_memory_does_not_matter(rng):
     x = rng.standard_normal((4, 16, 16))
     keep = x.copy()
-    c = wt.forward(x, "sym4", grid=(16, 16))
+    c = wt.forward(x, "sym4", shape=(16, 16))
     np.testing.assert_array_equal(x, keep)
-    np.testing.assert_array_equal(wt.forward(np.asfortranarray(x), "sym4", grid=(16, 16)), c)
+    np.testing.assert_array_equal(wt.forward(np.asfortranarray(x), "sym4", shape=(16, 16)), c)
     big = rng.standard_normal((4, 32, 32))
     view = big[:, ::2, 1::2]
-    np.testing.assert_array_equal(wt.forward(view, "sym4", grid=(16, 16)),
-                                  wt.forward(view.copy(), "sym4", grid=(16, 16)))
+    np.testing.assert_array_equal(wt.forward(view, "sym4", shape=(16, 16)),
+                                  wt.forward(view.copy(), "sym4", shape=(16, 16)))
     cc = c.copy()
     wt.inverse(c, "sym4", shape=(16, 16))
     np.testing.assert_array_equal(c, cc)
@@ -239,8 +239,8 @@ def test_float32_stays_float32_and_accurate(name, grid, layout, rng):
     x32 = rng.standard_normal((3,) + grid).astype(np.float32)
     x64 = x32.astype(np.float64)
     norm = np.linalg.norm(x64.reshape(3, -1), axis=-1)[:, None]
-    c32 = wt.forward(x32, name, grid=grid, layout=layout)
-    c64 = wt.forward(x64, name, grid=grid, layout=layout)
+    c32 = wt.forward(x32, name, shape=grid, layout=layout)
+    c64 = wt.forward(x64, name, shape=grid, layout=layout)
     assert c32.dtype == np.float32
     assert np.all(np.abs(c32 - c64) <= 50 * EPS32 * norm)
     back32 = wt.inverse(c32, name, shape=grid, layout=layout)
@@ -267,7 +267,7 @@ def test_thread_pool_matches_serial():
 
     def run(job):
         x, name, grid, layout, levels = job
-        c = wt.forward(x, name, grid=grid, levels=levels, layout=layout)
+        c = wt.forward(x, name, shape=grid, levels=levels, layout=layout)
         return c, wt.inverse(c, name, shape=grid, levels=levels, layout=layout)
 
     serial = [run(job) for job in jobs]
@@ -292,10 +292,10 @@ _INF = np.array([0.0, 1.0, -np.inf, 2.0])
 ERRORS = {
     # grid / shape sizes
     "n=48": (lambda: wt.forward(_z(48), "db2"), ValueError,
-             r"grid side = 48 is not a power of two"),
-    "n=1": (lambda: wt.forward(_z(1), "db2"), ValueError, r"grid side = 1 is not a power of two"),
-    "n=0": (lambda: wt.forward(_z(3, 0), "db2", grid=(0,)), ValueError, r"grid side = 0"),
-    "2-D 48": (lambda: wt.forward(_z(48, 48), "db2"), ValueError, r"grid side = 48"),
+             r"shape side = 48 is not a power of two"),
+    "n=1": (lambda: wt.forward(_z(1), "db2"), ValueError, r"shape side = 1 is not a power of two"),
+    "n=0": (lambda: wt.forward(_z(3, 0), "db2", shape=(0,)), ValueError, r"shape side = 0"),
+    "2-D 48": (lambda: wt.forward(_z(48, 48), "db2"), ValueError, r"shape side = 48"),
     "inverse n=12": (lambda: wt.inverse(_z(12), "db2", shape=(12,)), ValueError,
                      r"shape side = 12 is not a power of two"),
     "basis n=48": (lambda: wt.basis_matrix("db2", 48), ValueError, r"shape side = 48"),
@@ -327,26 +327,26 @@ ERRORS = {
     "float32 Inf": (lambda: wt.forward(_INF.astype(np.float32), "db2"), ValueError,
                     r"x contains 1 NaN or Inf"),
     # shapes
-    "grid mismatch": (lambda: wt.forward(_z(3, 8), "db2", grid=(16,)), ValueError,
-                      r"x has shape \(3, 8\).*grid \(16,\)"),
-    "grid larger than x": (lambda: wt.forward(_z(8), "db2", grid=(8, 8)), ValueError,
-                           r"x has shape \(8,\).*grid \(8, 8\)"),
+    "grid mismatch": (lambda: wt.forward(_z(3, 8), "db2", shape=(16,)), ValueError,
+                      r"x has shape \(3, 8\).*shape \(16,\)"),
+    "grid larger than x": (lambda: wt.forward(_z(8), "db2", shape=(8, 8)), ValueError,
+                           r"x has shape \(8,\).*shape \(8, 8\)"),
     "coefficient count": (lambda: wt.inverse(_z(2, 63), "db2", shape=(8, 8)), ValueError,
                           r"c has shape \(2, 63\).*64 coefficients"),
     "non-square": (lambda: wt.forward(_z(8, 16), "db2"), ValueError,
-                   r"grid = \(8, 16\): 2-D grids must be square"),
+                   r"shape = \(8, 16\): 2-D grids must be square"),
     "non-square inverse": (lambda: wt.inverse(_z(128), "db2", shape=(8, 16)), ValueError,
                            r"shape = \(8, 16\): 2-D grids must be square"),
     "non-square basis": (lambda: wt.basis_matrix("db2", (4, 8)), ValueError,
                          r"shape = \(4, 8\)"),
-    "bad cube": (lambda: wt.forward(_z(5, 8, 8), "db2", grid=(5, 8, 8)), ValueError,
+    "bad cube": (lambda: wt.forward(_z(5, 8, 8), "db2", shape=(5, 8, 8)), ValueError,
                  r"cube map has shape \(6, n, n\)"),
-    "bad cube face": (lambda: wt.forward(_z(6, 8, 4), "db2", grid=(6, 8, 4)), ValueError,
+    "bad cube face": (lambda: wt.forward(_z(6, 8, 4), "db2", shape=(6, 8, 4)), ValueError,
                       r"cube map"),
-    "4-D grid": (lambda: wt.forward(_z(2, 2, 2, 2), "db2", grid=(2, 2, 2, 2)), ValueError,
+    "4-D grid": (lambda: wt.forward(_z(2, 2, 2, 2), "db2", shape=(2, 2, 2, 2)), ValueError,
                  r"expected \(n,\), \(n, n\) or a cube map"),
-    "grid float": (lambda: wt.forward(_z(8), "db2", grid=8.0), TypeError, r"grid must be an int"),
-    "grid None in tuple": (lambda: wt.forward(_z(8), "db2", grid=(None,)), TypeError, r"grid"),
+    "grid float": (lambda: wt.forward(_z(8), "db2", shape=8.0), TypeError, r"shape must be an int"),
+    "grid None in tuple": (lambda: wt.forward(_z(8), "db2", shape=(None,)), TypeError, r"shape"),
     # layout
     "bad layout": (lambda: wt.forward(_z(8, 8), "db2", layout="Standard"), ValueError,
                    r"layout = 'Standard' is unknown"),
@@ -385,8 +385,8 @@ def test_errors_suggest_a_fix():
 
 @pytest.mark.parametrize("grid", [(8.5,), ("8",)])
 def test_non_integer_grid_entries_are_refused(grid):
-    with pytest.raises(TypeError, match="grid"):
-        wt.forward(_z(8), "db2", grid=grid)
+    with pytest.raises(TypeError, match="shape"):
+        wt.forward(_z(8), "db2", shape=grid)
 
 
 def test_scalar_input_is_refused():

@@ -44,9 +44,9 @@ DOCS_PATH = os.path.join(ROOT, "docs", "filters.md")
 
 FAMILIES = (
     ["haar"]
-    + [f"db{i}" for i in range(2, 11)]
-    + [f"sym{i}" for i in range(2, 11)]
-    + [f"coif{i}" for i in range(1, 6)]
+    + [f"db{i}" for i in range(2, 39)]
+    + [f"sym{i}" for i in range(2, 21)]
+    + [f"coif{i}" for i in range(1, 18)]
 )
 
 N_BASIS = 64          # size of the periodized DWT basis used for the defect
@@ -115,14 +115,25 @@ class System:
                 self._eqs.append(("phi", q))
         self.labels.append("sum")
         self._eqs.append(("sum", None))
-
-    def _scale(self, kind, q):
-        L = self.L
-        if kind == "psi":
-            return mp.mpf(1) / sum(mp.mpf(k) ** q if q else mp.mpf(1) for k in range(L))
-        if kind == "phi":
-            return mp.mpf(1) / sum(abs(mp.mpf(k - self.shift)) ** q for k in range(L))
-        return mp.mpf(1)
+        # The moment equations are linear: replace each group by an orthonormal basis of
+        # its span (Gram-Schmidt in 50 digits).  Same solutions, but the rows stay well
+        # conditioned for long filters, where the raw k^q rows are nearly collinear
+        # (db12 onwards the float rank test below would drop a needed psi moment).
+        self._coef = {}
+        for kind, qs in (("psi", range(0, self.vm)), ("phi", range(1, self.vm_phi + 1))):
+            basis = []
+            for q in qs:
+                if kind == "psi":
+                    v = [(-1) ** k * (mp.mpf(k) ** q if q else mp.mpf(1)) for k in range(L)]
+                else:
+                    v = [mp.mpf(k - self.shift) ** q for k in range(L)]
+                for b in basis:
+                    dot = mp.fsum(x * y for x, y in zip(b, v))
+                    v = [x - dot * y for x, y in zip(v, b)]
+                nv = mp.sqrt(mp.fsum(x * x for x in v))
+                v = [x / nv for x in v]
+                basis.append(v)
+                self._coef[(kind, q)] = v
 
     def residual_and_jacobian(self, h, rows=None):
         L = self.L
@@ -142,16 +153,28 @@ class System:
                 val = sum(h) - mp.sqrt(2)
                 grad = [mp.mpf(1)] * L
             else:
-                sc = self._scale(kind, q)
-                if kind == "psi":
-                    coef = [sc * (-1) ** k * (mp.mpf(k) ** q if q else 1) for k in range(L)]
-                else:
-                    coef = [sc * mp.mpf(k - self.shift) ** q for k in range(L)]
+                coef = self._coef[(kind, q)]
                 val = mp.fsum(c * x for c, x in zip(coef, h))
                 grad = coef
             F.append(val)
             J.append(grad)
         return F, J
+
+    def independent_rows_mp(self, h, tol=mp.mpf("1e-25")):
+        """Greedy rank selection in working precision at a (nearly exact) filter h."""
+        _, J = self.residual_and_jacobian(h)
+        basis, keep = [], []
+        for i, row in enumerate(J):
+            nr = mp.sqrt(mp.fsum(x * x for x in row))
+            v = [x / nr for x in row]
+            for b in basis:
+                dot = mp.fsum(x * y for x, y in zip(b, v))
+                v = [x - dot * y for x, y in zip(v, b)]
+            nv = mp.sqrt(mp.fsum(x * x for x in v))
+            if nv > tol:
+                basis.append([x / nv for x in v])
+                keep.append(i)
+        return keep
 
     def independent_rows(self, h_float):
         """Greedy rank selection (rows in priority order) on the float Jacobian."""
@@ -192,6 +215,25 @@ def refine(name, h_pub):
     # Check every equation, including the ones dropped as dependent.
     F_all, _ = sysm.residual_and_jacobian(h)
     worst = max(abs(x) for x in F_all)
+    for _retry in range(3):
+        if worst <= mp.mpf("1e-35"):
+            break
+        # The float rank test at the published table dropped an equation that is not
+        # dependent (long coiflets): redo it in 50 digits at the refined filter, where
+        # dependent rows are dependent to ~1e-40, and solve again from there.
+        rows = sysm.independent_rows_mp(h)
+        for _it in range(MAX_ITER):
+            F, J = sysm.residual_and_jacobian(h, rows)
+            res = max(abs(x) for x in F)
+            history.append(res)
+            if res < RESIDUAL_TOL:
+                break
+            Jm = mp.matrix(J)
+            y = mp.lu_solve(Jm * Jm.T, mp.matrix(F))
+            d = Jm.T * y
+            h = [h[k] - d[k] for k in range(L)]
+        F_all, _ = sysm.residual_and_jacobian(h)
+        worst = max(abs(x) for x in F_all)
     if worst > mp.mpf("1e-35"):
         bad = [sysm.labels[i] for i, x in enumerate(F_all) if abs(x) > mp.mpf("1e-35")]
         raise RuntimeError(f"{name}: dropped equations not satisfied: {bad}")
@@ -296,7 +338,9 @@ def write_docs(results):
         "* orthonormality: Σₖ hₖ hₖ₊₂ₘ = δₘ₀ for m = 0 … L/2 − 1;",
         "* normalisation: Σₖ hₖ = √2;",
         "* wavelet vanishing moments: Σₖ (−1)^k k^q hₖ = 0 for q = 0 … vm − 1",
-        "  (q = 0 is H(π) = 0, which the solver uses in place of the",
+        "  (solved as an orthonormal basis of their span, formed in 50 digits, so",
+        "  that the rows stay well conditioned for long filters up to db38/coif17;",
+        "  q = 0 is H(π) = 0, which the solver uses in place of the",
         "  normalisation — on the orthonormal filters the latter is tangent, not",
         "  transversal — the normalisation is still verified);",
         "* coiflets additionally: scaling-function moments",

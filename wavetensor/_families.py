@@ -81,7 +81,11 @@ def families() -> list[str]:
 
 
 def canonical(name) -> str:
-    """Canonical family name for a name or alias (``"D6"`` -> ``"db3"``).
+    """Canonical family name for a name, alias or ``pywt.Wavelet`` (``"D6"`` -> ``"db3"``).
+
+    Names and aliases are case-insensitive (``"d6"``, ``"SYM5"``, ``"Haar"``).  An orthogonal
+    ``pywt.Wavelet`` is accepted by its name when its filter is this family's (to 1e-10:
+    the shipped filters are PyWavelets' tables repaired to 1e-15, see ``docs/filters.md``).
 
     Raises
     ------
@@ -90,8 +94,9 @@ def canonical(name) -> str:
 
     Parameters
     ----------
-    name : str
-        A canonical name (``"db3"``) or an alias of SPEC §2.1 (``"D6"``, ``"H"``, ...).
+    name : str or pywt.Wavelet
+        A canonical name (``"db3"``), an alias of SPEC §2.1 (``"D6"``, ``"H"``, ...), in any
+        case, or an orthogonal ``pywt.Wavelet``.
 
     Returns
     -------
@@ -106,13 +111,18 @@ def canonical(name) -> str:
     """
     if isinstance(name, Family):
         return name.name
+    if _is_pywt_wavelet(name):
+        return _from_pywt(name)
     if not isinstance(name, str):
-        raise TypeError(f"family must be a string such as 'db3', got {type(name).__name__}")
+        raise TypeError(f"family must be a string such as 'db3' or a pywt.Wavelet, got "
+                        f"{type(name).__name__}")
     if name in ALIASES:
         return ALIASES[name]
     low = name.strip().lower()
     if low in FILTERS:
         return low
+    if low in _ALIASES_LOWER:
+        return _ALIASES_LOWER[low]
     if low == "db1":
         return "haar"
     accepted = ", ".join(families()) + "; aliases: " + ", ".join(f"{a}={c}" for a, c in ALIASES.items())
@@ -120,6 +130,29 @@ def canonical(name) -> str:
         raise ValueError(f"family {name!r} is not an orthogonal wavelet with a finite filter; "
                          f"binding coefficients need an orthonormal basis. Accepted: {accepted}")
     raise ValueError(f"unknown wavelet family {name!r}. Accepted: {accepted}")
+
+
+_ALIASES_LOWER = {a.lower(): c for a, c in ALIASES.items()}
+
+
+def _is_pywt_wavelet(obj):
+    return (type(obj).__name__ == "Wavelet" and hasattr(obj, "dec_lo")
+            and hasattr(obj, "orthogonal") and hasattr(obj, "name"))
+
+
+def _from_pywt(w):
+    """Canonical name of a pywt.Wavelet; refused unless orthogonal with a known filter."""
+    label = getattr(w, "name", "") or "(unnamed)"
+    name = canonical(str(getattr(w, "name", "")))      # refuses non-orthogonal families
+    ours = np.array(FILTERS[name], dtype=np.float64)
+    theirs = np.asarray(w.dec_lo, dtype=np.float64)
+    if theirs.shape != ours.shape or np.abs(theirs - ours).max() > 1e-10:
+        raise ValueError(f"pywt.Wavelet {label!r} has a filter that is not PyWavelets' {name} "
+                         f"(custom filter banks are not supported); pass the family name")
+    if not w.orthogonal:
+        raise ValueError(f"pywt.Wavelet {label!r} is not marked orthogonal; binding "
+                         f"coefficients need an orthonormal basis (pass the family name)")
+    return name
 
 
 def get_family(name) -> Family:

@@ -119,25 +119,34 @@ def _run_interval(x, family, shape, n, levels, layout, inverse):
     return np.ascontiguousarray(buf[:, order]).reshape(batch + (size,))
 
 
-def forward(x, family, grid=None, levels=None, layout="nonstandard", boundary="periodic"):
+def forward(x, family, shape=None, levels=None, layout="nonstandard", boundary="periodic", *,
+            grid=None):
     """Forward orthonormal DWT in the canonical coefficient order.
 
     Parameters
     ----------
     x : array_like
         Signal(s).  The trailing axes are the grid; leading axes are a batch.
-    family : str
-        Wavelet family or alias (``"db3"``, ``"D6"``, ``"haar"`` ...).
-    grid : tuple of int, optional
-        ``(n,)``, ``(n, n)`` or a cube map ``(6, n, n)``.  Default: ``x.shape``.
+    family : str or pywt.Wavelet
+        Wavelet family or alias (``"db3"``, ``"D6"``, ``"d6"``, ``"haar"`` ...; case does not
+        matter), or an orthogonal ``pywt.Wavelet``.
+    shape : int or tuple of int, optional
+        The grid, ``(n,)``, ``(n, n)`` or a cube map ``(6, n, n)``, as in :func:`inverse`,
+        :func:`basis_matrix` and :func:`wavetensor.binding_tensor`.  Default: ``x.shape``.
     levels : int, optional
-        Decomposition steps, ``0 <= levels <= log2(n)``; default ``log2(n)``.
+        Decomposition steps, ``0 <= levels <= log2(n)``; default ``log2(n)``, the full
+        depth down to one scaling coefficient per axis (SPEC §2.1).  **This differs from**
+        ``pywt.wavedec``, whose default ``pywt.dwt_max_level(n, filter_length)`` stops
+        before the filter is longer than the signal (e.g. 3 levels for db3 at n = 64, where
+        this gives 6); pass ``levels=pywt.dwt_max_level(n, w.dec_len)`` to match it.
     layout : {"nonstandard", "standard"}
         2-D (and cube-face) decomposition.
     boundary : {"periodic", "interval"}
         ``"periodic"`` (SPEC §2.1): the periodized DWT, PyWavelets' ``mode="periodization"``.
         ``"interval"``: boundary-adapted wavelets that do not wrap at the grid (or cube-face)
         edges, see ``docs/interval.md``; Haar is the same in both.
+    grid : tuple of int, optional
+        Deprecated name of ``shape`` (emits a DeprecationWarning).
 
     Returns
     -------
@@ -151,13 +160,23 @@ def forward(x, family, grid=None, levels=None, layout="nonstandard", boundary="p
     >>> ref = np.concatenate(pywt.wavedec(x, "haar", mode="periodization", level=6))
     >>> bool(np.allclose(wt.forward(x, "haar"), ref, atol=1e-12))
     True
+
+    See ``docs/pywavelets.md`` for the mapping of names and defaults to PyWavelets.
     """
+    if grid is not None:
+        import warnings
+
+        if shape is not None:
+            raise TypeError("forward() got both shape= and its deprecated name grid=; use shape=")
+        warnings.warn("forward(..., grid=) is deprecated; use shape= (the name every other "
+                      "function uses)", DeprecationWarning, stacklevel=2)
+        shape = grid
     x = _as_real(x, "x")
-    if grid is None:
-        grid = x.shape
-    shape, _, _ = check_grid(grid, "grid")
+    if shape is None:
+        shape = x.shape
+    shape, _, _ = check_grid(shape, "shape")
     if x.shape[x.ndim - len(shape):] != shape or x.ndim < len(shape):
-        raise ValueError(f"x has shape {x.shape}, whose trailing axes do not match grid {shape}")
+        raise ValueError(f"x has shape {x.shape}, whose trailing axes do not match shape {shape}")
     check_finite(x, "x")
     return _run(x, family, shape, levels, layout, inverse=False, boundary=boundary)
 
@@ -169,12 +188,13 @@ def inverse(c, family, shape, levels=None, layout="nonstandard", boundary="perio
     ----------
     c : array_like, shape batch + (N,)
         Coefficients in the canonical order.
-    family : str
-        Family name or alias.
+    family : str or pywt.Wavelet
+        Family name or alias (any case), or an orthogonal ``pywt.Wavelet``.
     shape : int or tuple
         The grid, ``(n,)``, ``(n, n)`` or ``(6, n, n)``.
     levels : int, optional
-        Decomposition levels (default log2 n).
+        Decomposition levels (default log2 n, the full depth; ``pywt.waverec`` infers it
+        from the coefficient list instead).
     layout : {"nonstandard", "standard"}
         2-D basis (ignored in 1-D).
     boundary : {"periodic", "interval"}
@@ -189,7 +209,7 @@ def inverse(c, family, shape, levels=None, layout="nonstandard", boundary="perio
     --------
     >>> import numpy as np, wavetensor as wt
     >>> x = np.random.default_rng(1).standard_normal((3, 16, 16))
-    >>> c = wt.forward(x, "db3", grid=(16, 16))
+    >>> c = wt.forward(x, "db3", shape=(16, 16))
     >>> bool(np.allclose(wt.inverse(c, "db3", shape=(16, 16)), x))
     True
     """

@@ -106,9 +106,9 @@ class _Evaluator:
     def __init__(self, V, T, L, families, shape, levels, reference):
         self.shape, self.levels, self.families = shape, levels, families
         self.N = int(np.prod(shape))
-        self.Vc = forward(V, families[0], grid=shape, levels=levels)
-        self.Tc = forward(T, families[1], grid=shape, levels=levels)
-        self.Lc = forward(np.moveaxis(L, -1, 0), families[2], grid=shape, levels=levels).T
+        self.Vc = forward(V, families[0], shape=shape, levels=levels)
+        self.Tc = forward(T, families[1], shape=shape, levels=levels)
+        self.Lc = forward(np.moveaxis(L, -1, 0), families[2], shape=shape, levels=levels).T
         self.reference = reference
         self._cache = {}
 
@@ -306,8 +306,8 @@ def precompute_models(models, scene, envmap, brdf="lambert", reference_n=32, chu
             Vn = downsample(V, k, "density") if k else V
             Tn = downsample(T, k, "measure") if k else T
             grid = (6, m.n, m.n)
-            vc = forward(Vn, m.families[0], grid=grid, levels=m.levels)
-            tc = forward(Tn, m.families[1], grid=grid, levels=m.levels)
+            vc = forward(Vn, m.families[0], shape=grid, levels=m.levels)
+            tc = forward(Tn, m.families[1], shape=grid, levels=m.levels)
             parts[id(m)][0].append(truncate_rows(vc, m.v_budget))
             parts[id(m)][1].append(truncate_rows(tc, m.t_budget))
     coeffs = {key: (sp.csr_array(sp.vstack(v, format="csr")), sp.csr_array(sp.vstack(t, format="csr")))

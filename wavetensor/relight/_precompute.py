@@ -74,7 +74,7 @@ def lighting_pixels(L, family, budget, n, weights=None, levels=None):
     :func:`transport_importance`).
     """
     fam, boundary = basis_spec(family)
-    c = forward(np.moveaxis(np.asarray(L, np.float64), -1, 0), fam, grid=(6, n, n),
+    c = forward(np.moveaxis(np.asarray(L, np.float64), -1, 0), fam, shape=(6, n, n),
                 levels=levels, boundary=boundary).T
     if weights is None:
         lt = truncate_global(c, budget)
@@ -101,7 +101,7 @@ def transport_importance(scene, n, brdf, families, sample=512):
     out = {}
     for f in families:
         fam, boundary = basis_spec(f)
-        c = forward(VT, fam, grid=(6, n, n), boundary=boundary)
+        c = forward(VT, fam, shape=(6, n, n), boundary=boundary)
         out[basis_key(f)] = np.sqrt(np.mean(c ** 2, axis=0))
     return out
 
@@ -217,11 +217,11 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
             Vf = V.astype(np.float64)
             for f in v_families:
                 fam, bd = basis_spec(f)
-                vparts[f].append(truncate_rows(forward(Vf, fam, grid=(6, n, n), boundary=bd),
+                vparts[f].append(truncate_rows(forward(Vf, fam, shape=(6, n, n), boundary=bd),
                                                v_budget))
             for f in t_families:
                 fam, bd = basis_spec(f)
-                tparts[f].append(truncate_rows(forward(T, fam, grid=(6, n, n), boundary=bd),
+                tparts[f].append(truncate_rows(forward(T, fam, shape=(6, n, n), boundary=bd),
                                                t_budget))
             t3 = time.perf_counter()
             VT = (Vf * T).reshape(len(idx), N)
@@ -305,7 +305,7 @@ def _face_periodic_controls(n, budgets, families):
         out[name] = {}
         for spec in families:
             fam, bd = basis_spec(spec)
-            c = forward(X, fam, grid=(6, n, n), boundary=bd)
+            c = forward(X, fam, shape=(6, n, n), boundary=bd)
             out[name][basis_key(spec)] = {str(b): float(np.linalg.norm(
                 inverse(truncate_global(c, b), fam, shape=(6, n, n), boundary=bd) - X)
                 / np.linalg.norm(X)) for b in budgets}

@@ -440,7 +440,7 @@ class WaveletRelighter:
         step = max(1, _CHUNK_ELEMENTS // self.N)
         parts = []
         for s in range(0, P, step):
-            c = forward(np.asarray(X[s:s + step], dtype=np.float64), family, grid=self.shape,
+            c = forward(np.asarray(X[s:s + step], dtype=np.float64), family, shape=self.shape,
                         levels=self.levels, layout=self.layout, boundary=self.boundary)
             parts.append(truncate_rows(c, budget))
         if not parts:
@@ -489,10 +489,10 @@ class WaveletRelighter:
                              f"got {L.shape}")
         check_finite(L, "lighting L")
         if L.ndim == 3:
-            c = forward(L, self.families[2], grid=self.shape, levels=self.levels,
+            c = forward(L, self.families[2], shape=self.shape, levels=self.levels,
                         layout=self.layout, boundary=self.boundary)
         else:
-            c = forward(np.moveaxis(L, -1, 0), self.families[2], grid=self.shape,
+            c = forward(np.moveaxis(L, -1, 0), self.families[2], shape=self.shape,
                         levels=self.levels, layout=self.layout, boundary=self.boundary).T
         return truncate_global(c, budget)
 
