@@ -219,3 +219,31 @@ def test_constant_map_and_round_trips():
     assert abs((coarse * w8[..., None]).sum() / (cube * w16[..., None]).sum() - 1) < 1e-13
     ones = E.resample_envmap(np.ones((24, 32)), 16)                  # a cross of side 8
     assert np.allclose(ones, 1, atol=1e-14, rtol=0)
+
+
+def test_vertical_cross_and_face_files_round_trip(tmp_path):
+    """cube <-> horizontal cross <-> vertical cross <-> six face files, exactly; the vertical
+    cross is seamless (-Y's bottom row meets -Z's top row in the image)."""
+    cube = E.sky_envmap(16)
+    v = E.cube_to_cross(cube, vertical=True)
+    assert v.shape == (64, 48, 3)
+    assert np.array_equal(E.resample_envmap(v, 16), cube)
+    assert np.array_equal(E.resample_envmap(v, 16, layout="vcross"),
+                          E.resample_envmap(E.cube_to_cross(cube), 16))
+    d = E.cube_to_cross(E.cube_directions(16), vertical=True)
+    step = 2 * np.pi / 4 / 16                                   # about one pixel's angle
+    seam = np.einsum("ck,ck->c", d[47, 16:32], d[48, 16:32])    # -Y bottom row, -Z top row
+    assert np.all(np.arccos(np.clip(seam, -1, 1)) < 1.5 * step)
+    down = np.einsum("ck,ck->c", d[31, 16:32], d[32, 16:32])    # +Z bottom, -Y top
+    assert np.all(np.arccos(np.clip(down, -1, 1)) < 1.5 * step)
+    pytest.importorskip("OpenImageIO")
+    paths = E.write_cube_faces(tmp_path / "sky_{face}.exr", cube)
+    assert [p.rsplit("_", 1)[1] for p in map(str, paths)] == [
+        "px.exr", "nx.exr", "py.exr", "ny.exr", "pz.exr", "nz.exr"]
+    back = E.read_cube_faces(tmp_path / "sky_{face}.exr", 16)
+    assert np.allclose(back, cube, rtol=1e-6)                   # float32 EXR storage
+    half = E.read_cube_faces(tmp_path / "sky_{face}.exr", 8)
+    w16, w8 = E.cube_solid_angles(16)[..., None], E.cube_solid_angles(8)[..., None]
+    assert abs((half * w8).sum() / (cube * w16).sum() - 1) < 1e-6
+    with pytest.raises(ValueError, match=r"\{face\}"):
+        E.read_cube_faces(tmp_path / "sky.exr", 8)

@@ -69,6 +69,8 @@ __all__ = [
     "write_latlong",
     "cube_to_latlong",
     "cube_to_cross",
+    "read_cube_faces",
+    "write_cube_faces",
     "latlong_directions",
     "sky_envmap",
     "sun_envmap",
@@ -89,6 +91,8 @@ _DOWN = np.array([[0, -1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1], [0, -1, 0], [0,
 
 # Position (block row, block column) of every face in the 4x3 horizontal cross.
 _CROSS_BLOCKS = ((1, 0), (1, 2), (0, 1), (2, 1), (1, 1), (1, 3))
+#: Vertical cross (3 wide, 4 tall): -Z hangs below -Y, turned 180 degrees.
+_VCROSS_BLOCKS = ((1, 0), (1, 2), (0, 1), (2, 1), (1, 1), (3, 1))
 
 _LDR_EXT = (".png", ".jpg", ".jpeg")
 _HDR_EXT = (".exr", ".hdr")
@@ -220,8 +224,14 @@ def _lookup_latlong(img, d):
     return _bilinear(img, row, col, wrap_cols=True)
 
 
-def _cross_faces(img):
-    """Split a 4:3 horizontal cross (3s, 4s, C) into a face stack (6, s, s, C)."""
+def _cross_faces(img, layout="cross"):
+    """Split a 4:3 horizontal cross (3s, 4s, C) or a 3:4 vertical cross (4s, 3s, C) into a
+    face stack (6, s, s, C)."""
+    if layout == "vcross":
+        s = img.shape[1] // 3
+        faces = [img[br * s:(br + 1) * s, bc * s:(bc + 1) * s] for br, bc in _VCROSS_BLOCKS]
+        faces[5] = faces[5][::-1, ::-1]
+        return np.stack(faces)
     s = img.shape[0] // 3
     return np.stack([img[br * s:(br + 1) * s, bc * s:(bc + 1) * s] for br, bc in _CROSS_BLOCKS])
 
@@ -454,8 +464,11 @@ def _detect_layout(shape, what="image"):
         return "latlong"
     if 3 * W == 4 * H:
         return "cross"
+    if 4 * W == 3 * H:
+        return "vcross"
     raise ValueError(f"{what} is {W}x{H} (aspect {W / H:.4g}:1); supported environment maps are "
-                     f"lat-long (width = 2 x height) or a horizontal cube cross (4:3)")
+                     f"lat-long (width = 2 x height), a horizontal cube cross (4:3), a vertical "
+                     f"cube cross (3:4) or six face files")
 
 
 def resample_envmap(image, n, layout=None, supersample=None, method="area"):
@@ -494,8 +507,9 @@ def resample_envmap(image, n, layout=None, supersample=None, method="area"):
         Linear radiance, lat-long (W = 2H) or horizontal cross (3W = 4H).
     n : int
         Face side of the output, a power of two.
-    layout : {"latlong", "cross"}, optional
-        Detected from the aspect ratio when omitted.
+    layout : {"latlong", "cross", "vcross"}, optional
+        Lat-long, horizontal cross (4:3) or vertical cross (3:4, -Z below -Y turned 180
+        degrees); detected from the aspect ratio when omitted.
     supersample : int, optional
         Cells per texel axis (``"area"``, lat-long) or lookups per pixel axis
         (``"bilinear"``); ignored for an area-weighted cross.
@@ -519,8 +533,8 @@ def resample_envmap(image, n, layout=None, supersample=None, method="area"):
                          f"'bilinear'")
     detected = _detect_layout(img.shape)
     layout = detected if layout is None else layout
-    if layout not in ("latlong", "cross"):
-        raise ValueError(f"layout {layout!r} is unknown; use 'latlong' or 'cross'")
+    if layout not in ("latlong", "cross", "vcross"):
+        raise ValueError(f"layout {layout!r} is unknown; use 'latlong', 'cross' or 'vcross'")
     if layout != detected:
         raise ValueError(f"layout={layout!r} does not match the {img.shape[1]}x{img.shape[0]} image "
                          f"(its aspect ratio means {detected!r})")
@@ -529,20 +543,20 @@ def resample_envmap(image, n, layout=None, supersample=None, method="area"):
         if supersample < 1:
             raise ValueError(f"supersample must be >= 1, got {supersample}")
     if method == "area":
-        if layout == "cross":
-            out = _faces_to_cube_area(_cross_faces(img), n)
+        if layout in ("cross", "vcross"):
+            out = _faces_to_cube_area(_cross_faces(img, layout), n)
             return out[..., 0] if scalar else out
         if supersample is not None or _latlong_cells_per_texel(img.shape[0], n) == 1:
             out = _latlong_to_cube_area(img, n, supersample)
             return out[..., 0] if scalar else out
         # texels larger than a quarter of a cube pixel: the well-sampled gather below
-    src_face = img.shape[1] / 4.0 if layout == "latlong" else img.shape[0] / 3.0
+    src_face = img.shape[1] / 4.0 if layout == "latlong" else min(img.shape[:2]) / 3.0
     if supersample is None:
         supersample = int(min(_MAX_SUPERSAMPLE, max(2, math.ceil(src_face / n))))
     if layout == "latlong":
         fn = lambda d: _lookup_latlong(img, d)  # noqa: E731
     else:
-        faces = _cross_faces(img)
+        faces = _cross_faces(img, layout)
         fn = lambda d: _lookup_faces(faces, d)  # noqa: E731
     out = _integrate_cube(fn, n, supersample, img.shape[2])
     return out[..., 0] if scalar else out
@@ -690,8 +704,9 @@ def read_envmap(path, n, layout=None, supersample=None, linear=None):
     Parameters
     ----------
     path : str or os.PathLike
-        A lat-long (2:1) or horizontal cube-cross (4:3) image; the layout is detected from the
-        aspect ratio.
+        A lat-long (2:1), horizontal cube-cross (4:3) or vertical cube-cross (3:4) image (the
+        layout is detected from the aspect ratio), or six face files: a name containing
+        ``{face}`` (see :func:`read_cube_faces`).
     n : int
         Face side of the cube map, a power of two.
     layout, supersample
@@ -704,6 +719,8 @@ def read_envmap(path, n, layout=None, supersample=None, linear=None):
     ndarray, shape (6, n, n, 3), float64 linear radiance
     """
     n = _check_n(n)
+    if "{face}" in os.fspath(path):
+        return read_cube_faces(path, n, linear=linear)
     img = read_image(path, linear=linear)
     _detect_layout(img.shape, what=f"{os.fspath(path)!r}")
     return resample_envmap(img, n, layout=layout, supersample=supersample)
@@ -718,14 +735,91 @@ def cube_to_latlong(cube, height=None):
     return sample_cube(cube, latlong_directions(height))
 
 
-def cube_to_cross(cube, fill=0.0):
-    """Unfold a cube map (6, n, n[, C]) into a horizontal cross image (3n, 4n[, C])."""
+def cube_to_cross(cube, fill=0.0, vertical=False):
+    """Unfold a cube map (6, n, n[, C]) into a cross image.
+
+    Parameters
+    ----------
+    cube : array_like, shape (6, n, n) or (6, n, n, C)
+    fill : float
+        Value of the pixels outside the faces.
+    vertical : bool
+        A vertical cross (4n, 3n[, C]) with -Z below -Y turned 180 degrees, instead of the
+        horizontal cross (3n, 4n[, C]).
+
+    Returns
+    -------
+    ndarray
+    """
     cube = np.asarray(cube, dtype=np.float64)
     n = cube.shape[1]
-    out = np.full((3 * n, 4 * n) + cube.shape[3:], fill, dtype=np.float64)
-    for f, (br, bc) in enumerate(_CROSS_BLOCKS):
-        out[br * n:(br + 1) * n, bc * n:(bc + 1) * n] = cube[f]
+    shape = (4 * n, 3 * n) if vertical else (3 * n, 4 * n)
+    out = np.full(shape + cube.shape[3:], fill, dtype=np.float64)
+    for f, (br, bc) in enumerate(_VCROSS_BLOCKS if vertical else _CROSS_BLOCKS):
+        face = cube[f][::-1, ::-1] if vertical and f == 5 else cube[f]
+        out[br * n:(br + 1) * n, bc * n:(bc + 1) * n] = face
     return out
+
+
+def _face_paths(pattern):
+    pattern = os.fspath(pattern)
+    if "{face}" not in pattern:
+        raise ValueError(f"{pattern!r}: a six-face pattern must contain '{{face}}' (replaced by "
+                         f"px, nx, py, ny, pz, nz)")
+    return [pattern.format(face=f) for f in FACE_FILE_TAGS]
+
+
+#: File-name tags of the faces, in the order of :data:`FACE_NAMES`.
+FACE_FILE_TAGS = ("px", "nx", "py", "ny", "pz", "nz")
+
+
+def read_cube_faces(pattern, n, linear=None):
+    """Read six face images (one per cube face) and resample them to a cube map (6, n, n, 3).
+
+    Parameters
+    ----------
+    pattern : str or os.PathLike
+        File name with ``{face}``, replaced by ``px, nx, py, ny, pz, nz`` (+X … -Z, each face
+        as seen from the centre of the cube, see the module docstring).
+    n : int
+        Face side of the result (area-weighted, energy-conserving resampling).
+    linear : bool, optional
+        See :func:`read_image`.
+
+    Returns
+    -------
+    ndarray, shape (6, n, n, 3)
+    """
+    n = _check_n(n)
+    faces = [read_image(p, linear=linear) for p in _face_paths(pattern)]
+    shapes = {f.shape for f in faces}
+    if len(shapes) != 1 or faces[0].shape[0] != faces[0].shape[1]:
+        raise ValueError(f"the six faces of {os.fspath(pattern)!r} must be square images of one "
+                         f"size, got {sorted(shapes)}")
+    return _faces_to_cube_area(np.stack(faces), n)
+
+
+def write_cube_faces(pattern, cube, tonemap_method="reinhard", exposure=0.0):
+    """Write a cube map (6, n, n, C) as six face images (``{face}`` -> px, nx, …, nz).
+
+    Parameters
+    ----------
+    pattern : str or os.PathLike
+        File name with ``{face}``; EXR/HDR are written linear, PNG/JPEG tone-mapped.
+    cube : array_like, shape (6, n, n, C)
+    tonemap_method, exposure
+        See :func:`write_image`.
+
+    Returns
+    -------
+    list of str
+        The six paths written.
+    """
+    cube = np.asarray(cube, dtype=np.float64)
+    if cube.ndim != 4 or cube.shape[0] != 6:
+        raise ValueError(f"cube must have shape (6, n, n, C), got {cube.shape}")
+    return [write_image(p, cube[f], tonemap_method, exposure)
+            for f, p in enumerate(_face_paths(pattern))]
 
 
 def write_latlong(path, cube, height=None, tonemap_method="reinhard", exposure=0.0):
