@@ -387,7 +387,9 @@ def adapt(scene, envmap, target_error, brdf="lambert", reference_n=32, rounds=3,
             break
         model.notes.append(f"missed {target_error:g} on the whole scene ({model.error:.4g}); "
                            f"searching again")
-        goal *= 0.9 * target_error / model.error
+        # below the chosen model's own sample error, so that the next search cannot pick it
+        # again (its sample error may be far below the goal that chose it)
+        goal = min(goal, model.sample_error) * 0.9 * target_error / model.error
     return model, result, reference, fixed
 
 
