@@ -46,7 +46,7 @@ FAMILIES = (
     ["haar"]
     + [f"db{i}" for i in range(2, 39)]
     + [f"sym{i}" for i in range(2, 21)]
-    + [f"coif{i}" for i in range(1, 18)]
+    + [f"coif{i}" for i in range(1, 12)]
 )
 
 N_BASIS = 64          # size of the periodized DWT basis used for the defect
@@ -221,7 +221,10 @@ def refine(name, h_pub):
         # The float rank test at the published table dropped an equation that is not
         # dependent (long coiflets): redo it in 50 digits at the refined filter, where
         # dependent rows are dependent to ~1e-40, and solve again from there.
-        rows = sysm.independent_rows_mp(h)
+        # restart from the published table with the rank test in 50 digits (threshold
+        # 1e-12: dependent rows there are dependent to the table's ~1e-16 accuracy)
+        h = [mp.mpf(x) for x in h_pub]
+        rows = sysm.independent_rows_mp(h, tol=mp.mpf("1e-12") * (10 ** _retry))
         for _it in range(MAX_ITER):
             F, J = sysm.residual_and_jacobian(h, rows)
             res = max(abs(x) for x in F)
