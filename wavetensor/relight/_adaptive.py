@@ -161,7 +161,7 @@ class _Evaluator:
     def __init__(self, V, T, L, families, shape, levels, reference, boundary="periodic"):
         self.shape, self.levels, self.families = shape, levels, families
         self.boundary = boundary
-        kw = {"grid": shape, "levels": levels, "boundary": boundary}
+        kw = {"shape": shape, "levels": levels, "boundary": boundary}
         self.N = int(np.prod(shape))
         self.Vc = forward(V, families[0], **kw)
         self.Tc = forward(T, families[1], **kw)
@@ -475,7 +475,7 @@ def precompute_models(models, scene, envmap, brdf="lambert", reference_n=32, chu
                 parts[id(m)][1].append(time.perf_counter() - t)
                 continue
             grid = (6, m.n, m.n)
-            kw = {"grid": grid, "levels": m.levels, "boundary": m.boundary}
+            kw = {"shape": grid, "levels": m.levels, "boundary": m.boundary}
             vc = forward(Vn, m.families[0], **kw)
             tc = forward(Tn, m.families[1], **kw)
             parts[id(m)][0].append(truncate_rows(vc, m.v_budget))
@@ -588,7 +588,9 @@ def adapt(scene, envmap, target_error, brdf="lambert", reference_n=32, rounds=3,
             break
         model.notes.append(f"missed {target_error:g} on the whole scene ({model.error:.4g}); "
                            f"searching again")
-        goal *= 0.9 * target_error / model.error
+        # below the chosen model's own sample error, so that the next search cannot pick it
+        # again (its sample error may be far below the goal that chose it)
+        goal = min(goal, model.sample_error) * 0.9 * target_error / model.error
     return model, result, reference, fixed
 
 

@@ -76,7 +76,7 @@ def lighting_pixels(L, family, budget, n, weights=None, levels=None):
     :func:`transport_importance`).
     """
     fam, boundary = basis_spec(family)
-    c = forward(np.moveaxis(np.asarray(L, np.float64), -1, 0), fam, grid=(6, n, n),
+    c = forward(np.moveaxis(np.asarray(L, np.float64), -1, 0), fam, shape=(6, n, n),
                 levels=levels, boundary=boundary).T
     if weights is None:
         lt = truncate_global(c, budget)
@@ -103,7 +103,7 @@ def transport_importance(scene, n, brdf, families, sample=512):
     out = {}
     for f in families:
         fam, boundary = basis_spec(f)
-        c = forward(VT, fam, grid=(6, n, n), boundary=boundary)
+        c = forward(VT, fam, shape=(6, n, n), boundary=boundary)
         out[basis_key(f)] = np.sqrt(np.mean(c ** 2, axis=0))
     return out
 
@@ -219,11 +219,11 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
             Vf = V.astype(np.float64)
             for f in v_families:
                 fam, bd = basis_spec(f)
-                vparts[f].append(truncate_rows(forward(Vf, fam, grid=(6, n, n), boundary=bd),
+                vparts[f].append(truncate_rows(forward(Vf, fam, shape=(6, n, n), boundary=bd),
                                                v_budget))
             for f in t_families:
                 fam, bd = basis_spec(f)
-                tparts[f].append(truncate_rows(forward(T, fam, grid=(6, n, n), boundary=bd),
+                tparts[f].append(truncate_rows(forward(T, fam, shape=(6, n, n), boundary=bd),
                                                t_budget))
             t3 = time.perf_counter()
             VT = (Vf * T).reshape(len(idx), N)
@@ -262,13 +262,13 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
 # images
 # ---------------------------------------------------------------------------------------------
 def image_record(img, truth_img, mask, est=None, truth=None):
-    """Metrics of one rendered image against the ground-truth image (relative L2 and PSNR over
-    the object's pixels, SSIM over the whole image) and, given per-vertex values, the relative
-    L2 over vertices."""
+    """Metrics of one rendered image against the ground-truth image (relative L2, PSNR and
+    SSIM over the object's pixels; ``ssim_over`` says so, ``ssim_image`` is the whole-image
+    SSIM) and, given per-vertex values, the relative L2 over vertices."""
     from wavetensor.relight._metrics import image_metrics, relative_l2
     m = image_metrics(img, truth_img, mask=mask)
     rec = {"relative_l2": m["relative_l2"], "psnr": m["psnr"], "ssim": m["ssim"],
-           "rmse": m["rmse"]}
+           "ssim_over": m["ssim_over"], "ssim_image": m["ssim_image"], "rmse": m["rmse"]}
     if est is not None:
         rec["vertex_relative_l2"] = relative_l2(est, truth)
     return rec
@@ -307,7 +307,7 @@ def _face_periodic_controls(n, budgets, families):
         out[name] = {}
         for spec in families:
             fam, bd = basis_spec(spec)
-            c = forward(X, fam, grid=(6, n, n), boundary=bd)
+            c = forward(X, fam, shape=(6, n, n), boundary=bd)
             out[name][basis_key(spec)] = {str(b): float(np.linalg.norm(
                 inverse(truncate_global(c, b), fam, shape=(6, n, n), boundary=bd) - X)
                 / np.linalg.norm(X)) for b in budgets}
