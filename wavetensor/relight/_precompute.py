@@ -31,12 +31,13 @@ import scipy.sparse as sp
 from wavetensor._families import canonical
 from wavetensor._interval import check_boundary
 from wavetensor._transforms import forward, inverse
-from wavetensor.relight._relighter import truncate_global, truncate_rows
+from wavetensor.relight._relighter import truncate_global
 
 __all__ = ["basis_spec", "basis_key", "Precomputed", "precompute", "Imager", "rotate_envmap",
            "image_record", "speed_accuracy_chart", "pareto_front", "lighting_pixels",
            "transport_importance", "lighting_diagnosis", "evaluate_wavelet", "evaluate_pixel",
-           "crop_box"]
+           "crop_box", "truncate_fixed", "fixed_to_csr", "VertexBatch", "encode_batches",
+           "batch_vertices", "BATCH_ELEMENTS"]
 
 _CHUNK = 1024
 
@@ -144,6 +145,161 @@ class Precomputed:
         return (self.Vc[v_family].nnz + self.Tc[t_family].nnz) / P
 
 
+def truncate_fixed(coeffs, budget):
+    """The ``budget`` largest-magnitude entries of every row, at a fixed width.
+
+    Parameters
+    ----------
+    coeffs : (P, N) array
+    budget : int or None
+        Entries kept per row (None or >= N: all N).
+
+    Returns
+    -------
+    indices : (P, K) int32 array
+        Column indices of the kept entries, increasing along each row (K = min(budget, N)).
+    values : (P, K) float64 array
+        The entries (zeros where a row has fewer than K nonzeros).
+
+    Notes
+    -----
+    The same selection as :func:`wavetensor.relight._relighter.truncate_rows` (which returns
+    the rows as CSR, zeros dropped): :func:`fixed_to_csr` of the result equals it.
+    """
+    coeffs = np.asarray(coeffs, dtype=np.float64)
+    P, N = coeffs.shape
+    if budget is not None and (isinstance(budget, (bool, np.bool_))
+                               or not isinstance(budget, (int, np.integer))):
+        raise TypeError(f"budget must be a positive integer or None (keep all), got {budget!r}")
+    if budget is None or budget >= N:
+        keep = np.broadcast_to(np.arange(N, dtype=np.int32), (P, N))
+        return np.ascontiguousarray(keep), coeffs.copy()
+    if budget < 1:
+        raise ValueError(f"budget = {budget}: keep at least one coefficient (None keeps all)")
+    keep = np.argpartition(-np.abs(coeffs), budget - 1, axis=1)[:, :budget]
+    keep.sort(axis=1)
+    return keep.astype(np.int32), np.take_along_axis(coeffs, keep, axis=1)
+
+
+def fixed_to_csr(indices, values, N):
+    """CSR (P, N) rows from fixed-width ``indices``/``values`` (P, K), zeros dropped."""
+    indices = np.asarray(indices)
+    P, K = indices.shape
+    out = sp.csr_array((np.asarray(values, np.float64).ravel(), indices.ravel().astype(np.int64),
+                        np.arange(0, P * K + 1, K, dtype=np.int64)), shape=(P, N))
+    out.eliminate_zeros()
+    return out
+
+
+@dataclass
+class VertexBatch:
+    """One batch of vertices from :func:`encode_batches`.
+
+    Attributes
+    ----------
+    idx : (b,) int64 array
+        The vertex indices.
+    V : (b, 6, n, n) uint8 array
+        Visibility.
+    T : (b, 6, n, n) float64 array
+        Transport.
+    Vrows, Trows : dict basis key -> (indices, values)
+        The truncated coefficient rows of V and T per basis, fixed width (:func:`truncate_fixed`).
+    timing : dict
+        ``visibility_s``, ``transport_s``, ``encode_s`` of this batch; ``rays``: rays cast.
+    """
+
+    idx: np.ndarray
+    V: np.ndarray
+    T: np.ndarray
+    Vrows: dict
+    Trows: dict
+    timing: dict
+
+
+#: Elements (vertices x 6 n^2) per batch of :func:`encode_batches`: 16 MiB per float64 array.
+BATCH_ELEMENTS = 1 << 21
+
+
+def batch_vertices(n, batch_elements=BATCH_ELEMENTS):
+    """Vertices per batch at face side ``n``: the working arrays hold ``batch_elements``."""
+    return max(1, int(batch_elements) // (6 * n * n))
+
+
+def encode_batches(scene, n, brdf, vertices, v_families, t_families, v_budget, t_budget, *,
+                   epsilon=None, view=None, intersector=None, batch=None):
+    """Ray-cast, evaluate the transport and encode the vertices ``vertices``, batch by batch.
+
+    The per-chunk work of :func:`precompute` and of the zarr store
+    (:func:`wavetensor.relight.precompute_store`): each batch of at most ``batch`` vertices is
+    visibility (ray casting), transport, the forward transform in every basis and the
+    truncation to the budget.  Memory is bounded by the batch (a few arrays of
+    ``batch x 6 n^2`` numbers), whatever the number of vertices.
+
+    Parameters
+    ----------
+    scene : Scene
+    n : int
+        Cube-map face side.
+    brdf : BRDF object or str
+    vertices : array_like of int
+        Vertex indices, in order.
+    v_families, t_families : sequences of str
+        Basis keys (:func:`basis_key`) of visibility and transport.
+    v_budget, t_budget : int or None
+        Coefficients kept per vertex.
+    epsilon : float, optional
+        Ray offset (see :func:`wavetensor.relight._visibility.visibility`).
+    view : (P, 3) array, optional
+        ``scene.view_directions()`` if already computed.
+    intersector : optional
+        A ray intersector of ``scene`` (built once here if not given).
+    batch : int, optional
+        Vertices per batch (default :func:`batch_vertices`).
+
+    Yields
+    ------
+    VertexBatch
+    """
+    from wavetensor.relight._brdf import transport
+    from wavetensor.relight._visibility import DEFAULT_EPSILON, make_intersector, visibility
+
+    eps = DEFAULT_EPSILON if epsilon is None else epsilon
+    view = scene.view_directions() if view is None else view
+    vertices = np.asarray(vertices, dtype=np.int64)
+    batch = batch_vertices(n) if batch is None else max(1, int(batch))
+    if len(vertices) and intersector is None:
+        intersector = make_intersector(scene.to_trimesh())
+    grid = (6, n, n)
+    for s in range(0, len(vertices), batch):
+        idx = vertices[s:s + batch]
+        t0 = time.perf_counter()
+        V = visibility(scene, n, epsilon=eps, vertices=idx, progress=False,
+                       intersector=intersector)
+        t1 = time.perf_counter()
+        T = transport(brdf, scene.normals, view, n, vertices=idx)
+        t2 = time.perf_counter()
+        Vf = V.astype(np.float64)
+        Vrows = {}
+        for f in v_families:
+            fam, bd = basis_spec(f)
+            Vrows[f] = truncate_fixed(forward(Vf, fam, grid=grid, boundary=bd), v_budget)
+        Trows = {}
+        for f in t_families:
+            fam, bd = basis_spec(f)
+            Trows[f] = truncate_fixed(forward(T, fam, grid=grid, boundary=bd), t_budget)
+        t3 = time.perf_counter()
+        rays = int(np.count_nonzero(scene.normals[idx] @ _directions(n).T > 0))
+        yield VertexBatch(idx, V, T, Vrows, Trows,
+                          {"visibility_s": t1 - t0, "transport_s": t2 - t1,
+                           "encode_s": t3 - t2, "rays": rays})
+
+
+def _directions(n):
+    from wavetensor.relight._envmap import cube_directions
+    return cube_directions(n).reshape(-1, 3)
+
+
 def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
                v_budget=None, t_budget=None, lights=None, lighting_only=None,
                keep_pixels=(), chunk=_CHUNK, progress=True, epsilon=None):
@@ -169,16 +325,20 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
     keep_pixels : sequence of int
         Resolution factors k whose pixel-domain factors are kept (0: full resolution,
         k: downsampled to n / 2**k, see :func:`wavetensor.relight._pixel.downsample`).
-    chunk : int
-        Vertices per chunk.
+    chunk : int or None
+        At most this many vertices at a time; batches are further capped at
+        :data:`BATCH_ELEMENTS` numbers per working array (:func:`batch_vertices`), which
+        bounds the working memory whatever ``n`` (None: that cap alone).
     progress : bool
         tqdm progress bar on stderr.
     epsilon : float, optional
         Ray offset (see :func:`wavetensor.relight._visibility.visibility`).
+
+    Returns
+    -------
+    Precomputed
     """
-    from wavetensor.relight._brdf import transport
     from wavetensor.relight._pixel import downsample
-    from wavetensor.relight._visibility import DEFAULT_EPSILON, visibility
 
     lights = dict(lights or {})
     N = 6 * n * n
@@ -196,27 +356,18 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
     vparts = {f: [] for f in v_families}
     tparts = {f: [] for f in t_families}
     tim = dict(visibility_s=0.0, transport_s=0.0, encode_s=0.0, truth_s=0.0, pixel_frame_s=0.0)
-    view = scene.view_directions()
-    eps = DEFAULT_EPSILON if epsilon is None else epsilon
     first = next(iter(Lflat), None)
+    batch = batch_vertices(n) if chunk is None else min(int(chunk), batch_vertices(n))
     with _bar(progress, total=P, desc=f"precompute n={n}", unit="vtx") as bar:
-        for s in range(0, P, chunk):
-            idx = np.arange(s, min(P, s + chunk))
-            t0 = time.perf_counter()
-            V = visibility(scene, n, epsilon=eps, vertices=idx, progress=False)
-            t1 = time.perf_counter()
-            T = transport(brdf, scene.normals, view, n, vertices=idx)
-            t2 = time.perf_counter()
-            Vf = V.astype(np.float64)
-            for f in v_families:
-                fam, bd = basis_spec(f)
-                vparts[f].append(truncate_rows(forward(Vf, fam, grid=(6, n, n), boundary=bd),
-                                               v_budget))
-            for f in t_families:
-                fam, bd = basis_spec(f)
-                tparts[f].append(truncate_rows(forward(T, fam, grid=(6, n, n), boundary=bd),
-                                               t_budget))
+        for b in encode_batches(scene, n, brdf, np.arange(P), v_families, t_families,
+                                v_budget, t_budget, epsilon=epsilon, batch=batch):
+            idx, V, T = b.idx, b.V, b.T
             t3 = time.perf_counter()
+            for f in v_families:
+                vparts[f].append(fixed_to_csr(*b.Vrows[f], N))
+            for f in t_families:
+                tparts[f].append(fixed_to_csr(*b.Trows[f], N))
+            Vf = V.astype(np.float64)
             VT = (Vf * T).reshape(len(idx), N)
             for name, L in Lflat.items():
                 if name == first:
@@ -229,15 +380,14 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
                 out.lighting_only[key][idx] = VT @ Lp
             for k in keep_pixels:
                 if k == 0:
-                    pix_parts[k][0].append(V.copy())
-                    pix_parts[k][1].append(T.copy())
+                    pix_parts[k][0].append(V)
+                    pix_parts[k][1].append(T)
                 else:
                     pix_parts[k][0].append(downsample(Vf, k, "density"))
                     pix_parts[k][1].append(downsample(T, k, "measure"))
             t4 = time.perf_counter()
-            tim["visibility_s"] += t1 - t0
-            tim["transport_s"] += t2 - t1
-            tim["encode_s"] += t3 - t2
+            for key in ("visibility_s", "transport_s", "encode_s"):
+                tim[key] += b.timing[key]
             tim["truth_s"] += t4 - t3
             bar.update(len(idx))
     stack = lambda parts: sp.csr_array(sp.vstack(parts, format="csr")) if parts else \

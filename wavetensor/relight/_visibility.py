@@ -66,7 +66,7 @@ def make_intersector(mesh, backend="auto"):
 
 
 def visibility(scene, n, epsilon=DEFAULT_EPSILON, cull_below=True, backend="auto",
-               progress=True, chunk_rays=_CHUNK_RAYS, vertices=None):
+               progress=True, chunk_rays=_CHUNK_RAYS, vertices=None, intersector=None):
     """Binary visibility of every cube-map direction from every vertex.
 
     Parameters
@@ -90,6 +90,10 @@ def visibility(scene, n, epsilon=DEFAULT_EPSILON, cull_below=True, backend="auto
         Rays per intersector call.
     vertices : array_like of int, optional
         Only these vertex indices (default: all).
+    intersector : optional
+        A ray intersector of ``scene`` from :func:`make_intersector`, reused across calls
+        (building one costs a BVH construction per call otherwise); ``backend`` is then
+        ignored.
 
     Returns
     -------
@@ -105,7 +109,8 @@ def visibility(scene, n, epsilon=DEFAULT_EPSILON, cull_below=True, backend="auto
     if P == 0:
         return out.reshape(P, 6, n, n)
     eps = float(epsilon) * scene.scale
-    isect = make_intersector(scene.to_trimesh(), backend)
+    isect = intersector if intersector is not None else \
+        make_intersector(scene.to_trimesh(), backend)
     origins = scene.vertices[idx] + eps * scene.normals[idx]
     normals = scene.normals[idx]
     per_chunk = max(1, int(chunk_rays) // N)
