@@ -14,13 +14,13 @@ py.install_sources(
    'relight/_inputs.py', 'relight/_metrics.py', 'relight/_outputs.py', 'relight/_pixel.py',
    'relight/_precompute.py', 'relight/_relighter.py', 'relight/_render.py',
    'relight/_run_bench.py', 'relight/_run_demo.py', 'relight/_run_relight.py',
-   'relight/_scene.py', 'relight/_visibility.py'],
+   'relight/_run_store.py', 'relight/_scene.py', 'relight/_store.py', 'relight/_visibility.py'],
   subdir: 'wavetensor/relight')
 
 py.install_sources(
   ['cli/__init__.py', 'cli/_common.py', 'cli/_scene_args.py', 'cli/_families.py',
    'cli/_build.py', 'cli/_cache.py', 'cli/_slice.py', 'cli/_relight.py', 'cli/_demo.py',
-   'cli/_bench.py'],
+   'cli/_bench.py', 'cli/_precompute.py'],
   subdir: 'wavetensor/cli')
 
 # The shipped read-only tensor database (SPEC §5), installed as wavetensor/tensors.

@@ -36,6 +36,7 @@ COMMANDS = [
     "build",
     "cache",
     "slice",
+    "precompute",
     "relight",
     "bench",
     "demo",

@@ -5,7 +5,7 @@ Parses the options, calls :func:`wavetensor.relight.relight` (or
 """
 from __future__ import annotations
 
-from wavetensor.cli._common import add_json_flag, print_json
+from wavetensor.cli._common import add_json_flag, positive_int, print_json
 from wavetensor.cli._scene_args import add_scene_arguments, budget, budget_list, family_triple
 
 NAME = "relight"
@@ -29,10 +29,11 @@ def register(subparsers):
                         help="'sky' (smooth), 'sun' (sharp), 'constant', 'skimage:<name>' or "
                              "an image file (.exr .hdr .png .jpg; lat-long 2:1 or cube cross "
                              "4:3) (default %(default)s)")
-    parser.add_argument("--families", "-f", type=family_triple, default=("haar", "db3", "db3"),
+    parser.add_argument("--families", "-f", type=family_triple, default=None,
                         metavar="V,T,L",
                         help="bases of visibility, transport and lighting (default "
-                             "haar,db3,db3; aliases: H, D4, D6, Coif5, Sym5, ...)")
+                             "haar,db3,db3, with --store the store's first; aliases: H, D4, "
+                             "D6, Coif5, Sym5, ...)")
     parser.add_argument("--v-budget", type=budget, default=128, metavar="K",
                         help="visibility coefficients kept per vertex ('all': every one; "
                              "default %(default)s)")
@@ -58,6 +59,15 @@ def register(subparsers):
                              "the relit vertex radiance at the least time per frame, verify it "
                              "on the whole scene and compare it with the fixed model given by "
                              "the other options (writes adaptive.json)")
+    parser.add_argument("--store", default=None, metavar="DIR",
+                        help="relight a store from 'wavetensor precompute' (streaming its "
+                             "vertex chunks; the scene, n and budgets are the store's); the "
+                             "ground truth is evaluated on --truth-sample vertices")
+    parser.add_argument("--truth-sample", type=positive_int, default=1024, metavar="K",
+                        help="with --store: vertices of the ground truth when the scene has "
+                             "more (default %(default)s)")
+    parser.add_argument("--frames", type=positive_int, default=1, metavar="K",
+                        help="with --store: frames timed per budget (median; default 1)")
     add_json_flag(parser)
     parser.set_defaults(func=run)
     return parser
@@ -66,8 +76,11 @@ def register(subparsers):
 def run(args):
     from wavetensor.relight import relight, relight_adaptive
 
-    kwargs = {"envmap": args.envmap, "families": args.families, "v_budget": args.v_budget,
-              "t_budget": args.t_budget, "l_budget": args.l_budget, "boundary": args.boundary,
+    if args.store is not None:
+        return _run_store(args)
+    kwargs = {"envmap": args.envmap, "families": args.families or ("haar", "db3", "db3"),
+              "v_budget": args.v_budget, "t_budget": args.t_budget, "l_budget": args.l_budget,
+              "boundary": args.boundary,
               "out": args.out}
     scene_kw = {"scene": args.scene, "size": args.size, "up": args.up, "brdf": args.brdf,
                 "exponent": args.exponent, "n": args.n, "progress": not args.no_progress}
@@ -83,6 +96,33 @@ def run(args):
         print_json(doc)
     else:
         _print_relight(doc)
+    return 0
+
+
+def _run_store(args):
+    from wavetensor.relight import relight_store
+
+    if args.target_error is not None:
+        raise ValueError("--target-error searches models on a scene; it does not apply to "
+                         "--store (drop one of them)")
+    doc = relight_store(args.store, args.envmap, families=args.families,
+                        l_budget=args.l_budget, method=args.method, frames=args.frames,
+                        truth_sample=args.truth_sample, out=args.out,
+                        progress=not args.no_progress)
+    if args.json:
+        print_json(doc)
+        return 0
+    from wavetensor.relight._inputs import budget_label
+
+    t = doc["truth"]
+    print(f"{doc['scene']} (store {doc['store']}): {doc['vertices']} vertices, n = {doc['n']}, "
+          f"families {','.join(doc['families'])} ({doc['method']}, {doc['boundary']}); truth "
+          f"on {t['count']} vertices ({t['vertices']})")
+    print(f"{'l-budget':>9}  {'rel. L2':>9}  {'s/frame':>8}  {'read s':>7}")
+    for r in doc["results"]:
+        print(f"{budget_label(r['l_budget']):>9}  {r['relative_l2']:9.4g}  "
+              f"{r['time_per_frame_s']:8.3f}  {r['read_s']:7.3f}")
+    print(f"wrote {doc['metrics']}")
     return 0
 
 

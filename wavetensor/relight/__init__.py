@@ -40,7 +40,9 @@ from wavetensor.relight._relighter import WaveletRelighter, haar_triple_product
 from wavetensor.relight._run_bench import bench
 from wavetensor.relight._run_demo import demo
 from wavetensor.relight._run_relight import relight, relight_adaptive
+from wavetensor.relight._run_store import relight_store
 from wavetensor.relight._scene import Camera, Scene, load_scene
+from wavetensor.relight._store import Store, open_store, precompute_store
 from wavetensor.relight._visibility import visibility
 
 __all__ = [
@@ -50,6 +52,7 @@ __all__ = [
     "Lambert",
     "Precomputed",
     "Scene",
+    "Store",
     "WaveletRelighter",
     "bench",
     "cube_directions",
@@ -61,11 +64,14 @@ __all__ = [
     "load_envmap",
     "load_scene",
     "make_brdf",
+    "open_store",
     "precompute",
+    "precompute_store",
     "read_envmap",
     "relative_l2",
     "relight",
     "relight_adaptive",
+    "relight_store",
     "sky_envmap",
     "sun_envmap",
     "transport",

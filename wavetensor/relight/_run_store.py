@@ -1,0 +1,216 @@
+"""The ``relight --store`` job: relight a precomputed store, streaming its vertex chunks.
+
+:func:`relight_store` is what ``wavetensor relight --store DIR`` runs; it returns the document
+the command prints with ``--json`` (and writes as ``metrics.json`` when given a folder).
+"""
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+
+__all__ = ["relight_store", "DEFAULT_TRUTH_SAMPLE"]
+
+#: Vertices on which the pixel-domain ground truth is evaluated when the scene is larger.
+DEFAULT_TRUTH_SAMPLE = 1024
+
+
+def _chunk_rows(ind, val):
+    """int64 CSR arrays (indptr, indices, data) of fixed-width rows, the bilinear kernel's
+    input (padding zeros are harmless: they add nothing)."""
+    P, K = ind.shape
+    return (np.arange(0, P * K + 1, K, dtype=np.int64),
+            np.ascontiguousarray(ind, dtype=np.int64).ravel(),
+            np.ascontiguousarray(val, dtype=np.float64).ravel())
+
+
+def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
+                  method="auto", frames=1, truth_sample=DEFAULT_TRUTH_SAMPLE, seed=0,
+                  scene=None, brdf=None, out=None, progress=True):
+    """Relight every vertex of a precomputed store under ``envmap``, chunk by chunk.
+
+    Per frame the lighting is transformed and truncated and the contracted lighting matrix
+    M is formed once (:class:`~wavetensor.relight.WaveletRelighter`), then the store's vertex
+    chunks are read one at a time and relit by the bilinear kernel, so memory holds one chunk
+    of rows, M and the (P, 3) result, whatever the vertex count.
+
+    Parameters
+    ----------
+    store : str or path-like
+        A complete store from :func:`~wavetensor.relight.precompute_store`.
+    envmap : ndarray or str
+        A (6, n, n, 3) cube map, a built-in name (``sky``, ``sun``, ``constant``,
+        ``skimage:<name>``) or an image file.
+    families : (str, str, str), optional
+        Bases of (V, T, L); their V and T rows must be in the store (default: the store's
+        first triple).
+    l_budget : sequence of int or None
+        Lighting budgets, one frame each.
+    method : {"auto", "tensor", "basis", "haar"}
+        Contraction route (see :func:`~wavetensor.relight.relight`).
+    frames : int
+        Frames timed per budget (the median is reported).
+    truth_sample : int
+        The pixel-domain ground truth is evaluated on all vertices when the scene has at most
+        this many, else on this many vertices drawn at random (``seed``); the document says
+        which (``truth``).
+    seed : int
+        Seed of the vertex sample.
+    scene : Scene, optional
+        The scene, if the store was computed from a Scene object (else it is rebuilt from
+        the store's record and checked against its digest).
+    brdf : BRDF, optional
+        The BRDF, if the store was computed with a BRDF object (else rebuilt from the record).
+    out : str, optional
+        Folder for ``metrics.json`` and ``relit_l<budget>.npy`` (the (P, 3) radiance).
+    progress : bool
+        Progress bars on stderr.
+
+    Returns
+    -------
+    dict
+        Settings, ``truth`` (``{"vertices": "all" | "sample", "count", "seconds"}``), and per
+        budget: ``relative_l2`` and ``max_abs_error`` on the truth vertices, median
+        ``time_per_frame_s`` with its parts (``transform_s``, ``contract_s``, ``read_s``,
+        ``bilinear_s``), ``nnz_M``, and the peak RSS of this process.
+    """
+    from tqdm import tqdm
+
+    from wavetensor.relight._inputs import budget_label, resolve_brdf, resolve_envmap, route_for
+    from wavetensor.relight._metrics import relative_l2
+    from wavetensor.relight._outputs import write_json
+    from wavetensor.relight._precompute import encode_batches
+    from wavetensor.relight._relighter import WaveletRelighter, bilinear_channels
+    from wavetensor.relight._store import _keys, _peak_rss, family_triples, open_store
+
+    t_start = time.perf_counter()
+    st = open_store(store)
+    s = st.settings
+    triple = family_triples(families)[0] if families is not None else tuple(s["families"][0])
+    boundary = s["boundary"]
+    vk, tk = _keys(triple, boundary)
+    st.array("V", vk, "indices")
+    st.array("T", tk, "indices")              # clear errors before any work
+    route = route_for(triple, method, boundary)
+    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
+        raise ValueError(f"frames = {frames!r}: give a positive number of frames")
+    if isinstance(truth_sample, bool) or not isinstance(truth_sample, int) or truth_sample < 1:
+        raise ValueError(f"truth_sample = {truth_sample!r}: give a positive number of vertices")
+    n, N, P = st.n, st.N, st.n_vertices
+    L = resolve_envmap(envmap, n)
+    if scene is None:
+        scene = st.rebuild_scene()
+    else:
+        st.check_scene(scene)
+
+    # ground truth on all vertices or a sample (the pixel sum per vertex costs 6 n^2 rays)
+    t0 = time.perf_counter()
+    if P <= truth_sample:
+        sample, kind = np.arange(P), "all"
+    else:
+        sample = np.sort(np.random.default_rng(seed).choice(P, truth_sample, replace=False))
+        kind = "sample"
+    brdf = _store_brdf(s, brdf, resolve_brdf)
+    Lflat = np.asarray(L, np.float64).reshape(N, -1)
+    truth = np.zeros((len(sample), Lflat.shape[1]))
+    pos = 0
+    for b in encode_batches(scene, n, brdf, sample, (), (), None, None, epsilon=s["epsilon"]):
+        k = len(b.idx)
+        truth[pos:pos + k] = (b.V.reshape(k, N) * b.T.reshape(k, N)) @ Lflat
+        pos += k
+    truth_s = time.perf_counter() - t0
+
+    import scipy.sparse as sp
+    empty = sp.csr_array((0, N))
+    rl = WaveletRelighter.from_coefficients(empty, empty, (6, n, n), triple, s["v_budget"],
+                                            s["t_budget"], boundary=boundary)
+    results = []
+    stored = None
+    for lb in tqdm(list(l_budget), desc="relight (store)", unit="budget", file=sys.stderr,
+                   disable=not progress, leave=False):
+        times, parts = [], []
+        for f in range(frames):
+            B, tim = _frame(st, rl, L, lb, route, vk, tk, bilinear_channels)
+            times.append(tim["total_s"])
+            parts.append(tim)
+            if f == 0:
+                B0, stored = B, tim["stored_per_vertex"]
+        med = parts[times.index(statistics.median_low(times))]
+        rec = {"l_budget": lb, "time_per_frame_s": statistics.median(times), "times_s": times,
+               "transform_s": med["transform_s"], "contract_s": med["contract_s"],
+               "read_s": med["read_s"], "bilinear_s": med["bilinear_s"],
+               "nnz_M": med["nnz_M"],
+               "relative_l2": relative_l2(B0[sample], truth),
+               "max_abs_error": float(np.max(np.abs(B0[sample] - truth))) if len(sample) else 0.0}
+        if out is not None:
+            os.makedirs(out, exist_ok=True)
+            rec["radiance"] = f"relit_l{budget_label(lb)}.npy"
+            _save_npy(os.path.join(out, rec["radiance"]), B0)
+        results.append(rec)
+    summary = {
+        "store": st.path, "scene": st.meta["scene"]["name"], "vertices": P, "n": n,
+        "envmap": envmap if isinstance(envmap, str) else "array", "brdf": s["brdf"],
+        "families": list(triple), "method": route, "boundary": boundary,
+        "v_budget": s["v_budget"], "t_budget": s["t_budget"], "dtype": s["dtype"],
+        "stored_per_vertex": stored, "chunk": st.chunk, "chunks": st.n_chunks,
+        "truth": {"vertices": kind, "count": int(len(sample)), "seed": seed if kind == "sample"
+                  else None, "seconds": truth_s,
+                  "note": "pixel-domain ground truth on every vertex" if kind == "all" else
+                  f"pixel-domain ground truth on {len(sample)} random vertices of {P} (the "
+                  f"full pixel sum would cast {P * 3 * n * n:,} rays); errors are over them"},
+        "results": results, "peak_rss_bytes": _peak_rss(),
+        "wall_s": time.perf_counter() - t_start,
+    }
+    if out is not None:
+        summary["metrics"] = write_json(os.path.join(out, "metrics.json"), summary)
+    return summary
+
+
+def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels):
+    """One frame over every chunk of the store: (B (P, C), timing)."""
+    t0 = time.perf_counter()
+    Lc = rl.lighting_coefficients(L, lb)
+    Lc = Lc[:, None] if Lc.ndim == 1 else Lc
+    t1 = time.perf_counter()
+    M = rl.contract_channels(Lc, route)
+    t2 = time.perf_counter()
+    B = np.empty((st.n_vertices, M.channels))
+    read_s = bil_s = 0.0
+    nnz = 0
+    for i in range(st.n_chunks):
+        ta = time.perf_counter()
+        s, e, (vi, vv), (ti, tv) = st.read_chunk(i, vk, tk)
+        tb = time.perf_counter()
+        nnz += int(np.count_nonzero(vv)) + int(np.count_nonzero(tv))
+        B[s:e] = bilinear_channels(_chunk_rows(vi, vv), _chunk_rows(ti, tv), M)
+        read_s += tb - ta
+        bil_s += time.perf_counter() - tb
+    t3 = time.perf_counter()
+    return B, {"transform_s": t1 - t0, "contract_s": t2 - t1, "read_s": read_s,
+               "bilinear_s": bil_s, "total_s": t3 - t0, "nnz_M": M.nnz,
+               "stored_per_vertex": nnz / max(1, st.n_vertices)}
+
+
+def _store_brdf(settings, brdf, resolve_brdf):
+    """The store's BRDF: rebuilt from its recorded name and exponent (or the given object),
+    checked against the recorded ``repr``."""
+    if brdf is None:
+        if settings.get("brdf_spec") is None:
+            raise ValueError(f"the store was computed with a BRDF object ({settings['brdf']}): "
+                             f"pass brdf= to relight it")
+        brdf = resolve_brdf(*settings["brdf_spec"])
+    else:
+        brdf = resolve_brdf(brdf)
+    if repr(brdf) != settings["brdf"]:
+        raise ValueError(f"brdf {brdf!r} differs from the store's {settings['brdf']}")
+    return brdf
+
+
+def _save_npy(path, arr):
+    from wavetensor._atomic import atomic_write
+
+    with atomic_write(path) as fh:
+        np.save(fh, arr)
