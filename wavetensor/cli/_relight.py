@@ -77,7 +77,7 @@ def run(args):
     from wavetensor.relight import relight, relight_adaptive
 
     if args.store is not None:
-        return _run_store(args)
+        return _run_store(args) or 0
     kwargs = {"envmap": args.envmap, "families": args.families or ("haar", "db3", "db3"),
               "v_budget": args.v_budget, "t_budget": args.t_budget, "l_budget": args.l_budget,
               "boundary": args.boundary,
@@ -110,10 +110,8 @@ def _run_store(args):
                         truth_sample=args.truth_sample, out=args.out,
                         progress=not args.no_progress)
     if args.json:
-        print_json(doc)
-        return 0
+        return print_json(doc)
     from wavetensor.relight._inputs import budget_label
-
     t = doc["truth"]
     print(f"{doc['scene']} (store {doc['store']}): {doc['vertices']} vertices, n = {doc['n']}, "
           f"families {','.join(doc['families'])} ({doc['method']}, {doc['boundary']}); truth "

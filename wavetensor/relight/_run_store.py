@@ -44,9 +44,9 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     envmap : ndarray or str
         A (6, n, n, 3) cube map, a built-in name (``sky``, ``sun``, ``constant``,
         ``skimage:<name>``) or an image file.
-    families : (str, str, str), optional
+    families : (str, str, str) or sequence of them, optional
         Bases of (V, T, L); their V and T rows must be in the store (default: the store's
-        first triple).
+        first triple).  With several triples every one is relit (the ground truth is shared).
     l_budget : sequence of int or None
         Lighting budgets, one frame each.
     method : {"auto", "tensor", "basis", "haar"}
@@ -89,12 +89,15 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     t_start = time.perf_counter()
     st = open_store(store)
     s = st.settings
-    triple = family_triples(families)[0] if families is not None else tuple(s["families"][0])
+    triples = family_triples(families) if families is not None else \
+        (tuple(s["families"][0]),)
     boundary = s["boundary"]
-    vk, tk = _keys(triple, boundary)
-    st.array("V", vk, "indices")
-    st.array("T", tk, "indices")              # clear errors before any work
-    route = route_for(triple, method, boundary)
+    models = []
+    for triple in triples:
+        vk, tk = _keys(triple, boundary)
+        st.array("V", vk, "indices")
+        st.array("T", tk, "indices")              # clear errors before any work
+        models.append((triple, vk, tk, route_for(triple, method, boundary)))
     if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
         raise ValueError(f"frames = {frames!r}: give a positive number of frames")
     if isinstance(truth_sample, bool) or not isinstance(truth_sample, int) or truth_sample < 1:
@@ -125,37 +128,43 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
 
     import scipy.sparse as sp
     empty = sp.csr_array((0, N))
-    rl = WaveletRelighter.from_coefficients(empty, empty, (6, n, n), triple, s["v_budget"],
-                                            s["t_budget"], boundary=boundary)
     results = []
-    stored = None
-    for lb in tqdm(list(l_budget), desc="relight (store)", unit="budget", file=sys.stderr,
-                   disable=not progress, leave=False):
+    stored = {}
+    jobs = [(m, lb) for m in models for lb in l_budget]
+    for (triple, vk, tk, route), lb in tqdm(jobs, desc="relight (store)", unit="budget",
+                                            file=sys.stderr, disable=not progress, leave=False):
+        rl = WaveletRelighter.from_coefficients(empty, empty, (6, n, n), triple, s["v_budget"],
+                                                s["t_budget"], boundary=boundary)
         times, parts = [], []
         for f in range(frames):
             B, tim = _frame(st, rl, L, lb, route, vk, tk, bilinear_channels)
             times.append(tim["total_s"])
             parts.append(tim)
             if f == 0:
-                B0, stored = B, tim["stored_per_vertex"]
+                B0 = B
+                stored[triple] = tim["stored_per_vertex"]
         med = parts[times.index(statistics.median_low(times))]
-        rec = {"l_budget": lb, "time_per_frame_s": statistics.median(times), "times_s": times,
+        rec = {"families": list(triple), "method": route, "l_budget": lb,
+               "time_per_frame_s": statistics.median(times), "times_s": times,
                "transform_s": med["transform_s"], "contract_s": med["contract_s"],
                "read_s": med["read_s"], "bilinear_s": med["bilinear_s"],
-               "nnz_M": med["nnz_M"],
+               "nnz_M": med["nnz_M"], "stored_per_vertex": med["stored_per_vertex"],
                "relative_l2": relative_l2(B0[sample], truth),
                "max_abs_error": float(np.max(np.abs(B0[sample] - truth))) if len(sample) else 0.0}
         if out is not None:
             os.makedirs(out, exist_ok=True)
-            rec["radiance"] = f"relit_l{budget_label(lb)}.npy"
+            tag = "" if len(models) == 1 else "_" + "-".join(triple)
+            rec["radiance"] = f"relit{tag}_l{budget_label(lb)}.npy"
             _save_npy(os.path.join(out, rec["radiance"]), B0)
         results.append(rec)
+    triple, route = models[0][0], models[0][3]
     summary = {
         "store": st.path, "scene": st.meta["scene"]["name"], "vertices": P, "n": n,
         "envmap": envmap if isinstance(envmap, str) else "array", "brdf": s["brdf"],
         "families": list(triple), "method": route, "boundary": boundary,
+        "models": [{"families": list(m[0]), "method": m[3]} for m in models],
         "v_budget": s["v_budget"], "t_budget": s["t_budget"], "dtype": s["dtype"],
-        "stored_per_vertex": stored, "chunk": st.chunk, "chunks": st.n_chunks,
+        "stored_per_vertex": stored[triple], "chunk": st.chunk, "chunks": st.n_chunks,
         "truth": {"vertices": kind, "count": int(len(sample)), "seed": seed if kind == "sample"
                   else None, "seconds": truth_s,
                   "note": "pixel-domain ground truth on every vertex" if kind == "all" else

@@ -49,7 +49,15 @@ _DTYPES = ("float32", "float64")
 
 
 def _peak_rss():
-    """Peak resident set size of this process, bytes (Linux reports KiB)."""
+    """Peak resident set size of this process, bytes: ``VmHWM`` where /proc has it (it can be
+    reset, see ``/proc/self/clear_refs``), else ``ru_maxrss``."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
     kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return int(kib) * (1 if sys.platform == "darwin" else 1024)
 
