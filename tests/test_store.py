@@ -185,6 +185,19 @@ def test_local_cluster_store_is_identical_to_serial(serial, tmp_path):
         assert np.array_equal(a._group[name][:], b._group[name][:])
 
 
+@pytest.mark.slow
+def test_existing_cluster_by_address(serial, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=":0") as cluster:
+        doc = precompute_store(str(tmp_path / "addr"), scheduler=cluster.scheduler_address,
+                               **KW)
+    assert doc["scheduler"] == cluster.scheduler_address and doc["workers"] == 1
+    assert doc["digest"] == serial[1]["digest"]
+    with pytest.raises(ValueError, match="either scheduler"):
+        precompute_store(str(tmp_path / "x"), scheduler="tcp://127.0.0.1:1", workers=2, **KW)
+
+
 def test_cli_precompute_and_relight_store(tmp_path, capsys):
     store = str(tmp_path / "cli")
     argv = ["precompute", "--scene", "knot", "--size", "4", "--n", "8", "--families",

@@ -32,10 +32,11 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
                   scene=None, brdf=None, out=None, progress=True):
     """Relight every vertex of a precomputed store under ``envmap``, chunk by chunk.
 
-    Per frame the lighting is transformed and truncated and the contracted lighting matrix
-    M is formed once (:class:`~wavetensor.relight.WaveletRelighter`), then the store's vertex
-    chunks are read one at a time and relit by the bilinear kernel, so memory holds one chunk
-    of rows, M and the (P, 3) result, whatever the vertex count.
+    Per frame (median over ``frames``, after one untimed warm-up contraction) the lighting is
+    transformed and truncated and the contracted lighting matrix M is formed once
+    (:class:`~wavetensor.relight.WaveletRelighter`), then the store's vertex chunks are read
+    one at a time and relit by the bilinear kernel, so memory holds one chunk of rows, M and
+    the (P, 3) result, whatever the vertex count.
 
     Parameters
     ----------
@@ -75,7 +76,8 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         Settings, ``truth`` (``{"vertices": "all" | "sample", "count", "seconds"}``), and per
         budget: ``relative_l2`` and ``max_abs_error`` on the truth vertices, median
         ``time_per_frame_s`` with its parts (``transform_s``, ``contract_s``, ``read_s``,
-        ``bilinear_s``), ``nnz_M``, and the peak RSS of this process.
+        ``bilinear_s``), ``nnz_M``, ``setup_s`` (the untimed warm-up contraction that builds
+        the route's cached structure), and the peak RSS of this process.
     """
     from tqdm import tqdm
 
@@ -133,8 +135,15 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     jobs = [(m, lb) for m in models for lb in l_budget]
     for (triple, vk, tk, route), lb in tqdm(jobs, desc="relight (store)", unit="budget",
                                             file=sys.stderr, disable=not progress, leave=False):
+        # Haar is the same basis on periodic and interval faces: its periodic transform is
+        # the fast one (and the one its rows were encoded with, see basis_key)
+        bd = "periodic" if triple == ("haar", "haar", "haar") else boundary
         rl = WaveletRelighter.from_coefficients(empty, empty, (6, n, n), triple, s["v_budget"],
-                                                s["t_budget"], boundary=boundary)
+                                                s["t_budget"], boundary=bd)
+        ta = time.perf_counter()               # untimed warm-up: the route's structure
+        Lc = rl.lighting_coefficients(L, lb)   # (Haar closed form, factored-contraction
+        rl.contract_channels(Lc[:, None] if Lc.ndim == 1 else Lc, route)    # tensor, ...)
+        setup_s = time.perf_counter() - ta
         times, parts = [], []
         for f in range(frames):
             B, tim = _frame(st, rl, L, lb, route, vk, tk, bilinear_channels)
@@ -145,10 +154,11 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
                 stored[triple] = tim["stored_per_vertex"]
         med = parts[times.index(statistics.median_low(times))]
         rec = {"families": list(triple), "method": route, "l_budget": lb,
-               "time_per_frame_s": statistics.median(times), "times_s": times,
+               "time_per_frame_s": med["total_s"], "times_s": times, "setup_s": setup_s,
                "transform_s": med["transform_s"], "contract_s": med["contract_s"],
                "read_s": med["read_s"], "bilinear_s": med["bilinear_s"],
-               "nnz_M": med["nnz_M"], "stored_per_vertex": med["stored_per_vertex"],
+               "nnz_M": med["nnz_M"], "orientation": med["orientation"],
+               "stored_per_vertex": med["stored_per_vertex"],
                "relative_l2": relative_l2(B0[sample], truth),
                "max_abs_error": float(np.max(np.abs(B0[sample] - truth))) if len(sample) else 0.0}
         if out is not None:
@@ -189,17 +199,32 @@ def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels):
     B = np.empty((st.n_vertices, M.channels))
     read_s = bil_s = 0.0
     nnz = 0
+    orientation, Mt = None, None
     for i in range(st.n_chunks):
         ta = time.perf_counter()
         s, e, (vi, vv), (ti, tv) = st.read_chunk(i, vk, tk)
         tb = time.perf_counter()
         nnz += int(np.count_nonzero(vv)) + int(np.count_nonzero(tv))
-        B[s:e] = bilinear_channels(_chunk_rows(vi, vv), _chunk_rows(ti, tv), M)
+        V, T = _chunk_rows(vi, vv), _chunk_rows(ti, tv)
+        if orientation is None:
+            # Scan M's rows (picked by V's nonzeros) or its columns (by T's), whichever the
+            # first chunk says is cheaper (bilinear_channels' rule), for every chunk: M is
+            # transposed at most once per frame, not once per chunk.
+            cost_v = float(np.bincount(V[1], minlength=M.N) @ M.row_nnz())
+            cost_t = float(np.bincount(T[1], minlength=M.N)
+                           @ np.bincount(M.indices, minlength=M.N))
+            orientation = "T" if cost_t < 0.7 * cost_v else "V"
+            Mt = M.transpose() if orientation == "T" else None
+        if orientation == "V":
+            B[s:e] = bilinear_channels(V, T, M, orientation="V")
+        else:                                     # v^T M t = t^T M^T v
+            B[s:e] = bilinear_channels(T, V, Mt, orientation="V")
         read_s += tb - ta
         bil_s += time.perf_counter() - tb
     t3 = time.perf_counter()
     return B, {"transform_s": t1 - t0, "contract_s": t2 - t1, "read_s": read_s,
                "bilinear_s": bil_s, "total_s": t3 - t0, "nnz_M": M.nnz,
+               "orientation": orientation,
                "stored_per_vertex": nnz / max(1, st.n_vertices)}
 
 

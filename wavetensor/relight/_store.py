@@ -509,7 +509,8 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
     dict
         ``store``, ``scene``, ``vertices``, ``chunks``, ``computed_chunks``,
         ``resumed_chunks`` (already done), ``wall_s``, ``compute_s`` (sum over the computed
-        chunks), ``rays``, ``rays_per_s`` (rays of this run per wall second),
+        chunks), ``cluster_start_s`` (starting or joining the cluster, within ``run_s``),
+        ``rays``, ``rays_per_s`` (rays of this run per wall second after the start),
         ``store_bytes``, ``peak_rss_client_bytes``, ``peak_rss_worker_bytes`` (largest over
         the processes that ran chunks), ``workers``, ``scheduler`` and the store ``digest``.
     """
@@ -562,6 +563,7 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
     t_run = time.perf_counter()
     bar_kw = dict(total=st.n_chunks, initial=len(done), unit="chunk",
                   desc=f"precompute {scene.n_vertices} vtx n={n}")
+    start_s = 0.0
     if workers == 0 or not todo:
         mode, n_workers = "serial", 1 if todo else 0
         with _bar(progress, **bar_kw) as bar:
@@ -569,8 +571,8 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
                 record(_chunk_task(scene, cfg, i))
                 bar.update(1)
     else:
-        mode, n_workers = _run_dask(scene, cfg, todo, record, scheduler, workers, progress,
-                                    bar_kw)
+        mode, n_workers, start_s = _run_dask(scene, cfg, todo, record, scheduler, workers,
+                                             progress, bar_kw)
     run_s = time.perf_counter() - t_run
     st = Store(path)
     return {
@@ -581,7 +583,8 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
         "resumed_chunks": len(done), "complete": st.complete, "scheduler": mode,
         "workers": n_workers, "processes_used": len(pids),
         "wall_s": time.perf_counter() - t_start, "run_s": run_s, "compute_s": compute_s,
-        "rays": rays, "rays_per_s": rays / run_s if run_s > 0 and rays else None,
+        "cluster_start_s": start_s, "rays": rays,
+        "rays_per_s": rays / (run_s - start_s) if run_s > start_s and rays else None,
         "store_bytes": st.nbytes(), "peak_rss_client_bytes": _peak_rss(),
         "peak_rss_worker_bytes": max(worker_peak.values()) if worker_peak else None,
         "digest": st.digest() if st.complete else None,
@@ -591,7 +594,7 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
 
 def _run_dask(scene, cfg, todo, record, scheduler, workers, progress, bar_kw):
     """Run the chunks ``todo`` as Dask tasks; ``record`` each result on the client as it
-    completes.  Returns (scheduler description, number of workers)."""
+    completes.  Returns (scheduler description, number of workers, seconds to start)."""
     import contextlib
     import logging
 
@@ -599,6 +602,7 @@ def _run_dask(scene, cfg, todo, record, scheduler, workers, progress, bar_kw):
 
     from wavetensor.relight._precompute import _bar
 
+    t0 = time.perf_counter()
     with contextlib.ExitStack() as stack:
         if scheduler is None:
             n_workers = workers or max(1, os.cpu_count() or 1)
@@ -616,6 +620,7 @@ def _run_dask(scene, cfg, todo, record, scheduler, workers, progress, bar_kw):
                                  f"cluster") from None
             mode = str(scheduler)
             n_workers = len(client.scheduler_info().get("workers", {}))
+        start_s = time.perf_counter() - t0
         scene_f = client.scatter(scene, broadcast=True)
         tag = cfg["scene_sha256"][:12]
         futures = [client.submit(_chunk_task, scene_f, cfg, i, key=f"wt-chunk-{tag}-{i}",
@@ -625,4 +630,4 @@ def _run_dask(scene, cfg, todo, record, scheduler, workers, progress, bar_kw):
                 record(res)
                 fut.release()
                 bar.update(1)
-        return mode, n_workers
+        return mode, n_workers, start_s
