@@ -11,9 +11,9 @@ the client and of the workers, per-frame time and its parts, and the error again
 truth; fits each against the vertex count and projects to 300,000 vertices where that size was
 not run (marked ``projected``).
 
-Checks at 12 k vertices, n = 32: a serial run (no Dask) gives the identical store; a run
-killed with SIGKILL (its whole process group: the client and its workers) after two chunks and
-rerun gives the identical store.
+Checks first, on the knot of 3,137 vertices at n = 32 (chunks of 512 vertices): a serial run
+(no Dask) gives the store of the 2-worker cluster; a run killed with SIGKILL (its whole process
+group: the client and its workers) after two chunks and rerun gives the identical store.
 
 Writes benchmarks/results/scale.json and docs/figures/scale_growth.png.
 
@@ -61,13 +61,15 @@ def _killable_run(path, kw):
     precompute_store(path, progress=False, **kw)
 
 
-def _point(tmp, n, size, workers, frames, truth_sample, progress):
+def _point(tmp, n, size, workers, frames, truth_sample, progress, kw=None):
     path = os.path.join(tmp, f"knot{size}_n{n}")
     _reset_peak_rss()
     pre = precompute_store(path, "knot", size=size, n=n, workers=workers, progress=progress,
-                           **KW)
+                           **(kw or KW))
     rec = {"n": n, "size": size, "vertices": pre["vertices"], "precompute": pre,
            "relight": {}}
+    if kw is not None:
+        return rec, path
     for triple in FAMILIES:
         _reset_peak_rss()
         doc = relight_store(path, "sky", families=triple, l_budget=[128], frames=frames,
@@ -85,17 +87,17 @@ def _point(tmp, n, size, workers, frames, truth_sample, progress):
     return rec, path
 
 
-def _checks(tmp, n, size, reference, workers):
+def _checks(tmp, n, size, reference, workers, kw):
     """Serial == local cluster; SIGKILL after two chunks + rerun == uninterrupted."""
     out = {}
     t0 = time.perf_counter()
     ser = precompute_store(os.path.join(tmp, "serial"), "knot", size=size, n=n, workers=0,
-                           progress=False, **KW)
+                           progress=False, **kw)
     out["serial"] = {"digest": ser["digest"], "identical": ser["digest"] == reference,
                      "run_s": ser["run_s"], "rays_per_s": ser["rays_per_s"],
                      "peak_rss_bytes": ser["peak_rss_client_bytes"]}
     path = os.path.join(tmp, "killed")
-    kw = dict(KW, scene="knot", size=size, n=n, workers=workers)
+    kw = dict(kw, scene="knot", size=size, n=n, workers=workers)
     child = mp.get_context("spawn").Process(target=_killable_run, args=(path, kw))
     child.start()
     done_dir = os.path.join(path, "chunks_done")
@@ -231,50 +233,67 @@ def main(argv=None):
                     help="tiny scenes at n = 8 (checks the script; writes under /tmp)")
     ap.add_argument("--with-300k", action="store_true", help="also 300 k vertices at n = 32")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--plan", default=None, metavar="N:SIZE,...",
+                    help="points to run, e.g. 32:64,64:64 (face side : knot size)")
     args = ap.parse_args(argv)
     os.chdir(ROOT)
     if args.quick:
         plan, check, frames, truth_sample = [(8, 8), (8, 16), (16, 8)], (8, 8), 2, 64
-        KW["chunk"] = 64
         out_dir = tempfile.mkdtemp(prefix="bench_scale_")
         json_path = os.path.join(out_dir, "scale.json")
         fig_path = os.path.join(out_dir, "scale_growth.png")
     else:
-        plan = [(32, 64), (32, 128), (32, 182)] + ([(32, 316)] if args.with_300k else []) + \
-            [(64, 64), (64, 128)]
-        check, frames, truth_sample = (32, 64), 3, 512
+        plan = [(32, 64), (64, 64), (32, 128), (32, 182)] + \
+            ([(32, 316)] if args.with_300k else []) + [(64, 128)]
+        check, frames, truth_sample = (32, 32), 3, 512
         json_path = os.path.join("benchmarks", "results", "scale.json")
         fig_path = os.path.join("docs", "figures", "scale_growth.png")
+    if args.plan:
+        plan = [tuple(int(v) for v in p.split(":")) for p in args.plan.split(",")]
     t0 = time.perf_counter()
     load0 = os.getloadavg()
     tmp = tempfile.mkdtemp(prefix="wt_scale_")
     points, checks = [], None
+    settings = {"scene": "knot", "envmap": "sky", "brdf": "glossy", **KW,
+                "families": [list(f) for f in FAMILIES], "workers": args.workers,
+                "l_budget": 128, "frames": frames, "truth_sample": truth_sample,
+                "plan": [{"n": n, "size": s} for n, s in plan],
+                "checks_at": {"n": check[0], "size": check[1],
+                              "chunk": 64 if args.quick else 512}}
+
+    def save(final):
+        summary = _summary(points)
+        doc = {"issue": 16, "complete": final,
+               "machine": {"cpu_count": os.cpu_count(), "loadavg_start": load0,
+                           "loadavg_now": os.getloadavg(),
+                           "note": "2 cores shared with other jobs: times are noisy"},
+               "settings": settings, "points": points, "checks": checks, "summary": summary,
+               "figure": fig_path, "wall_s": time.perf_counter() - t0}
+        _chart(points, summary, fig_path)
+        write_json(json_path, doc)
+        return doc
+
     try:
+        # the checks first, on a small scene: a local-cluster reference, serial, killed
+        check_kw = dict(KW, chunk=64 if args.quick else 512)
+        ref, path = _point(tmp, check[0], check[1], args.workers, 1, 64, False, check_kw)
+        checks = _checks(tmp, check[0], check[1], ref["precompute"]["digest"], args.workers,
+                         check_kw)
+        checks["vertices"] = ref["vertices"]
+        print(f"checks ({ref['vertices']} vertices, n = {check[0]}): serial identical "
+              f"{checks['serial']['identical']}, killed after "
+              f"{checks['kill']['chunks_done_when_killed']} chunks and resumed: identical "
+              f"{checks['kill']['identical']}", flush=True)
+        for sub in ("serial", "killed", os.path.basename(path)):
+            shutil.rmtree(os.path.join(tmp, sub), ignore_errors=True)
         for n, size in plan:
             rec, path = _point(tmp, n, size, args.workers, frames, truth_sample, True)
             points.append(rec)
-            if (n, size) == check:
-                checks = _checks(tmp, n, size, rec["precompute"]["digest"], args.workers)
-                print(f"checks: serial identical {checks['serial']['identical']}, killed "
-                      f"after {checks['kill']['chunks_done_when_killed']} chunks and resumed: "
-                      f"identical {checks['kill']['identical']}", flush=True)
-                for sub in ("serial", "killed"):
-                    shutil.rmtree(os.path.join(tmp, sub), ignore_errors=True)
             shutil.rmtree(path, ignore_errors=True)
+            save(False)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    summary = _summary(points)
-    doc = {"issue": 16, "machine": {"cpu_count": os.cpu_count(),
-                                    "loadavg_start": load0, "loadavg_end": os.getloadavg(),
-                                    "note": "2 cores shared with other jobs: times are noisy"},
-           "settings": {"scene": "knot", "envmap": "sky", "brdf": "glossy", **KW,
-                        "families": [list(f) for f in FAMILIES], "workers": args.workers,
-                        "l_budget": 128, "frames": frames, "truth_sample": truth_sample,
-                        "plan": [{"n": n, "size": s} for n, s in plan]},
-           "points": points, "checks": checks, "summary": summary,
-           "figure": fig_path, "wall_s": time.perf_counter() - t0}
-    _chart(points, summary, fig_path)
-    write_json(json_path, doc)
+    doc = save(True)
     print(f"wrote {json_path} and {fig_path} in {doc['wall_s']:.0f} s")
     return 0
 
