@@ -100,7 +100,7 @@ def test_relight_store_equals_relighting_in_memory(tmp_path):
     for triple, tkey, route in ((("haar",) * 3, "haar", "haar"),
                                 (("haar", "db3", "db3"), "db3:interval", "basis")):
         doc = relight_store(path, L, families=triple, l_budget=[16, None], out=str(tmp_path),
-                            progress=False)
+                            progress=False, frames=2, keep_rows=route == "basis")
         assert doc["method"] == route and doc["truth"]["vertices"] == "all"
         rl = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc[tkey], (6, 8, 8), triple,
                                                 24, 40, boundary="interval")

@@ -29,7 +29,7 @@ def _chunk_rows(ind, val):
 
 def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
                   method="auto", frames=1, truth_sample=DEFAULT_TRUTH_SAMPLE, seed=0,
-                  scene=None, brdf=None, out=None, progress=True):
+                  scene=None, brdf=None, keep_rows=False, out=None, progress=True):
     """Relight every vertex of a precomputed store under ``envmap``, chunk by chunk.
 
     Per frame (median over ``frames``, after one untimed warm-up contraction) the lighting is
@@ -52,6 +52,11 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         Lighting budgets, one frame each.
     method : {"auto", "tensor", "basis", "haar"}
         Contraction route (see :func:`~wavetensor.relight.relight`).
+    keep_rows : bool
+        Keep the rows read in the first frame in memory (as the kernel's int64 / float64
+        arrays) for the later frames of the same bases, instead of streaming them from the
+        store every frame: what an interactive viewer would do, at 16 bytes per stored
+        coefficient (memory then grows with the vertex count).  Same results.
     frames : int
         Frames timed per budget (the median is reported).
     truth_sample : int
@@ -132,6 +137,7 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     empty = sp.csr_array((0, N))
     results = []
     stored = {}
+    rows_cache = {}
     jobs = [(m, lb) for m in models for lb in l_budget]
     for (triple, vk, tk, route), lb in tqdm(jobs, desc="relight (store)", unit="budget",
                                             file=sys.stderr, disable=not progress, leave=False):
@@ -146,7 +152,8 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         setup_s = time.perf_counter() - ta
         times, parts = [], []
         for f in range(frames):
-            B, tim = _frame(st, rl, L, lb, route, vk, tk, bilinear_channels)
+            B, tim = _frame(st, rl, L, lb, route, vk, tk, bilinear_channels,
+                            rows_cache.setdefault((vk, tk), {}) if keep_rows else None)
             times.append(tim["total_s"])
             parts.append(tim)
             if f == 0:
@@ -188,8 +195,9 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     return summary
 
 
-def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels):
-    """One frame over every chunk of the store: (B (P, C), timing)."""
+def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels, cache=None):
+    """One frame over every chunk of the store: (B (P, C), timing); ``cache`` (a dict)
+    keeps the kernel's rows of every chunk once read."""
     t0 = time.perf_counter()
     Lc = rl.lighting_coefficients(L, lb)
     Lc = Lc[:, None] if Lc.ndim == 1 else Lc
@@ -202,10 +210,16 @@ def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels):
     orientation, Mt = None, None
     for i in range(st.n_chunks):
         ta = time.perf_counter()
-        s, e, (vi, vv), (ti, tv) = st.read_chunk(i, vk, tk)
+        got = None if cache is None else cache.get(i)
+        if got is None:
+            s, e, (vi, vv), (ti, tv) = st.read_chunk(i, vk, tk)
+            got = (s, e, _chunk_rows(vi, vv), _chunk_rows(ti, tv),
+                   int(np.count_nonzero(vv)) + int(np.count_nonzero(tv)))
+            if cache is not None:
+                cache[i] = got
+        s, e, V, T, nz = got
+        nnz += nz
         tb = time.perf_counter()
-        nnz += int(np.count_nonzero(vv)) + int(np.count_nonzero(tv))
-        V, T = _chunk_rows(vi, vv), _chunk_rows(ti, tv)
         if orientation is None:
             # Scan M's rows (picked by V's nonzeros) or its columns (by T's), whichever the
             # first chunk says is cheaper (bilinear_channels' rule), for every chunk: M is
