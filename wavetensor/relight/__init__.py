@@ -45,7 +45,9 @@ from wavetensor.relight._render import Imager
 from wavetensor.relight._run_bench import bench
 from wavetensor.relight._run_demo import demo
 from wavetensor.relight._run_relight import relight, relight_adaptive
+from wavetensor.relight._run_store import relight_store
 from wavetensor.relight._scene import Camera, Scene, load_scene
+from wavetensor.relight._store import Store, open_store, precompute_store
 from wavetensor.relight._visibility import visibility
 
 __all__ = [
@@ -55,6 +57,7 @@ __all__ = [
     "Lambert",
     "Precomputed",
     "Scene",
+    "Store",
     "WaveletRelighter",
     "bench",
     "cube_directions",
@@ -67,13 +70,16 @@ __all__ = [
     "load_envmap",
     "load_scene",
     "make_brdf",
+    "open_store",
     "precompute",
     "read_cube_faces",
+    "precompute_store",
     "read_envmap",
     "relative_l2",
     "relight",
     "relight_adaptive",
     "resample_envmap",
+    "relight_store",
     "sky_envmap",
     "sun_envmap",
     "transport",
