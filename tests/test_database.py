@@ -67,8 +67,10 @@ def test_spec_all_ordered_mixes():
     ("[[group]]\nfamilies = [['haar','nosuch']]\nshapes = [8]\n", "nosuch"),
     ("[[group]]\nfamilies = [['haar','haar']]\nshapes = [8]\ncolour = 1\n", "unknown keys"),
     ("[[group]]\nfamilies = [['haar','haar']]\nshapes = [8]\nlevels = [9]\n", "levels"),
-    ("[[group]]\nfamilies = [['haar','haar']]\nshapes = [8]\nboundaries = ['interval']\n",
-     "only 'periodic'"),
+    ("[[group]]\nfamilies = [['haar','haar']]\nshapes = [8]\nboundaries = ['wrap']\n",
+     "use 'periodic' or 'interval'"),
+    ("[[group]]\nfamilies = [['db2','db2']]\nshapes = [8]\nboundaries = ['interval']\n"
+     "modes = ['continuous']\n", "no interval bases"),
     ("[[group]]\nfamilies = [['haar','haar']]\nshapes = [8]\ntol = nan\n", "tol"),
     ("[[group]\n", "not valid TOML"),
     ("x = 1\n", r"no \[\[group\]\]"),
@@ -219,3 +221,29 @@ def test_dask_build_equals_serial(spec, tmp_path, isolated):
     for e in read_manifest(serial_db)["entries"]:
         assert (dask_db / e["file"]).read_bytes() == (serial_db / e["file"]).read_bytes()
     assert (dask_db / "manifest.json").read_bytes() == (serial_db / "manifest.json").read_bytes()
+
+
+def test_spec_interval_entries_equal_direct_builds(tmp_path):
+    """A spec's interval entries are the entries binding_tensor(boundary="interval") uses:
+    the same names, and, built serially, the same tensor as a direct build."""
+    from wavetensor import _database
+
+    spec = tmp_path / "interval.toml"
+    spec.write_text("[[group]]\nfamilies = [['haar','db2','db2'], ['haar','haar','haar']]\n"
+                    "shapes = [16]\nboundaries = ['interval']\n")
+    params = _database.load_spec(spec)
+    # all-Haar on the interval is the periodic entry; the other one carries the boundary
+    assert [p.get("boundary", "periodic") for p in params] == ["interval", "periodic"]
+    out = tmp_path / "db"
+    res = _database.build_from_spec(spec, out, workers=0)
+    assert res["built"] == 2
+    T = wt.binding_tensor(("haar", "db2", "db2"), (16,), boundary="interval", cache=False)
+    W = [wt.basis_matrix(f, 16, boundary="interval") for f in ("haar", "db2", "db2")]
+    dense = np.einsum("ix,jx,kx->ijk", *W)
+    got = np.zeros(T.shape)
+    got[tuple(T.coords)] = T.data
+    assert np.abs(got - dense).max() <= 1e-12
+    hit = wt.binding_tensor(("haar", "db2", "db2"), (16,), boundary="interval",
+                            databases=[out], cache_dir=tmp_path / "user")
+    assert hit.cache_info["status"] == "hit" and hit.cache_info["location"] == "database"
+    assert np.array_equal(hit.coords, T.coords) and np.array_equal(hit.data, T.data)

@@ -6,6 +6,7 @@ Parses the options, calls :func:`wavetensor.relight.relight` (or
 from __future__ import annotations
 
 from wavetensor.cli._common import add_json_flag, positive_int, print_json
+from wavetensor.cli._relight_report import print_adaptive, print_relight, print_store
 from wavetensor.cli._scene_args import add_scene_arguments, budget, budget_list, family_triple
 
 NAME = "relight"
@@ -55,7 +56,7 @@ def register(subparsers):
                              "tensor-free), haar (Ng et al. closed form); auto: haar for "
                              "haar,haar,haar, else tensor; on interval faces split for Haar "
                              "visibility, else basis (same numbers)")
-    parser.add_argument("--frames", type=int, default=3, metavar="F",
+    parser.add_argument("--frames", type=positive_int, default=3, metavar="F",
                         help="frames timed per lighting budget after one untimed warm-up "
                              "(the median is reported; default 3)")
     parser.add_argument("--out", "-o", default="wavetensor-relight", metavar="DIR",
@@ -73,8 +74,6 @@ def register(subparsers):
     parser.add_argument("--truth-sample", type=positive_int, default=1024, metavar="K",
                         help="with --store: vertices of the ground truth when the scene has "
                              "more (default %(default)s)")
-    parser.add_argument("--frames", type=positive_int, default=1, metavar="K",
-                        help="with --store: frames timed per budget (median; default 1)")
     add_json_flag(parser)
     parser.set_defaults(func=run)
     return parser
@@ -96,14 +95,14 @@ def run(args):
         if args.json:
             print_json(doc)
         else:
-            _print_adaptive(doc)
+            print_adaptive(doc)
         return 0
     doc = relight(method=args.method, image_size=args.image_size, frames=args.frames,
                   **scene_kw, **kwargs)
     if args.json:
         print_json(doc)
     else:
-        _print_relight(doc)
+        print_relight(doc)
     return 0
 
 
@@ -118,40 +117,7 @@ def _run_store(args):
                         truth_sample=args.truth_sample, out=args.out,
                         progress=not args.no_progress)
     if args.json:
-        return print_json(doc)
-    from wavetensor.relight._inputs import budget_label
-    t = doc["truth"]
-    print(f"{doc['scene']} (store {doc['store']}): {doc['vertices']} vertices, n = {doc['n']}, "
-          f"families {','.join(doc['families'])} ({doc['method']}, {doc['boundary']}); truth "
-          f"on {t['count']} vertices ({t['vertices']})")
-    print(f"{'l-budget':>9}  {'rel. L2':>9}  {'s/frame':>8}  {'read s':>7}")
-    for r in doc["results"]:
-        print(f"{budget_label(r['l_budget']):>9}  {r['relative_l2']:9.4g}  "
-              f"{r['time_per_frame_s']:8.3f}  {r['read_s']:7.3f}")
-    print(f"wrote {doc['metrics']}")
+        print_json(doc)
+    else:
+        print_store(doc)
     return 0
-
-
-def _print_adaptive(doc):
-    for label, key in (("chosen", "chosen"), ("fixed ", "fixed_default")):
-        m = doc[key]
-        print(f"{label}: {m['description']}")
-        print(f"        error {m['error']:.4g} (target {doc['target_error']:g}), "
-              f"{m['time_per_frame_s'] * 1e3:.1f} ms/frame, {m['stored_per_vertex']:.0f} "
-              f"numbers per vertex, {m['memory_bytes'] / 2**20:.1f} MiB, tensor branches "
-              f"computed {m['branches_computed']}/{m['branches_registered']}")
-    print(f"wrote {doc['adaptive']}")
-
-
-def _print_relight(doc):
-    from wavetensor.relight._inputs import budget_label
-
-    print(f"{doc['scene']}: {doc['vertices']} vertices, n = {doc['n']}, {doc['envmap']} map, "
-          f"families {','.join(doc['families'])} ({doc['method']}, {doc['boundary']}), "
-          f"{doc['stored_per_vertex']:.0f} numbers stored per vertex")
-    print(f"{'l-budget':>9}  {'rel. L2':>9}  {'PSNR dB':>8}  {'SSIM':>6}  {'s/frame':>8}")
-    for r in doc["results"]:
-        ps = "inf" if r["psnr"] is None else f"{r['psnr']:.2f}"
-        print(f"{budget_label(r['l_budget']):>9}  {r['relative_l2']:9.4g}  {ps:>8}  "
-              f"{r['ssim']:6.4f}  {r['time_per_frame_s']:8.3f}")
-    print(f"wrote {doc['metrics']} and the ground_truth / relit_l* views (.exr, .png)")
