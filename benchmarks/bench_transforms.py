@@ -3,9 +3,9 @@
 
 Workloads (float64, periodized, full depth J = log2(n) in both libraries):
 
-* 1-D: 10,000 signals of length 1024, ``wt.forward(x, f, grid=(1024,))`` against
+* 1-D: 10,000 signals of length 1024, ``wt.forward(x, f, shape=(1024,))`` against
   ``pywt.wavedec(x, f, mode="periodization", level=10, axis=-1)``;
-* 2-D: 1,000 images 64 x 64, nonstandard layout, ``wt.forward(x, f, grid=(64, 64))`` against
+* 2-D: 1,000 images 64 x 64, nonstandard layout, ``wt.forward(x, f, shape=(64, 64))`` against
   ``pywt.wavedec2(x, f, mode="periodization", level=6, axes=(-2, -1))``.
 
 PyWavelets returns a list of arrays; users of the canonical order also need them concatenated
@@ -94,11 +94,11 @@ def pywt_2d(x, wavelet, levels):
 
 
 def _time_wavetensor(x, name, grid, repeat):
-    wt.forward(x, name, grid=grid)                      # warm-up
+    wt.forward(x, name, shape=grid)                      # warm-up
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        wt.forward(x, name, grid=grid)
+        wt.forward(x, name, shape=grid)
         times.append(time.perf_counter() - t0)
     return times
 
@@ -122,7 +122,7 @@ def bench_family(name, x1, x2, repeat):
         levels = int(math.log2(grid[-1]))
         with _quiet():
             # Accuracy: same filters on both sides.
-            ours = wt.forward(x, name, grid=grid)
+            ours = wt.forward(x, name, shape=grid)
             ref, _, _ = fn(x, _same_filter_wavelet(name), levels)
             err = float(np.abs(ours - ref).max())
             del ours, ref

@@ -567,7 +567,9 @@ class BindingTensor:
         """Order 3: whether dense per-face accumulators beat listing the expanded entries."""
         F = self._face_size
         dense = 8 * F * F
-        if dense > get_memory_budget():
+        if dense > get_memory_budget() or self._table.pending:
+            # (a lazy tensor with pending branches: counting its entries would compute
+            # every branch, so it lists the entries of the branches the support touches)
             return False
         expected = self.nnz * nsupport / self.shape[0]        # entries on the support
         return expected * (8 * self.order + 40) > 4 * dense * self._faces

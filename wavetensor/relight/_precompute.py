@@ -287,11 +287,11 @@ def encode_batches(scene, n, brdf, vertices, v_families, t_families, v_budget, t
         Vrows = {}
         for f in v_families:
             fam, bd = basis_spec(f)
-            Vrows[f] = truncate_fixed(forward(Vf, fam, grid=grid, boundary=bd), v_budget)
+            Vrows[f] = truncate_fixed(forward(Vf, fam, shape=grid, boundary=bd), v_budget)
         Trows = {}
         for f in t_families:
             fam, bd = basis_spec(f)
-            Trows[f] = truncate_fixed(forward(T, fam, grid=grid, boundary=bd), t_budget)
+            Trows[f] = truncate_fixed(forward(T, fam, shape=grid, boundary=bd), t_budget)
         t3 = time.perf_counter()
         rays = int(np.count_nonzero(scene.normals[idx] @ _directions(n).T > 0))
         yield VertexBatch(idx, V, T, Vrows, Trows,
