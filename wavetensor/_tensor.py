@@ -556,8 +556,8 @@ class BindingTensor:
         """Order 3: whether dense per-face accumulators beat listing the expanded entries."""
         F = self._face_size
         dense = 8 * F * F
-        if dense > get_memory_budget():
-            return False
+        if dense > get_memory_budget() or self._table.pending:
+            return False          # (a lazy tensor: counting would compute every branch)
         expected = self.nnz * nsupport / self.shape[0]        # entries on the support
         return expected * (8 * self.order + 40) > 4 * dense * self._faces
 
