@@ -104,7 +104,14 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         vk, tk = _keys(triple, boundary)
         st.array("V", vk, "indices")
         st.array("T", tk, "indices")              # clear errors before any work
-        models.append((triple, vk, tk, route_for(triple, method, boundary)))
+        route = route_for(triple, method, boundary)
+        if route in ("split", "split32"):
+            if method != "auto":
+                raise ValueError(f"method {method!r} keeps a dense block per relighter over all "
+                                 f"vertices; a store relights chunk by chunk: use 'basis' "
+                                 f"(the same numbers) or 'auto'")
+            route = "basis"         # streaming: M is formed once per frame, then chunks
+        models.append((triple, vk, tk, route))
     if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
         raise ValueError(f"frames = {frames!r}: give a positive number of frames")
     if isinstance(truth_sample, bool) or not isinstance(truth_sample, int) or truth_sample < 1:
