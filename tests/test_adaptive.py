@@ -63,8 +63,11 @@ def test_interval_candidates_match_their_own_transform(scene):
 
 
 def test_tighter_targets_cost_more_budget(scene):
-    loose = choose_model(scene, "sky", 0.2, **SEARCH).chosen
-    tight = choose_model(scene, "sky", 0.03, **SEARCH).chosen   # resolvable at n = 16
+    # wavelet models only: among pixel-domain models the choice is by measured time per
+    # frame, which a loaded machine can reorder
+    wavelets = dict(SEARCH, pixel_steps=())
+    loose = choose_model(scene, "sky", 0.2, **wavelets).chosen
+    tight = choose_model(scene, "sky", 0.03, **wavelets).chosen   # resolvable at n = 16
     assert loose is not None and tight is not None
     size = lambda m: m.n * 10**6 + m.v_budget + m.t_budget + m.l_budget  # noqa: E731
     assert size(loose) <= size(tight)

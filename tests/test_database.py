@@ -153,7 +153,8 @@ def test_read_only_database_used_by_a_fresh_process(spec, tmp_path, isolated):
     env = dict(os.environ, WAVETENSOR_CACHE=str(user), **{DATABASES_ENV: str(db)})
     try:
         proc = subprocess.run([sys.executable, "-c", _READER, json.dumps(load_spec(spec))],
-                              capture_output=True, text=True, timeout=300, env=env)
+                              capture_output=True, text=True, timeout=300, env=env,
+                              cwd=user.parent)   # outside the checkout: the install runs
     finally:
         for p in [db, *db.iterdir()]:
             os.chmod(p, 0o755 if p.is_dir() else 0o644)

@@ -48,7 +48,8 @@ def test_huge_requests_refused_fast_without_allocating(what, tmp_path):
     env = dict(os.environ, WAVETENSOR_CACHE=str(tmp_path / "c"))
     env.pop("WAVETENSOR_MEMORY_BUDGET", None)
     proc = subprocess.run([sys.executable, "-c", _RSS_CHILD, what], capture_output=True,
-                          text=True, timeout=300, env=env)
+                          text=True, timeout=300, env=env,
+                          cwd=tmp_path)          # outside the checkout: the install runs
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     if what == "build":

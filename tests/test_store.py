@@ -159,7 +159,8 @@ if __name__ == "__main__":
 def test_killed_run_resumes_to_the_identical_store(serial, tmp_path, event, chunk):
     path = str(tmp_path / "killed")
     proc = subprocess.run([sys.executable, "-c", _KILLER, path, event, str(chunk),
-                           json.dumps(KW)], capture_output=True, text=True, timeout=120)
+                           json.dumps(KW)], capture_output=True, text=True, timeout=120,
+                          cwd=tmp_path)          # outside the checkout: the install runs
     assert proc.returncode == -signal.SIGKILL, proc.stderr
     st = open_store(path, complete=False)
     done = st.done()

@@ -17,7 +17,8 @@ py.install_sources(
    'relight/_precompute.py', 'relight/_reference.py', 'relight/_relighter.py',
    'relight/_render.py',
    'relight/_run_bench.py', 'relight/_run_demo.py', 'relight/_run_relight.py',
-   'relight/_run_store.py', 'relight/_scene.py', 'relight/_store.py', 'relight/_visibility.py'],
+   'relight/_run_store.py', 'relight/_scene.py', 'relight/_store.py', 'relight/_view.py',
+   'relight/_visibility.py'],
   subdir: 'wavetensor/relight')
 
 py.install_sources(

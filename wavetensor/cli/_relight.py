@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from wavetensor.cli._common import add_json_flag, positive_int, print_json
 from wavetensor.cli._relight_report import print_adaptive, print_relight, print_store
-from wavetensor.cli._scene_args import add_scene_arguments, budget, budget_list, family_triple
+from wavetensor.cli._scene_args import add_scene_arguments, angle_pair, budget, budget_list, family_triple
 
 NAME = "relight"
 
@@ -59,6 +59,15 @@ def register(subparsers):
     parser.add_argument("--frames", type=positive_int, default=3, metavar="F",
                         help="frames timed per lighting budget after one untimed warm-up "
                              "(the median is reported; default 3)")
+    parser.add_argument("--camera", type=angle_pair, default=None, metavar="ELEV,AZIM",
+                        help="view from (elevation, azimuth) degrees around the scene")
+    parser.add_argument("--rotate-env", type=float, default=0.0, metavar="DEG",
+                        help="turn the map about the up axis (degrees)")
+    parser.add_argument("--exposure", type=float, default=0.0, metavar="STOPS",
+                        help="exposure of the PNG views in stops (EXR stays linear)")
+    parser.add_argument("--subdivide", type=int, default=0, metavar="K",
+                        help="split every triangle into 4, K times, before precomputing "
+                             "(for meshes whose edges are long compared with the shadows)")
     parser.add_argument("--out", "-o", default="wavetensor-relight", metavar="DIR",
                         help="output folder (default %(default)s)")
     parser.add_argument("--target-error", type=float, default=None, metavar="E",
@@ -98,7 +107,8 @@ def run(args):
             print_adaptive(doc)
         return 0
     doc = relight(method=args.method, image_size=args.image_size, frames=args.frames,
-                  **scene_kw, **kwargs)
+                  camera=args.camera, rotate_env=args.rotate_env, exposure=args.exposure,
+                  subdivide=args.subdivide, **scene_kw, **kwargs)
     if args.json:
         print_json(doc)
     else:

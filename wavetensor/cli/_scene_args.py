@@ -5,7 +5,7 @@ import argparse
 
 from wavetensor.cli._common import positive_int, power_of_two
 
-__all__ = ["MAX_N", "add_scene_arguments", "budget", "budget_list", "family_triple",
+__all__ = ["MAX_N", "add_scene_arguments", "angle_pair", "budget", "budget_list", "family_triple",
            "image_size", "scene_kwargs"]
 
 MAX_N = 128
@@ -49,6 +49,18 @@ def family_triple(text):
         return tuple(canonical(x) for x in names)
     except (TypeError, ValueError) as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def angle_pair(text):
+    """``25,35`` -> (25.0, 35.0): elevation and azimuth in degrees."""
+    try:
+        elevation, azimuth = (float(v) for v in str(text).split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not ELEVATION,AZIMUTH in degrees, e.g. "
+                                         f"25,35") from None
+    if not -90 < elevation < 90:
+        raise argparse.ArgumentTypeError(f"elevation {elevation:g} must lie in (-90, 90)")
+    return elevation, azimuth
 
 
 def image_size(text):

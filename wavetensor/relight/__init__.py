@@ -48,10 +48,12 @@ from wavetensor.relight._run_relight import relight, relight_adaptive
 from wavetensor.relight._run_store import relight_store
 from wavetensor.relight._scene import Camera, Scene, load_scene
 from wavetensor.relight._store import Store, open_store, precompute_store
+from wavetensor.relight._view import CoarseMeshWarning, subdivide_scene
 from wavetensor.relight._visibility import visibility
 
 __all__ = [
     "Camera",
+    "CoarseMeshWarning",
     "Glossy",
     "Imager",
     "Lambert",
@@ -81,6 +83,7 @@ __all__ = [
     "resample_envmap",
     "relight_store",
     "sky_envmap",
+    "subdivide_scene",
     "sun_envmap",
     "transport",
     "vertex_metrics",

@@ -41,15 +41,15 @@ def staged_folder(out):
     shutil.rmtree(tmp, ignore_errors=True)
 
 
-def write_view(folder, stem, img, rel_to=None):
-    """``stem.exr`` (linear) and ``stem.png`` (tone-mapped) in ``folder``; returns the paths
-    (relative to ``rel_to`` if given, e.g. the folder that holds metrics.json)."""
+def write_view(folder, stem, img, rel_to=None, exposure=0.0):
+    """``stem.exr`` (linear) and ``stem.png`` (tone-mapped, ``exposure`` stops) in ``folder``;
+    returns the paths (relative to ``rel_to`` if given, e.g. the folder of metrics.json)."""
     from wavetensor.relight._envmap import write_image
 
     exr = os.path.join(folder, stem + ".exr")
     png = os.path.join(folder, stem + ".png")
     write_image(exr, img)
-    write_image(png, img)
+    write_image(png, img, exposure=exposure)
     if rel_to is not None:
         exr, png = os.path.relpath(exr, rel_to), os.path.relpath(png, rel_to)
     return {"exr": exr, "png": png}

@@ -5,6 +5,7 @@ prints with ``--json`` (and writes as ``metrics.json``).
 """
 from __future__ import annotations
 
+import math
 import os
 import statistics
 import sys
@@ -19,6 +20,7 @@ from wavetensor.relight._inputs import (
     route_for,
 )
 from wavetensor.relight._outputs import staged_folder, write_json, write_view
+from wavetensor.relight._view import check_mesh_detail, rotated_envmap, set_camera, subdivide_scene
 
 __all__ = ["relight", "relight_adaptive"]
 
@@ -36,7 +38,8 @@ DEFAULT_BOUNDARY = "interval"
 def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_budget=128,
             t_budget=128, l_budget=(16, 64, 128), boundary=DEFAULT_BOUNDARY, method="auto",
             brdf="glossy", exponent=32.0, size=64, up="y", image_size=None,
-            out="wavetensor-relight", progress=True, reference_sample=192, frames=3):
+            out="wavetensor-relight", progress=True, reference_sample=192, frames=3,
+            camera=None, rotate_env=0.0, exposure=0.0, subdivide=0):
     """Relight ``scene`` under ``envmap`` with wavelet triple products; write views and metrics.
 
     Parameters
@@ -84,6 +87,15 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         Frames timed per budget, as the demo times them: one untimed warm-up frame before the
         first budget (one-off setup: bases, tables, first-touch memory), then the median of
         ``frames`` frames.
+    camera : None, Camera or (float, float)
+        The view: the scene's own camera, a Camera, or (elevation, azimuth) in degrees.
+    rotate_env : float
+        Degrees the map is turned about the up axis before relighting.
+    exposure : float
+        Stops applied before tone mapping the PNG views (the EXR views stay linear).
+    subdivide : int
+        Levels of 4:1 triangle subdivision before precomputation (trimesh); a
+        ``CoarseMeshWarning`` says when the edges are long compared with the shadow detail.
 
     Returns
     -------
@@ -105,11 +117,14 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     route = route_for(families, method, boundary)
     spec = (lambda f: f) if boundary == "periodic" else (lambda f: f"{f}:interval")
     fv, ft, fl = families
-    scene = resolve_scene(scene, size, up)
+    scene = set_camera(subdivide_scene(resolve_scene(scene, size, up), subdivide), camera)
+    mesh = check_mesh_detail(scene, n, subdivide)
     brdf = resolve_brdf(brdf, exponent)
     N = 6 * n * n
     check_row_memory(scene.n_vertices, N, v_budget, t_budget)
-    L = resolve_envmap(envmap, n)
+    L = rotated_envmap(resolve_envmap(envmap, n), float(rotate_env))
+    if not math.isfinite(float(exposure)):
+        raise ValueError(f"exposure = {exposure!r}: give a finite number of stops")
     frames = int(frames)
     if frames < 1:
         raise ValueError(f"frames {frames}: time at least one frame")
@@ -120,7 +135,7 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
                          lights={"env": L}, progress=progress)
         imager = Imager(scene, image_size)
         truth_img = imager(pre.truth["env"])
-        views = {"ground_truth": write_view(out, "ground_truth", truth_img, out)}
+        views = {"ground_truth": write_view(out, "ground_truth", truth_img, out, exposure)}
         rl = WaveletRelighter.from_coefficients(pre.Vc[kv], pre.Tc[kt], (6, n, n), families,
                                                 v_budget, t_budget, boundary=boundary)
         results = []
@@ -140,7 +155,7 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
                    "times_s": times, "contract_s": tim["contract_s"],
                    "bilinear_s": tim["bilinear_s"], "nnz_M": tim["nnz_M"]}
             rec.update(image_record(img, truth_img, imager.mask, B, pre.truth["env"]))
-            rec["files"] = write_view(out, stem, img, out)
+            rec["files"] = write_view(out, stem, img, out, exposure)
             results.append(rec)
         summary = {
             "scene": scene.name, "vertices": scene.n_vertices, "n": n,
@@ -156,6 +171,9 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
             "views": views, "results": results,
             "reference": (reference_error(scene, n, brdf, envmap, sample=reference_sample)
                           if reference_sample else None),
+            "mesh": mesh, "rotate_env": float(rotate_env), "exposure": float(exposure),
+            "camera": {"position": scene.camera.position.tolist(),
+                       "focal_point": scene.camera.focal_point.tolist()},
             "paths": "relative to the folder of metrics.json",
             "wall_s": time.perf_counter() - t_start,
         }
