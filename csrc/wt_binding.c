@@ -475,6 +475,34 @@ static void fixed_parts(const wt_branch_store *st, const wt_combos *cb, size_t c
     }
 }
 
+/* Scratch for the row and column parts of any of the pairs: sized by a counting pass (no
+ * part expanded), so each pair's expansion fits.  Frees everything on failure. */
+typedef struct { uint64_t *rk, *ck; double *rv, *cv; } fixed_scratch;
+
+static void free_scratch(fixed_scratch *s)
+{
+    free(s->rk); free(s->ck); free(s->rv); free(s->cv);
+    s->rk = s->ck = NULL; s->rv = s->cv = NULL;
+}
+
+static int alloc_scratch(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
+                         const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo,
+                         const int64_t *pair_index, fixed_scratch *s)
+{
+    size_t maxr = 1, maxc = 1;
+    for (size_t p = 0; p < npairs; ++p) {
+        size_t r = 0, k = 0;
+        fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &r, &k,
+                    NULL, NULL, NULL, NULL);
+        if (r > maxr) maxr = r;
+        if (k > maxc) maxc = k;
+    }
+    s->rk = malloc(maxr * sizeof(uint64_t)); s->ck = malloc(maxc * sizeof(uint64_t));
+    s->rv = malloc(maxr * sizeof(double)); s->cv = malloc(maxc * sizeof(double));
+    if (!s->rk || !s->ck || !s->rv || !s->cv) { free_scratch(s); return WT_ERR_NOMEM; }
+    return WT_OK;
+}
+
 int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
                   const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index,
                   const double *pair_weight, size_t limit, uint64_t **keys_out,
@@ -549,17 +577,11 @@ int wt_contract_dense(const wt_branch_store *st, const wt_combos *cb, int logN, 
     const int s0 = logN * (d - 1 - a0), s1 = logN * (d - 1 - a1);
     const uint64_t mask = ((uint64_t)1 << logN) - 1;
     const size_t F = (size_t)1 << logN, FF = F * F;
-    size_t maxr = 1, maxc = 1;
-    for (size_t p = 0; p < npairs; ++p) {
-        size_t r = 0, k = 0;
-        fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &r, &k,
-                    NULL, NULL, NULL, NULL);
-        if (r > maxr) maxr = r;
-        if (k > maxc) maxc = k;
-    }
-    uint64_t *rk = malloc(maxr * sizeof(uint64_t)), *ck = malloc(maxc * sizeof(uint64_t));
-    double *rv = malloc(maxr * sizeof(double)), *cv = malloc(maxc * sizeof(double));
-    if (!rk || !ck || !rv || !cv) { free(rk); free(ck); free(rv); free(cv); return WT_ERR_NOMEM; }
+    fixed_scratch sc;
+    if (alloc_scratch(st, cb, logN, axis, rix, npairs, pair_combo, pair_index, &sc) != WT_OK)
+        return WT_ERR_NOMEM;
+    uint64_t *rk = sc.rk, *ck = sc.ck;
+    double *rv = sc.rv, *cv = sc.cv;
     for (size_t p = 0; p < npairs; ++p) {
         size_t nr = 0, nc = 0;
         fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &nr, &nc,
@@ -573,7 +595,7 @@ int wt_contract_dense(const wt_branch_store *st, const wt_combos *cb, int logN, 
                 for (size_t c = 0; c < C; ++c) dense[c * FF + at] += v * w[c];
             }
     }
-    free(rk); free(ck); free(rv); free(cv);
+    free_scratch(&sc);
     return WT_OK;
 }
 
@@ -590,17 +612,11 @@ int wt_product_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, i
     *out = 0.0;
     if (axis < 0 || axis >= d) return WT_ERR_BLOCK;
     const uint64_t mask = ((uint64_t)1 << logN) - 1;
-    size_t maxr = 1, maxc = 1;
-    for (size_t p = 0; p < npairs; ++p) {
-        size_t r = 0, k = 0;
-        fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &r, &k,
-                    NULL, NULL, NULL, NULL);
-        if (r > maxr) maxr = r;
-        if (k > maxc) maxc = k;
-    }
-    uint64_t *rk = malloc(maxr * sizeof(uint64_t)), *ck = malloc(maxc * sizeof(uint64_t));
-    double *rv = malloc(maxr * sizeof(double)), *cv = malloc(maxc * sizeof(double));
-    if (!rk || !ck || !rv || !cv) { free(rk); free(ck); free(rv); free(cv); return WT_ERR_NOMEM; }
+    fixed_scratch sc;
+    if (alloc_scratch(st, cb, logN, axis, rix, npairs, pair_combo, pair_index, &sc) != WT_OK)
+        return WT_ERR_NOMEM;
+    uint64_t *rk = sc.rk, *ck = sc.ck;
+    double *rv = sc.rv, *cv = sc.cv;
     int others[WT_MAX_ORDER], shifts[WT_MAX_ORDER], no = 0;
     for (int f = 0; f < d; ++f)
         if (f != axis) { others[no] = f; shifts[no] = logN * (d - 1 - f); ++no; }
@@ -623,7 +639,7 @@ int wt_product_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, i
         }
         total += pair_weight[p] * acc;
     }
-    free(rk); free(ck); free(rv); free(cv);
+    free_scratch(&sc);
     *out = total;
     return WT_OK;
 }

@@ -540,7 +540,7 @@ def resample_envmap(image, n, layout=None, supersample=None, method="area"):
         img = img[..., None]
     if img.ndim != 3:
         raise ValueError(f"image must have shape (H, W) or (H, W, C), got {np.shape(image)}")
-    _check_radiance(img, "image")
+    check_radiance(img, "image")
     if method not in ("area", "bilinear"):
         raise ValueError(f"method {method!r} is unknown; use 'area' (energy-conserving) or "
                          f"'bilinear'")
@@ -736,20 +736,20 @@ def read_envmap(path, n, layout=None, supersample=None, linear=None):
         return read_cube_faces(path, n, linear=linear)
     img = read_image(path, linear=linear)
     _detect_layout(img.shape, what=f"{os.fspath(path)!r}")
-    _check_radiance(img, f"{os.fspath(path)!r}")
+    check_radiance(img, f"{os.fspath(path)!r}")
     return resample_envmap(img, n, layout=layout, supersample=supersample)
 
 
-def _check_radiance(img, what):
+def check_radiance(img, what):
     """Every pixel finite and non-negative, checked on the full image (before resampling
     could average an inf or NaN away or spread it)."""
     img = np.asarray(img)
     finite = np.isfinite(img)
     if not finite.all():
-        raise ValueError(f"envmap {what}: {int((~finite).sum())} pixel values are NaN or "
+        raise ValueError(f"envmap {what}: {int((~finite).sum())} values are NaN or "
                          f"infinite; clip or repair the image (radiance must be finite)")
     if (img < 0).any():
-        raise ValueError(f"envmap {what}: {int((img < 0).sum())} pixel values are negative "
+        raise ValueError(f"envmap {what}: {int((img < 0).sum())} values are negative "
                          f"(min {float(img.min()):.3g}); radiance must be >= 0")
 
 

@@ -88,16 +88,12 @@ def check_envmap(L, n, what="envmap"):
     """
     import numpy as np
 
+    from wavetensor.relight._envmap import check_radiance
+
     L = np.asarray(L, dtype=np.float64)
     if L.shape != (6, n, n, 3):
         raise ValueError(f"envmap {what!r}: shape {L.shape}, expected (6, {n}, {n}, 3)")
-    finite = np.isfinite(L)
-    if not finite.all():
-        raise ValueError(f"envmap {what!r}: {int((~finite).sum())} values are NaN or infinite; "
-                         f"clip or repair the image (radiance must be finite)")
-    if (L < 0).any():
-        raise ValueError(f"envmap {what!r}: {int((L < 0).sum())} values are negative "
-                         f"(min {float(L.min()):.3g}); radiance must be >= 0")
+    check_radiance(L, repr(what))
     return L
 
 
