@@ -3,7 +3,7 @@
 Runs `wavetensor.relight.relight_adaptive` (what `wavetensor relight --target-error E`
 runs) on the default scene (>= 10,000 vertices) for the smooth ("sky") and the sharp ("sun")
 map, and writes benchmarks/results/adaptive.json and docs/adaptive.md.
-Usage: python benchmarks/bench_adaptive.py [--target 0.01] [--size 64]
+Usage: python benchmarks/bench_adaptive.py [--target 0.02] [--size 64]
 """
 from __future__ import annotations
 
@@ -81,7 +81,7 @@ def markdown(rows, target):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--target", type=float, default=0.01)
+    ap.add_argument("--target", type=float, default=0.02)
     ap.add_argument("--size", type=int, default=64)
     ap.add_argument("--n", type=int, default=32)
     ap.add_argument("--out", default=os.path.join(HERE, "results"))

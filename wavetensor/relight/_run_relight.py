@@ -182,7 +182,7 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     return summary
 
 
-def relight_adaptive(scene="knot", envmap="sky", target_error=0.01, *, n=32,
+def relight_adaptive(scene="knot", envmap="sky", target_error=0.02, *, n=32,
                      families=DEFAULT_FAMILIES, v_budget=128, t_budget=128,
                      l_budget=(16, 64, 128), boundary=DEFAULT_BOUNDARY, brdf="glossy",
                      exponent=32.0, size=64, up="y", out="wavetensor-relight", progress=True,
@@ -221,7 +221,7 @@ def relight_adaptive(scene="knot", envmap="sky", target_error=0.01, *, n=32,
 
     if not 0 < target_error < 1:
         raise ValueError(f"target_error {target_error}: give a relative error in (0, 1), "
-                         f"e.g. 0.01")
+                         f"e.g. 0.02")
     scene = resolve_scene(scene, size, up)
     brdf = resolve_brdf(brdf, exponent)
 
