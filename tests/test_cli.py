@@ -145,7 +145,7 @@ def test_command_errors_are_reported_without_traceback(monkeypatch, capsys):
 def test_module_entry_point(tmp_path):
     # Run outside the checkout: `python -m` puts the working directory first on sys.path,
     # where the source tree (without compiled extensions) would shadow the installed package.
-    proc = subprocess.run([sys.executable, "-m", "wavetensor", "--version"],
+    proc = subprocess.run([sys.executable, "-m", "wavetensor.cli", "--version"],
                           capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == f"wavetensor {wt.__version__}"

@@ -1,7 +1,7 @@
 # The core (flat, as in PyWavelets), then the bindings, the application and the command line.
 # tests/test_layout.py checks that every module in the tree is listed here.
 py.install_sources(
-  ['__init__.py', '__main__.py', '_version.py', 'py.typed', '_atomic.py', '_config.py',
+  ['__init__.py', '_version.py', 'py.typed', '_atomic.py', '_config.py',
    '_validation.py', '_families.py', '_filter_data.py', '_transforms.py', '_interval.py',
    '_connection.py', '_blocks.py', '_engine.py', '_tensor.py', '_cache.py', '_entry_check.py',
    '_database.py',
@@ -22,7 +22,7 @@ py.install_sources(
   subdir: 'wavetensor/relight')
 
 py.install_sources(
-  ['cli/__init__.py', 'cli/_common.py', 'cli/_scene_args.py', 'cli/_families.py',
+  ['cli/__init__.py', 'cli/__main__.py', 'cli/_common.py', 'cli/_scene_args.py', 'cli/_families.py',
    'cli/_build.py', 'cli/_tensor_args.py', 'cli/_cache.py', 'cli/_slice.py', 'cli/_relight.py',
    'cli/_relight_report.py',
    'cli/_demo.py', 'cli/_bench.py', 'cli/_precompute.py'],

@@ -537,7 +537,7 @@ class WaveletRelighter:
                         levels=self.levels, layout=self.layout, boundary=self.boundary).T
         return truncate_global(c, budget)
 
-    def relight(self, L, l_budget=None, method="tensor"):
+    def relight(self, L, l_budget=None, method="auto"):
         """Relit radiance per vertex.
 
         Parameters
@@ -546,8 +546,11 @@ class WaveletRelighter:
             Lighting in the pixel domain.
         l_budget : int or None
             Lighting coefficients kept (global, shared by the channels; None: all).
-        method : {"tensor", "basis", "haar", "split", "split32"}
-            How M = sum_k C_ijk L_k is formed (see the module docstring): ``"tensor"`` through
+        method : {"auto", "tensor", "basis", "haar", "split", "split32"}
+            How M = sum_k C_ijk L_k is formed (see the module docstring). ``"auto"`` (default)
+            picks the fastest measured route for the bases, as ``wavetensor relight`` does:
+            ``"haar"`` for three Haar bases, ``"split"`` for Haar visibility on interval
+            faces, ``"tensor"`` on periodized faces, ``"basis"`` otherwise. ``"tensor"`` through
             the binding tensor (the method), ``"basis"`` by the factored contraction
             W_V diag(L~) W_T^T (tensor-free, same numbers), ``"haar"`` by Ng et al.'s closed
             form (all three families Haar), ``"split"`` with M's coarse columns dense and one
@@ -558,6 +561,10 @@ class WaveletRelighter:
         -------
         ndarray, shape (P, C) (or (P,) for scalar lighting)
         """
+        if method == "auto":
+            from wavetensor.relight._inputs import route_for
+
+            method = route_for(self.families, "auto", self.boundary)
         if method not in METHODS:
             raise ValueError(f"method={method!r}: use 'tensor' (binding tensor), 'basis' "
                              f"(factored contraction), 'haar' (Ng et al. closed form) or "

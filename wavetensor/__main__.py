@@ -1,3 +1,0 @@
-from wavetensor.cli import main
-
-raise SystemExit(main())
