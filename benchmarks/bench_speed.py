@@ -6,9 +6,11 @@ process, timed the same way (one untimed warm-up frame per relighter and route, 
 of ``--frames`` frames with the lighting turning 20 degrees per frame):
 
 * Haar for all three factors, Ng et al.'s closed form (route ``"haar"``);
-* D6 through the dense coarse block (route ``"split"``, float64: exact) and the same with the
-  block in float32 (``"split32"``), and the factored contraction (``"basis"``, the previous
-  fast route) at the largest budget;
+* D6 through the split route (``"split"``: a small dense block for the coarse (V, T) pairs,
+  per-vertex pixel tables for the rest; exact), with the lighting truncated to the same
+  budget and, as a second configuration, not truncated at all (the split route's frame cost
+  does not depend on the lighting budget), and the factored contraction (``"basis"``) at the
+  reference budget;
 * the pixel-domain sum at n (the ground truth), n/2 and n/4.
 
 Error: relative L2 of the ray-cast image against the ground-truth image (as the demo).  Also:
@@ -159,14 +161,16 @@ def _exactness(np, WaveletRelighter):
     out["routes"]["haar"] = err(rh.relight(L, None, method="haar"))
     for bd in ("interval", "periodic"):
         rl = WaveletRelighter(V, T, ("haar", "db3", "db3"), boundary=bd)
-        for route in ("basis", "split", "split32") + (("tensor",) if bd == "periodic" else ()):
+        for route in ("basis",) + (("tensor",) if bd == "periodic" else ()):
             out["routes"][f"{route}:{bd}"] = err(rl.relight(L, None, method=route))
-        rl.split_coarse = 4                          # the fine (sparse) columns exercised too
-        out["routes"][f"split(coarse=4):{bd}"] = err(rl.relight(L, None, method="split"))
-    exact = {k: v for k, v in out["routes"].items() if not k.startswith("split32")}
-    out["exact_routes_within_tolerance"] = bool(all(v <= 1e-10 for v in exact.values()))
-    out["note"] = ("split32 stores the dense block in float32 and is not exact by design; its "
-                   "error is float32 rounding of M's entries")
+        for coarse in (16, 4):                       # 4: fine transport entries tabulated too
+            rl.split_coarse = coarse
+            for level in (1, 2, 3):
+                rl.split_level = level
+                out["routes"][f"split(coarse={coarse}, level={level}):{bd}"] = err(
+                    rl.relight(L, None, method="split"))
+    out["exact_routes_within_tolerance"] = bool(all(v <= 1e-10
+                                                    for v in out["routes"].values()))
     return out
 
 
@@ -196,23 +200,25 @@ def _one_size(n, scene, brdf, budgets, ref_budget, frames, imager, np, load_envm
         rd = WaveletRelighter.from_coefficients(Vb, retruncate(pre.Tc["db3:interval"], b),
                                                 (6, n, n), ("haar", "db3", "db3"), b, b,
                                                 boundary="interval")
-        jobs = [(rh, "haar", "haar", "Haar (Ng et al. closed form)"),
-                (rd, "split", "d6_split", "D6 interval, split (float64)"),
-                (rd, "split32", "d6_split32", "D6 interval, split32 (float32 block)")]
+        jobs = [(rh, "haar", "haar", "Haar (Ng et al. closed form)", b),
+                (rd, "split", "d6_split", "D6 interval, split", b),
+                (rd, "split", "d6_split_allL", "D6 interval, split, lighting not truncated",
+                 None)]
         if b == ref_budget:
-            jobs.append((rd, "basis", "d6_basis", "D6 interval, factored contraction"))
-        for rl, route, group, label in jobs:
-            rec, _, B = evaluate_wavelet(rl, rot, b, route, frames, imager, truth_img, truth)
+            jobs.append((rd, "basis", "d6_basis", "D6 interval, factored contraction", b))
+        for rl, route, group, label, lb in jobs:
+            rec, _, B = evaluate_wavelet(rl, rot, lb, route, frames, imager, truth_img, truth)
             rec.update(group=group, label=label, point=str(b), budget=b)
-            if route == "split32":
-                ref = rd.relight(rot[0], b, method="split")
-                rec["float32_vs_float64_max_rel"] = float(np.abs(B - ref).max()
-                                                          / np.abs(ref).max())
-            if route in ("split", "split32"):
-                rec["coarse"] = rd.last_timing.get("coarse")
-                rec["fine_columns"] = rd.last_timing.get("fine_columns")
+            if route == "split":
+                t = rd.last_timing
+                rec.update(split_level=t["split_level"], coarse=t["coarse"],
+                           stored_pixels_per_vertex=t["stored_pixels_per_vertex"],
+                           fine_transport_entries=t["fine_transport_entries"],
+                           stored_per_vertex=rl.stored_per_vertex
+                           + t["stored_pixels_per_vertex"],
+                           plan=_plan_counts(rd))
             records.append(rec)
-        rd._split_D = None
+        rd._split = None
     for r in records:
         r.pop("files", None)
     idx = pareto_front([r["time_per_frame_s"] for r in records],
@@ -239,7 +245,7 @@ def _claims(doc, sizes, ref_budget):
     for n in sizes:
         h = _get(doc, n, "haar", b)
         pix = _get(doc, n, "pixel", f"n={n}")
-        for g in ("d6_split", "d6_split32", "d6_basis"):
+        for g in ("d6_split", "d6_split_allL", "d6_basis"):
             d = _get(doc, n, g, b)
             if d and h:
                 out[f"n{n}_{g}_over_haar"] = d["time_per_frame_s"] / h["time_per_frame_s"]
@@ -248,32 +254,44 @@ def _claims(doc, sizes, ref_budget):
         out[f"n{n}_d6_on_front"] = doc["per_n"][str(n)]["d6_on_front"]
     big = max(sizes)
     small = min(sizes)
-    best = {str(n): min(out.get(f"n{n}_d6_split_over_haar", 1e9),
-                        out.get(f"n{n}_d6_split32_over_haar", 1e9)) for n in sizes}
-    out["within_3x_of_haar_at_every_n (fastest D6 route)"] = bool(all(
-        min(out.get(f"n{n}_d6_split_over_haar", 1e9), out.get(f"n{n}_d6_split32_over_haar", 1e9))
-        <= 3 for n in sizes))
+    best = {str(n): out.get(f"n{n}_d6_split_over_haar", 1e9) for n in sizes}
+    out["within_3x_of_haar_at_every_n (split, V = T = L budget)"] = bool(all(
+        v <= 3 for v in best.values()))
     out["best_ratio_over_haar"] = best
-    out[f"fifth_of_pixel_at_n{big}"] = bool(min(out.get(f"n{big}_d6_split_over_pixel", 1e9),
-                                                out.get(f"n{big}_d6_split32_over_pixel", 1e9))
-                                            <= 0.2)
+    out[f"fifth_of_pixel_at_n{big}"] = bool(out.get(f"n{big}_d6_split_over_pixel", 1e9) <= 0.2)
     out["d6_on_front_at_every_n"] = bool(all(doc["per_n"][str(n)]["d6_on_front"]
                                              for n in (small, big)))
     out["exact_with_nothing_truncated"] = doc["exactness"]["exact_routes_within_tolerance"]
     return out
 
 
+def _plan_counts(rl):
+    """What one frame of the split route touches (from its cached plan): pairs, tabulated
+    pixels and runs, groups, stream entries, block entries, and the factors' sizes."""
+    p = rl._split
+    Fy, Fx = p["factors"][0], p["factors"][1]
+    return {"split_level": p["l0"], "coarse": p["K"], "pairs": p["costs"][p["l0"]][0],
+            "pixels": p["stored_pixels"], "runs": int(p["g_rs"].size),
+            "groups": int(p["gv"].shape[0]), "v_entries": int(p["g_vi"].size),
+            "t_entries": int(p["g_cj"].size), "block_entries": 6 * p["R"] * p["K2"],
+            "x_factors": int(Fx.shape[0]), "y_factors": int(Fy.shape[0]), "n": rl.n}
+
+
 def _work_model(doc, sizes, ref_budget):
-    """Multiply-adds and bytes moved per frame (a count of the kernels' inner loops, not a
-    hardware measurement) for the fastest D6 route and for Haar at the reference budget,
-    and the fraction of the measured peak that the measured time attains."""
+    """Multiply-adds and bytes moved per frame (a count of the kernels' inner loops and of
+    the arrays they stream, not a hardware measurement) for the split route and for Haar at
+    the reference budget, and the fraction of the measured peak that the measured time
+    attains."""
     peak = doc["peak"]
-    out = {"note": "model: split = Haar pyramid of the dense block (per face, channel lane and "
-                   "coarse function: n^2 products + 3 n^2 / 4 * 4/3 add-subtract levels ~ 2 n^2 "
-                   "multiply-adds) + one 4-lane multiply-add per (V, T) pair; bytes: the block "
-                   "written once and one 4-lane entry read per pair, plus the T entry (4 + 8 B). "
-                   "haar = one multiply-add per channel and M entry scanned (counted by the "
-                   "kernel), bytes 4 (index) + 1 (hit byte) per entry scanned + 8 C per hit.",
+    out = {"note": "split: 4 lanes per (V, T) pair and per tabulated pixel, plus forming the "
+                   "block (per face: x-factors x n^2, coarse functions x n x 2^l0, and the "
+                   "Haar pyramid, 4 lanes each); bytes streamed from memory: the tables (8 B "
+                   "per pixel, 16 B per run), the groups' V and T entries (12 B each) and "
+                   "ranges (48 B per group), the block written once and the lighting (32 B "
+                   "per entry); the pair lookups in the block hit cache and are counted apart "
+                   "(32 B each). haar: one multiply-add per channel and M entry scanned "
+                   "(counted by the kernel), bytes 4 (index) + 1 (hit byte) per entry "
+                   "scanned + 8 C per M entry.",
            "per_n": {}}
     b = str(ref_budget)
     for n in sizes:
@@ -282,20 +300,19 @@ def _work_model(doc, sizes, ref_budget):
         h = _get(doc, n, "haar", b)
         if h:
             scanned = h["scanned_per_vertex"] * P
-            madds = scanned * 3
-            by = scanned * (4 + 1) + h["nnz_M"] * 3 * 8
-            rows["haar"] = _attain(madds, by, h, peak)
-        for g, size in (("d6_split", 8), ("d6_split32", 4)):
-            d = _get(doc, n, g, b)
-            if not d:
-                continue
-            K2 = (d.get("coarse") or 16) ** 2
-            lanes = 4
-            form = 6 * K2 * lanes * n * n * 2
-            pairs = d["scanned_per_vertex"] * P
-            madds = form + pairs * lanes
-            by = 6 * n * n * K2 * lanes * size + pairs * (lanes * size + 12)
-            rows[g] = _attain(madds, by, d, peak)
+            rows["haar"] = _attain(scanned * 3, scanned * (4 + 1) + h["nnz_M"] * 3 * 8, h,
+                                   peak)
+        d = _get(doc, n, "d6_split", b)
+        if d and d.get("plan"):
+            c = d["plan"]
+            s2 = 1 << c["split_level"]
+            K2 = c["coarse"] ** 2
+            form = 6 * 4 * (c["x_factors"] * n * n + K2 * n * s2 + K2 * s2 * s2)
+            madds = form + 4 * (c["pairs"] + c["pixels"])
+            by = (8 * c["pixels"] + 16 * c["runs"] + 12 * (c["v_entries"] + c["t_entries"])
+                  + 48 * c["groups"] + 32 * c["block_entries"] + 32 * 6 * n * n)
+            rows["d6_split"] = dict(_attain(madds, by, d, peak),
+                                    cache_bytes_pair_lookups=32 * c["pairs"], counts=c)
         out["per_n"][str(n)] = rows
     return out
 
@@ -314,7 +331,7 @@ def _chart(doc, sizes, path):
     import matplotlib.pyplot as plt
 
     style = {"pixel": ("#444444", "s"), "haar": ("#d62728", "o"), "d6_split": ("#1f77b4", "^"),
-             "d6_split32": ("#17becf", "v"), "d6_basis": ("#e377c2", "*")}
+             "d6_split_allL": ("#17becf", "v"), "d6_basis": ("#e377c2", "*")}
     fig, axes = plt.subplots(1, len(sizes), figsize=(6 * len(sizes), 4.6), squeeze=False)
     for ax, n in zip(axes[0], sizes):
         part = doc["per_n"][str(n)]

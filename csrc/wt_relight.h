@@ -20,56 +20,47 @@ int wt_bilinear(size_t P, size_t C, size_t N, const int64_t *vp, const int64_t *
                 int num_threads, int64_t *scanned);
 
 
-/* The "split" route (Haar visibility, any separable nonstandard transport basis):
+/* The "split" route (Haar visibility, any separable nonstandard transport basis; see
+ * wavetensor/relight/_split.py for the decomposition):
  *
- * wt_haar_coarse_block fills, for every face f, every Haar function i of the face (nonstandard
- * order, all levels) and every one of the K^2 coarsest transport functions jc (a separable
- * function uy[jc](y) * ux[jc](x) of the face), the dense block
+ * wt_coarse_block fills, for every face f, each of the R = 4^l0 coarse Haar functions i of the
+ * face (nonstandard order) and each coarse transport function j = scale[j] Fy[iy[j]](y)
+ * Fx[ix[j]](x), the dense block
  *
- *     D[((f * m + i) * K2 + jc) * C + c] = sum_{y,x} Haar_i(y, x) uy[jc](y) ux[jc](x) L[f, y, x, c]
+ *     D[((f * R + i) * K2 + j) * 4 + c] = sum_{y,x} Haar_i(y, x) t_j(y, x) L[(f * n * n + y * n + x) * 4 + c]
  *
- * (m = n * n) by one Haar pyramid per group of transport functions: the products are formed in a
- * work block of n * n * (Q * C) values and reduced level by level, vectorised over the Q
- * functions and C channels of the group.  Faces are split over OpenMP threads.
+ * A coarse Haar function is constant on blocks of w x w pixels (w = n / 2^l0): the block sums
+ * of t_j L are formed from the distinct x-factors (one pass over the lighting per factor) and
+ * then the y-factor of each j, and an orthonormal Haar pyramid on the 2^l0 x 2^l0 grid of
+ * block sums gives the coefficients.  Faces are split over OpenMP threads.
  *
- * wt_bilinear_split evaluates out[p, c] = sum_ij V[p, i] M_c[i, j] T[p, j] with M's columns split
- * in two: the coarse ones through D (one lookup per (i, j) pair on the same face: the cost is
- * sum_f |V_p,f| |T_p,f coarse|), the fine ones through the columns of a sparse matrix (CSR over
- * fine columns, rows = global Haar index), scanned with V_p scattered into a work vector.
- * D carries CD >= C lanes per entry; with CD = 4 a pair is one 4-lane load and multiply-add.
- * D is stored in double (_d) or float (_f); every sum is accumulated in double. */
-int wt_haar_coarse_block_d(size_t n, size_t C, size_t K2, const double *L, const double *uy,
-                           const double *ux, double *D, int num_threads);
-int wt_haar_coarse_block_f(size_t n, size_t C, size_t K2, const double *L, const double *uy,
-                           const double *ux, float *D, int num_threads);
+ * wt_split_groups evaluates, for every group g (one vertex on one face), res[g * 4 + c] =
+ *   sum_{a in gv[2g] .. gv[2g+1]} vd[a] sum_{q in gt[2g] .. gt[2g+1]} cd[q] D[vi[a], cj[q], c]
+ *   + sum_{r in gr[2g] .. gr[2g+1]} sum_{k < rl[r]} pw[rw[r] + k] L4[(rs[r] + k) * 4 + c]
+ * (vi: rows of D, cj: face-local slots), i.e. the coarse (V, T) pairs through D (four rows
+ * of D per pass over the group's transport entries) and the tabulated fine-visibility
+ * pixels, stored as runs of consecutive pixels (start rs, length rl, first value rw);
+ * groups ordered by face keep one face's rows of D in cache.  *work = pairs + pixels visited.
+ *
+ * D and L4 are stored in double (_d) or float (_f); every sum is accumulated in double. */
+int wt_coarse_block_d(size_t n, size_t l0, const double *L, size_t ny, const double *Fy,
+                      size_t nx, const double *Fx, size_t K2, const int64_t *iy,
+                      const int64_t *ix, const double *scale, double *D, int num_threads);
+int wt_coarse_block_f(size_t n, size_t l0, const double *L, size_t ny, const double *Fy,
+                      size_t nx, const double *Fx, size_t K2, const int64_t *iy,
+                      const int64_t *ix, const double *scale, float *D, int num_threads);
 
-int wt_bilinear_split_d(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2,
-                      const int64_t *vp, const int64_t *vi, const double *vd,
-                      const int64_t *cp, const int32_t *cj, const double *cd,
-                      const double *D,
-                      const int64_t *fp, const int64_t *fq, const double *fdv,
-                      const int64_t *qp, const int32_t *qi, const double *qd,
-                      double *out, int num_threads, int64_t *pairs);
-int wt_bilinear_split_f(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2,
-                      const int64_t *vp, const int64_t *vi, const double *vd,
-                      const int64_t *cp, const int32_t *cj, const double *cd,
-                      const float *D,
-                      const int64_t *fp, const int64_t *fq, const double *fdv,
-                      const int64_t *qp, const int32_t *qi, const double *qd,
-                      double *out, int num_threads, int64_t *pairs);
-
-/* The coarse pairs of wt_bilinear_split visited row by row of D instead of vertex by vertex
- * (each row of D is read once per frame and stays in L1 while every vertex that keeps that
- * visibility function is served): ip/iv/ivd are V's columns (CSC: the vertices and values of
- * each global Haar index i), tfs[p * 7 + f] .. tfs[p * 7 + f + 1] the range of vertex p's
- * coarse transport entries (cj, cd) on face f.  Needs CD = 4.  out is overwritten. */
-int wt_bilinear_split_rows_d(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2,
-                             const int64_t *ip, const int32_t *iv, const double *ivd,
-                             const int64_t *tfs, const int32_t *cj, const double *cd,
-                             const double *D, double *out, int num_threads, int64_t *pairs);
-int wt_bilinear_split_rows_f(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2,
-                             const int64_t *ip, const int32_t *iv, const double *ivd,
-                             const int64_t *tfs, const int32_t *cj, const double *cd,
-                             const float *D, double *out, int num_threads, int64_t *pairs);
+int wt_split_groups_d(size_t G, size_t K2, const int64_t *gv, const int64_t *gt,
+                      const int64_t *gr, const int32_t *vi, const double *vd,
+                      const int32_t *cj, const double *cd, const int32_t *rs,
+                      const int32_t *rl, const int64_t *rw, const double *pw,
+                      const double *D, const double *L4, double *res, int num_threads,
+                      int64_t *work);
+int wt_split_groups_f(size_t G, size_t K2, const int64_t *gv, const int64_t *gt,
+                      const int64_t *gr, const int32_t *vi, const double *vd,
+                      const int32_t *cj, const double *cd, const int32_t *rs,
+                      const int32_t *rl, const int64_t *rw, const double *pw,
+                      const float *D, const float *L4, double *res, int num_threads,
+                      int64_t *work);
 
 #endif

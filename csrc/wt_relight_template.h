@@ -1,253 +1,258 @@
 /* Type template of the "split" route's kernels (see wt_relight.h): instantiated for double
- * and float storage of the dense coarse block D by wt_instantiate.h.  Sums are in double. */
-int SUFFIX(wt_haar_coarse_block)(size_t n, size_t C, size_t K2, const double *L,
-                                 const double *uy, const double *ux, TYPE *D, int num_threads)
+ * and float storage of the dense coarse block D and the pixel lighting by wt_instantiate.h.
+ * Sums are in double. */
+int SUFFIX(wt_coarse_block)(size_t n, size_t l0, const double *L, size_t ny, const double *Fy,
+                            size_t nx, const double *Fx, size_t K2, const int64_t *iy,
+                            const int64_t *ix, const double *scale, TYPE *D, int num_threads)
 {
-    if (n < 1 || (n & (n - 1)) != 0) return WT_ERR_SIZE;
-    if (C < 1 || K2 < 1) return WT_ERR_BLOCK;
-    const size_t m = n * n;
-    const size_t ngroups = (K2 + WT_SPLIT_GROUP - 1) / WT_SPLIT_GROUP;
-    const long ntasks = (long)(6 * ngroups);
+    if (n < 2 || (n & (n - 1)) != 0) return WT_ERR_SIZE;
+    const size_t s = (size_t)1 << l0;
+    if (l0 < 1 || s > n || K2 < 1 || ny < 1 || nx < 1) return WT_ERR_BLOCK;
+    for (size_t j = 0; j < K2; ++j)
+        if (iy[j] < 0 || (size_t)iy[j] >= ny || ix[j] < 0 || (size_t)ix[j] >= nx)
+            return WT_ERR_BLOCK;
+    const size_t w = n / s, R = s * s, m = n * n;
     int status = WT_OK;
     if (num_threads < 1) num_threads = 1;
     #pragma omp parallel num_threads(num_threads)
     {
-        double *buf = malloc(m * WT_SPLIT_GROUP * C * sizeof(double));
-        if (!buf) {
+        /* rx[a][y][X][c]: the x-factor a summed over each block column X of row y */
+        double *rx = malloc(nx * n * s * 4 * sizeof(double));
+        double *g = malloc(R * 4 * sizeof(double));
+        if (!rx || !g) {
             #pragma omp atomic write
             status = WT_ERR_NOMEM;
         } else {
-            #pragma omp for schedule(dynamic, 1)
-            for (long t = 0; t < ntasks; ++t) {
-                const size_t f = (size_t)t / ngroups, g = (size_t)t % ngroups;
-                const size_t j0 = g * WT_SPLIT_GROUP;
-                const size_t q = (K2 - j0 < WT_SPLIT_GROUP) ? K2 - j0 : WT_SPLIT_GROUP;
-                const size_t W = q * C;
-                const double *Lf = L + f * m * C;
-                for (size_t y = 0; y < n; ++y)
-                    for (size_t x = 0; x < n; ++x) {
-                        const double *l = Lf + (y * n + x) * C;
-                        double *b = buf + (y * n + x) * W;
-                        for (size_t k = 0; k < q; ++k) {
-                            const double u = uy[(j0 + k) * n + y] * ux[(j0 + k) * n + x];
-                            for (size_t c = 0; c < C; ++c) b[k * C + c] = u * l[c];
-                        }
-                    }
-                TYPE *Df = D + f * m * K2 * C + j0 * C;
-                const size_t rs = K2 * C;             /* stride between Haar functions in D */
-                for (size_t s = n; s > 1; s >>= 1) {
-                    const size_t h = s >> 1, base = h * h;
-                    for (size_t ky = 0; ky < h; ++ky)
-                        for (size_t kx = 0; kx < h; ++kx) {
-                            const double *a = buf + ((2 * ky) * s + 2 * kx) * W;
-                            const double *b = a + W, *cc = a + s * W, *d = cc + W;
-                            const size_t il = ky * h + kx;
-                            TYPE *oh = Df + (base + il) * rs;
-                            TYPE *ov = Df + (2 * base + il) * rs;
-                            TYPE *od = Df + (3 * base + il) * rs;
-                            double *ap = buf + il * W;   /* in place: never ahead of a read */
-                            for (size_t w = 0; w < W; ++w) {
-                                const double s0 = a[w] + b[w], s1 = cc[w] + d[w];
-                                const double d0 = a[w] - b[w], d1 = cc[w] - d[w];
-                                oh[w] = (TYPE)(0.5 * (s0 - s1));
-                                ov[w] = (TYPE)(0.5 * (d0 + d1));
-                                od[w] = (TYPE)(0.5 * (d0 - d1));
-                                ap[w] = 0.5 * (s0 + s1);
-                            }
+            #pragma omp for schedule(static, 1)
+            for (long f = 0; f < 6; ++f) {
+                const double *Lf = L + (size_t)f * m * 4;
+                for (size_t a = 0; a < nx; ++a) {
+                    const double *fx = Fx + a * n;
+                    for (size_t y = 0; y < n; ++y)
+                        for (size_t X = 0; X < s; ++X) {
+                            double acc[4] = {0.0, 0.0, 0.0, 0.0};
+                            const double *l = Lf + (y * n + X * w) * 4;
+                            for (size_t k = 0; k < w; ++k)
+                                for (int c = 0; c < 4; ++c) acc[c] += fx[X * w + k] * l[k * 4 + c];
+                            double *o = rx + ((a * n + y) * s + X) * 4;
+                            for (int c = 0; c < 4; ++c) o[c] = acc[c];
                         }
                 }
-                for (size_t w = 0; w < W; ++w) Df[w] = (TYPE)buf[w];
+                TYPE *Df = D + (size_t)f * R * K2 * 4;
+                for (size_t j = 0; j < K2; ++j) {
+                    const double *fy = Fy + (size_t)iy[j] * n;
+                    const double *ra = rx + (size_t)ix[j] * n * s * 4;
+                    /* block sums of t_j L, as scaling coefficients of the 2^l0 grid */
+                    const double k0 = scale[j] / (double)w;
+                    for (size_t Y = 0; Y < s; ++Y)
+                        for (size_t X = 0; X < s; ++X) {
+                            double acc[4] = {0.0, 0.0, 0.0, 0.0};
+                            for (size_t k = 0; k < w; ++k) {
+                                const double u = fy[Y * w + k];
+                                const double *r = ra + ((Y * w + k) * s + X) * 4;
+                                for (int c = 0; c < 4; ++c) acc[c] += u * r[c];
+                            }
+                            for (int c = 0; c < 4; ++c) g[(Y * s + X) * 4 + c] = k0 * acc[c];
+                        }
+                    /* orthonormal 2-D Haar pyramid on the grid, nonstandard order:
+                     * level log2(h) details at h^2 + i, 2 h^2 + i, 3 h^2 + i */
+                    const size_t rs = K2 * 4;
+                    TYPE *Dj = Df + j * 4;
+                    for (size_t q = s; q > 1; q >>= 1) {
+                        const size_t h = q >> 1, base = h * h;
+                        for (size_t ky = 0; ky < h; ++ky)
+                            for (size_t kx = 0; kx < h; ++kx) {
+                                const double *a0 = g + ((2 * ky) * q + 2 * kx) * 4;
+                                const double *b0 = a0 + 4, *c0 = a0 + q * 4, *d0 = c0 + 4;
+                                const size_t il = ky * h + kx;
+                                double sum[4];
+                                for (int c = 0; c < 4; ++c) {
+                                    const double s0 = a0[c] + b0[c], s1 = c0[c] + d0[c];
+                                    const double e0 = a0[c] - b0[c], e1 = c0[c] - d0[c];
+                                    Dj[(base + il) * rs + c] = (TYPE)(0.5 * (s0 - s1));
+                                    Dj[(2 * base + il) * rs + c] = (TYPE)(0.5 * (e0 + e1));
+                                    Dj[(3 * base + il) * rs + c] = (TYPE)(0.5 * (e0 - e1));
+                                    sum[c] = 0.5 * (s0 + s1);
+                                }
+                                /* in place, in front of every later read of this level */
+                                for (int c = 0; c < 4; ++c) g[il * 4 + c] = sum[c];
+                            }
+                    }
+                    for (int c = 0; c < 4; ++c) Dj[c] = (TYPE)g[c];
+                }
             }
         }
-        free(buf);
+        free(rx);
+        free(g);
     }
     return status;
 }
 
-/* sum_q w[q] * row[(j[q] - off) * 4 + 0..3]: one 4-lane load and multiply-add per pair
- * (AVX2 where the CPU has it, chosen at run time; SSE2 pairs otherwise). */
-
-#undef WT_COARSE_ROW4_BODY
-#define WT_COARSE_ROW4_BODY                                                              \
-    wt_v4d s0 = {0.0, 0.0, 0.0, 0.0}, s1 = s0, s2 = s0, s3 = s0;                         \
-    int64_t q = 0;                                                                       \
-    for (; q + 3 < len; q += 4) {                                                        \
-        wt_v4d r0, r1, r2, r3;                                                           \
-        WT_LOAD4(r0, row + (size_t)(j[q] - off) * 4);                \
-        WT_LOAD4(r1, row + (size_t)(j[q + 1] - off) * 4);            \
-        WT_LOAD4(r2, row + (size_t)(j[q + 2] - off) * 4);            \
-        WT_LOAD4(r3, row + (size_t)(j[q + 3] - off) * 4);            \
-        s0 += w[q] * r0;                                                                 \
-        s1 += w[q + 1] * r1;                                                             \
-        s2 += w[q + 2] * r2;                                                             \
-        s3 += w[q + 3] * r3;                                                             \
+/* Type template of the "split" route's kernels (see wt_relight.h): instantiated for double
+ * and float storage of the dense coarse block D by wt_instantiate.h.  Sums are in double. */
+/* sum_a vd[a] sum_q cd[q] rows[a][cj[q] * 4 + 0..3] for the nv visibility entries of a group
+ * (row of D: vi[a] * K2 * 4) and its nt transport entries (face-local slots cj): four rows at
+ * a time, so that each transport entry's slot and weight are loaded once per four lookups. */
+#undef WT_GROUP_PAIRS_BODY
+#define WT_GROUP_PAIRS_BODY                                                              \
+    wt_v4d tot = {0.0, 0.0, 0.0, 0.0};                                                   \
+    int64_t a = 0;                                                                       \
+    for (; a + 3 < nv; a += 4) {                                                         \
+        const TYPE *r0 = D + (size_t)vi[a] * K2 * 4, *r1 = D + (size_t)vi[a + 1] * K2 * 4; \
+        const TYPE *r2 = D + (size_t)vi[a + 2] * K2 * 4, *r3 = D + (size_t)vi[a + 3] * K2 * 4; \
+        wt_v4d s0 = {0.0, 0.0, 0.0, 0.0}, s1 = s0, s2 = s0, s3 = s0;                     \
+        for (int64_t q = 0; q < nt; ++q) {                                               \
+            const size_t j = (size_t)cj[q] * 4;                                          \
+            const double w = cd[q];                                                      \
+            wt_v4d x0, x1, x2, x3;                                                       \
+            WT_LOAD4(x0, r0 + j);                                                        \
+            WT_LOAD4(x1, r1 + j);                                                        \
+            WT_LOAD4(x2, r2 + j);                                                        \
+            WT_LOAD4(x3, r3 + j);                                                        \
+            s0 += w * x0;                                                                \
+            s1 += w * x1;                                                                \
+            s2 += w * x2;                                                                \
+            s3 += w * x3;                                                                \
+        }                                                                                \
+        tot += (vd[a] * s0 + vd[a + 1] * s1) + (vd[a + 2] * s2 + vd[a + 3] * s3);        \
     }                                                                                    \
-    for (; q < len; ++q) {                                                               \
-        wt_v4d r0;                                                                       \
-        WT_LOAD4(r0, row + (size_t)(j[q] - off) * 4);                \
-        s0 += w[q] * r0;                                                                 \
+    for (; a < nv; ++a) {                                                                \
+        const TYPE *r0 = D + (size_t)vi[a] * K2 * 4;                                     \
+        wt_v4d s0 = {0.0, 0.0, 0.0, 0.0}, s1 = s0;                                       \
+        int64_t q = 0;                                                                   \
+        for (; q + 1 < nt; q += 2) {                                                     \
+            wt_v4d x0, x1;                                                               \
+            WT_LOAD4(x0, r0 + (size_t)cj[q] * 4);                                        \
+            WT_LOAD4(x1, r0 + (size_t)cj[q + 1] * 4);                                    \
+            s0 += cd[q] * x0;                                                            \
+            s1 += cd[q + 1] * x1;                                                        \
+        }                                                                                \
+        if (q < nt) {                                                                    \
+            wt_v4d x0;                                                                   \
+            WT_LOAD4(x0, r0 + (size_t)cj[q] * 4);                                        \
+            s0 += cd[q] * x0;                                                            \
+        }                                                                                \
+        tot += vd[a] * (s0 + s1);                                                        \
+    }                                                                                    \
+    __builtin_memcpy(res, &tot, sizeof tot);
+
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+__attribute__((target("avx2,fma")))
+static void SUFFIX(group_pairs_avx2)(const TYPE *D, size_t K2, const int32_t *vi,
+                                     const double *vd, int64_t nv, const int32_t *cj,
+                                     const double *cd, int64_t nt, double *res)
+{
+    WT_GROUP_PAIRS_BODY
+}
+#endif
+
+static void SUFFIX(group_pairs_generic)(const TYPE *D, size_t K2, const int32_t *vi,
+                                        const double *vd, int64_t nv, const int32_t *cj,
+                                        const double *cd, int64_t nt, double *res)
+{
+    WT_GROUP_PAIRS_BODY
+}
+
+static inline void SUFFIX(group_pairs)(const TYPE *D, size_t K2, const int32_t *vi,
+                                       const double *vd, int64_t nv, const int32_t *cj,
+                                       const double *cd, int64_t nt, double *res)
+{
+#ifdef WT_HAVE_AVX2_PATH
+    if (wt_use_avx2 > 0) {
+        SUFFIX(group_pairs_avx2)(D, K2, vi, vd, nv, cj, cd, nt, res);
+        return;
+    }
+#endif
+    SUFFIX(group_pairs_generic)(D, K2, vi, vd, nv, cj, cd, nt, res);
+}
+
+/* sum over the runs r of sum_k pw[k] L4[(rs[r] + k) * 4 + 0..3] (k over the run's rl[r]
+ * consecutive pixels; pw consecutive across runs): contiguous loads, no pixel indices. */
+#undef WT_PIXEL_RUNS_BODY
+#define WT_PIXEL_RUNS_BODY                                                               \
+    wt_v4d s0 = {0.0, 0.0, 0.0, 0.0}, s1 = s0, s2 = s0, s3 = s0;                         \
+    for (int64_t r = 0; r < nr; ++r) {                                                   \
+        const TYPE *l = L4 + (size_t)rs[r] * 4;                                          \
+        const int64_t len = rl[r];                                                       \
+        int64_t k = 0;                                                                   \
+        for (; k + 3 < len; k += 4) {                                                    \
+            wt_v4d x0, x1, x2, x3;                                                       \
+            WT_LOAD4(x0, l + 4 * k);                                                     \
+            WT_LOAD4(x1, l + 4 * k + 4);                                                 \
+            WT_LOAD4(x2, l + 4 * k + 8);                                                 \
+            WT_LOAD4(x3, l + 4 * k + 12);                                                \
+            s0 += pw[k] * x0;                                                            \
+            s1 += pw[k + 1] * x1;                                                        \
+            s2 += pw[k + 2] * x2;                                                        \
+            s3 += pw[k + 3] * x3;                                                        \
+        }                                                                                \
+        for (; k < len; ++k) {                                                           \
+            wt_v4d x0;                                                                   \
+            WT_LOAD4(x0, l + 4 * k);                                                     \
+            s0 += pw[k] * x0;                                                            \
+        }                                                                                \
+        pw += len;                                                                       \
     }                                                                                    \
     s0 += s1 + (s2 + s3);                                                                \
     __builtin_memcpy(res, &s0, sizeof s0);
 
 #if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
 __attribute__((target("avx2,fma")))
-static void SUFFIX(coarse_row4_avx2)(const TYPE *row, const int32_t *j, const double *w,
-                             int64_t len, int64_t off, double *res)
+static void SUFFIX(pixel_runs_avx2)(const TYPE *L4, const int32_t *rs, const int32_t *rl,
+                                    int64_t nr, const double *pw, double *res)
 {
-    WT_COARSE_ROW4_BODY
+    WT_PIXEL_RUNS_BODY
 }
 #endif
 
-static void SUFFIX(coarse_row4_generic)(const TYPE *row, const int32_t *j, const double *w,
-                                int64_t len, int64_t off, double *res)
+static void SUFFIX(pixel_runs_generic)(const TYPE *L4, const int32_t *rs, const int32_t *rl,
+                                       int64_t nr, const double *pw, double *res)
 {
-    WT_COARSE_ROW4_BODY
+    WT_PIXEL_RUNS_BODY
 }
 
-
-/* (vectors cross the dispatch only through memory: the two paths' ABIs differ) */
-static inline void SUFFIX(coarse_row4)(const TYPE *row, const int32_t *j, const double *w,
-                               int64_t len, int64_t off, double *res)
+static inline void SUFFIX(pixel_runs)(const TYPE *L4, const int32_t *rs, const int32_t *rl,
+                                      int64_t nr, const double *pw, double *res)
 {
 #ifdef WT_HAVE_AVX2_PATH
     if (wt_use_avx2 > 0) {
-        SUFFIX(coarse_row4_avx2)(row, j, w, len, off, res);
+        SUFFIX(pixel_runs_avx2)(L4, rs, rl, nr, pw, res);
         return;
     }
 #endif
-    SUFFIX(coarse_row4_generic)(row, j, w, len, off, res);
+    SUFFIX(pixel_runs_generic)(L4, rs, rl, nr, pw, res);
 }
 
-int SUFFIX(wt_bilinear_split)(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2,
-                      const int64_t *vp, const int64_t *vi, const double *vd,
-                      const int64_t *cp, const int32_t *cj, const double *cd,
-                      const TYPE *D,
-                      const int64_t *fp, const int64_t *fq, const double *fdv,
-                      const int64_t *qp, const int32_t *qi, const double *qd,
-                      double *out, int num_threads, int64_t *pairs)
+int SUFFIX(wt_split_groups)(size_t G, size_t K2, const int64_t *gv,
+                            const int64_t *gt, const int64_t *gr, const int32_t *vi,
+                            const double *vd, const int32_t *cj, const double *cd,
+                            const int32_t *rs, const int32_t *rl, const int64_t *rw,
+                            const double *pw, const TYPE *D,
+                            const TYPE *L4, double *res, int num_threads, int64_t *work)
 {
-    int status = WT_OK;
     int64_t total = 0;
-    if (C < 1 || CD < C || m < 1 || K2 < 1) return WT_ERR_BLOCK;
+    if (K2 < 1) return WT_ERR_BLOCK;
     if (num_threads < 1) num_threads = 1;
     wt_detect_avx2();
-    #pragma omp parallel num_threads(num_threads) reduction(+:total)
-    {
-        double *buf = calloc(N + 1, sizeof(double));
-        double *acc = calloc(2 * C + 2, sizeof(double));
-        unsigned char *hit = calloc(N + 1, 1);
-        if (!buf || !acc || !hit) {
-            #pragma omp atomic write
-            status = WT_ERR_NOMEM;
-        } else {
-            double *ai = acc + C + 1;
-            #pragma omp for schedule(dynamic, 32)
-            for (size_t p = 0; p < P; ++p) {
-                for (size_t c = 0; c < C; ++c) acc[c] = 0.0;
-                /* coarse columns: one lookup in D per (i, j) pair on the same face */
-                int64_t t0 = cp[p], t1 = cp[p], tend = cp[p + 1];
-                int64_t face = -1;
-                for (int64_t a = vp[p]; a < vp[p + 1]; ++a) {
-                    const int64_t f = vi[a] / (int64_t)m;
-                    if (f != face) {
-                        face = f;
-                        t0 = t1;
-                        while (t0 < tend && cj[t0] / (int64_t)K2 < f) ++t0;
-                        t1 = t0;
-                        while (t1 < tend && cj[t1] / (int64_t)K2 == f) ++t1;
-                    }
-                    if (t1 == t0) continue;
-                    total += t1 - t0;
-                    const TYPE *row = D + (size_t)vi[a] * K2 * CD;
-                    const int64_t off = f * (int64_t)K2;
-                    if (CD == 4) {
-                        double sv[4];
-                        SUFFIX(coarse_row4)(row, cj + t0, cd + t0, t1 - t0, off, sv);
-                        for (size_t c = 0; c < C; ++c) acc[c] += vd[a] * sv[c];
-                    } else {
-                        for (size_t c = 0; c < C; ++c) ai[c] = 0.0;
-                        for (int64_t q = t0; q < t1; ++q) {
-                            const TYPE *r = row + (size_t)(cj[q] - off) * CD;
-                            const double w = cd[q];
-                            for (size_t c = 0; c < C; ++c) ai[c] += w * r[c];
-                        }
-                        for (size_t c = 0; c < C; ++c) acc[c] += vd[a] * ai[c];
-                    }
-                }
-                /* fine columns: scan each column of the sparse part, V_p scattered */
-                if (fp[p + 1] > fp[p]) {
-                    for (int64_t a = vp[p]; a < vp[p + 1]; ++a) {
-                        buf[vi[a]] = vd[a];
-                        hit[vi[a]] = 1;
-                    }
-                    for (int64_t q = fp[p]; q < fp[p + 1]; ++q) {
-                        const double t = fdv[q];
-                        const int64_t col = fq[q];
-                        total += qp[col + 1] - qp[col];
-                        for (int64_t e = qp[col]; e < qp[col + 1]; ++e) {
-                            if (!hit[qi[e]]) continue;
-                            const double w = t * buf[qi[e]];
-                            const double *r = qd + (size_t)e * C;
-                            for (size_t c = 0; c < C; ++c) acc[c] += w * r[c];
-                        }
-                    }
-                    for (int64_t a = vp[p]; a < vp[p + 1]; ++a) {
-                        buf[vi[a]] = 0.0;
-                        hit[vi[a]] = 0;
-                    }
-                }
-                for (size_t c = 0; c < C; ++c) out[p * C + c] = acc[c];
-            }
+    /* static chunks keep each thread on consecutive groups: one face's rows of D at a time */
+    #pragma omp parallel for num_threads(num_threads) schedule(static, 256) reduction(+:total)
+    for (size_t g = 0; g < G; ++g) {
+        double acc[4] = {0.0, 0.0, 0.0, 0.0}, sv[4];
+        const int64_t t0 = gt[2 * g], t1 = gt[2 * g + 1];
+        const int64_t a0 = gv[2 * g], a1 = gv[2 * g + 1];
+        if (t1 > t0 && a1 > a0) {
+            SUFFIX(group_pairs)(D, K2, vi + a0, vd + a0, a1 - a0, cj + t0, cd + t0, t1 - t0, sv);
+            for (int c = 0; c < 4; ++c) acc[c] += sv[c];
+            total += (a1 - a0) * (t1 - t0);
         }
-        free(buf);
-        free(acc);
-        free(hit);
-    }
-    *pairs = total;
-    return status;
-}
-
-int SUFFIX(wt_bilinear_split_rows)(size_t P, size_t C, size_t CD, size_t N, size_t m,
-                                   size_t K2, const int64_t *ip, const int32_t *iv,
-                                   const double *ivd, const int64_t *tfs, const int32_t *cj,
-                                   const double *cd, const TYPE *D, double *out,
-                                   int num_threads, int64_t *pairs)
-{
-    int status = WT_OK;
-    int64_t total = 0;
-    if (C < 1 || CD < C || CD != 4 || m < 1 || K2 < 1) return WT_ERR_BLOCK;
-    if (num_threads < 1) num_threads = 1;
-    wt_detect_avx2();
-    for (size_t k = 0; k < P * C; ++k) out[k] = 0.0;
-    #pragma omp parallel num_threads(num_threads) reduction(+:total)
-    {
-        double *mine = calloc(P * C + 1, sizeof(double));
-        if (!mine) {
-            #pragma omp atomic write
-            status = WT_ERR_NOMEM;
-        } else {
-            #pragma omp for schedule(dynamic, 64)
-            for (size_t i = 0; i < N; ++i) {
-                if (ip[i + 1] == ip[i]) continue;
-                const size_t f = i / m;
-                const TYPE *row = D + i * K2 * CD;     /* stays in L1 for all its vertices */
-                const int64_t off = (int64_t)(f * K2);
-                for (int64_t a = ip[i]; a < ip[i + 1]; ++a) {
-                    const size_t p = (size_t)iv[a];
-                    const int64_t t0 = tfs[p * 7 + f], t1 = tfs[p * 7 + f + 1];
-                    if (t1 == t0) continue;
-                    total += t1 - t0;
-                    double sv[4];
-                    SUFFIX(coarse_row4)(row, cj + t0, cd + t0, t1 - t0, off, sv);
-                    for (size_t c = 0; c < C; ++c) mine[p * C + c] += ivd[a] * sv[c];
-                }
-            }
-            #pragma omp critical
-            for (size_t k = 0; k < P * C; ++k) out[k] += mine[k];
+        const int64_t r0 = gr[2 * g], r1 = gr[2 * g + 1];
+        if (r1 > r0) {
+            SUFFIX(pixel_runs)(L4, rs + r0, rl + r0, r1 - r0, pw + rw[r0], sv);
+            for (int c = 0; c < 4; ++c) acc[c] += sv[c];
+            total += rw[r1] - rw[r0];
         }
-        free(mine);
+        for (int c = 0; c < 4; ++c) res[g * 4 + c] = acc[c];
     }
-    *pairs = total;
-    return status;
+    *work = total;
+    return WT_OK;
 }

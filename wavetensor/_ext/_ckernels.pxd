@@ -95,12 +95,10 @@ cdef extern from "wt_binding.h" nogil:
 
 cdef extern from "wt_relight.h" nogil:
     int wt_bilinear(size_t P, size_t C, size_t N, const int64_t *vp, const int64_t *vi, const double *vd, const int64_t *tp, const int64_t *ti, const double *td, const int64_t *mp, const int32_t *mi, const double *md, double *out, int num_threads, int64_t *scanned) noexcept
-    int wt_haar_coarse_block_d(size_t n, size_t C, size_t K2, const double *L, const double *uy, const double *ux, double *D, int num_threads) noexcept
-    int wt_haar_coarse_block_f(size_t n, size_t C, size_t K2, const double *L, const double *uy, const double *ux, float *D, int num_threads) noexcept
-    int wt_bilinear_split_d(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2, const int64_t *vp, const int64_t *vi, const double *vd, const int64_t *cp, const int32_t *cj, const double *cd, const double *D, const int64_t *fp, const int64_t *fq, const double *fdv, const int64_t *qp, const int32_t *qi, const double *qd, double *out, int num_threads, int64_t *pairs) noexcept
-    int wt_bilinear_split_f(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2, const int64_t *vp, const int64_t *vi, const double *vd, const int64_t *cp, const int32_t *cj, const double *cd, const float *D, const int64_t *fp, const int64_t *fq, const double *fdv, const int64_t *qp, const int32_t *qi, const double *qd, double *out, int num_threads, int64_t *pairs) noexcept
-    int wt_bilinear_split_rows_d(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2, const int64_t *ip, const int32_t *iv, const double *ivd, const int64_t *tfs, const int32_t *cj, const double *cd, const double *D, double *out, int num_threads, int64_t *pairs) noexcept
-    int wt_bilinear_split_rows_f(size_t P, size_t C, size_t CD, size_t N, size_t m, size_t K2, const int64_t *ip, const int32_t *iv, const double *ivd, const int64_t *tfs, const int32_t *cj, const double *cd, const float *D, double *out, int num_threads, int64_t *pairs) noexcept
+    int wt_coarse_block_d(size_t n, size_t l0, const double *L, size_t ny, const double *Fy, size_t nx, const double *Fx, size_t K2, const int64_t *iy, const int64_t *ix, const double *scale, double *D, int num_threads) noexcept
+    int wt_coarse_block_f(size_t n, size_t l0, const double *L, size_t ny, const double *Fy, size_t nx, const double *Fx, size_t K2, const int64_t *iy, const int64_t *ix, const double *scale, float *D, int num_threads) noexcept
+    int wt_split_groups_d(size_t G, size_t K2, const int64_t *gv, const int64_t *gt, const int64_t *gr, const int32_t *vi, const double *vd, const int32_t *cj, const double *cd, const int32_t *rs, const int32_t *rl, const int64_t *rw, const double *pw, const double *D, const double *L4, double *res, int num_threads, int64_t *work) noexcept
+    int wt_split_groups_f(size_t G, size_t K2, const int64_t *gv, const int64_t *gt, const int64_t *gr, const int32_t *vi, const double *vd, const int32_t *cj, const double *cd, const int32_t *rs, const int32_t *rl, const int64_t *rw, const double *pw, const float *D, const float *L4, double *res, int num_threads, int64_t *work) noexcept
 
 cdef extern from "wt_threads.h" nogil:
     void wt_set_threads(int n) noexcept

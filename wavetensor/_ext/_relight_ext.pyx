@@ -31,94 +31,73 @@ def bilinear(const int64_t[::1] vp, const int64_t[::1] vi, const double[::1] vd,
     return int(scanned)
 
 
-def haar_coarse_block(const double[:, :, :, ::1] L, const double[:, ::1] uy,
-                      const double[:, ::1] ux, floating[:, :, :, ::1] D, int num_threads):
-    """Fill ``D`` (6, n*n, K2, C) (float64 or float32; C lanes: pad the lighting with zero channels for more) with the Haar coefficients of ``uy[j](y) ux[j](x) L[f, y, x, c]``
-    for every face f, coarse transport function j and channel c (see csrc/wt_relight.h)."""
-    cdef size_t n = L.shape[1], C = L.shape[3], K2 = uy.shape[0]
+def coarse_block(const double[:, ::1] L4, int n, int l0, const double[:, ::1] Fy,
+                 const double[:, ::1] Fx, const int64_t[::1] iy, const int64_t[::1] ix,
+                 const double[::1] scale, floating[:, :, :, ::1] D, int num_threads):
+    """Fill ``D`` (6, 4**l0, K2, 4) with the coarse block of the split route for the pixel
+    lighting ``L4`` (6 n n, 4 lanes) and the separable coarse transport functions
+    ``scale[j] Fy[iy[j]] (x) Fx[ix[j]]`` (see csrc/wt_relight.h)."""
+    cdef size_t K2 = scale.shape[0], R
     cdef int st
-    if L.shape[0] != 6 or L.shape[2] != n or uy.shape[1] != n or ux.shape[0] != K2 \
-            or ux.shape[1] != n or D.shape[0] != 6 or D.shape[1] != n * n \
-            or D.shape[2] != K2 or D.shape[3] != C:
-        raise ValueError("haar_coarse_block: inconsistent shapes")
+    if l0 < 1 or n < 2 or (1 << l0) > n:
+        raise ValueError(f"coarse_block: l0={l0} outside 1 .. log2(n={n})")
+    R = (<size_t>1) << (2 * l0)
+    if L4.shape[0] != 6 * n * n or L4.shape[1] != 4 or Fy.shape[1] != n or Fx.shape[1] != n \
+            or iy.shape[0] != K2 or ix.shape[0] != K2 or D.shape[0] != 6 or D.shape[1] != R \
+            or D.shape[2] != K2 or D.shape[3] != 4 or K2 == 0:
+        raise ValueError("coarse_block: inconsistent shapes")
     with nogil:
         if floating is double:
-            st = ck.wt_haar_coarse_block_d(n, C, K2, &L[0, 0, 0, 0], &uy[0, 0], &ux[0, 0],
-                                           &D[0, 0, 0, 0], num_threads)
+            st = ck.wt_coarse_block_d(n, l0, &L4[0, 0], Fy.shape[0], &Fy[0, 0], Fx.shape[0],
+                                      &Fx[0, 0], K2, &iy[0], &ix[0], &scale[0],
+                                      &D[0, 0, 0, 0], num_threads)
         else:
-            st = ck.wt_haar_coarse_block_f(n, C, K2, &L[0, 0, 0, 0], &uy[0, 0], &ux[0, 0],
-                                           &D[0, 0, 0, 0], num_threads)
+            st = ck.wt_coarse_block_f(n, l0, &L4[0, 0], Fy.shape[0], &Fy[0, 0], Fx.shape[0],
+                                      &Fx[0, 0], K2, &iy[0], &ix[0], &scale[0],
+                                      &D[0, 0, 0, 0], num_threads)
     check_status(st, "split route: coarse block")
 
 
-def bilinear_split(const int64_t[::1] vp, const int64_t[::1] vi, const double[::1] vd,
-                   const int64_t[::1] cp, const int32_t[::1] cj, const double[::1] cd,
-                   const floating[:, :, :, ::1] D,
-                   const int64_t[::1] fp, const int64_t[::1] fq, const double[::1] fdv,
-                   const int64_t[::1] qp, const int32_t[::1] qi, const double[:, ::1] qd,
-                   double[:, ::1] out, int num_threads):
-    """Fill ``out`` (P, C) with V_p^T M_c T_p, M's coarse columns dense in ``D`` and its fine
-    columns sparse (``qp``, ``qi``, ``qd``); returns the pairs and entries visited."""
-    cdef size_t P = out.shape[0], C = out.shape[1]
-    cdef size_t m = D.shape[1], K2 = D.shape[2], N = 6 * D.shape[1]
-    cdef int64_t pairs = 0
-    cdef int st
-    cdef int32_t izero = 0
-    cdef int64_t lzero = 0
-    cdef double dzero = 0.0
-    if P == 0:
-        return 0
-    cdef size_t CD = D.shape[3]
-    if CD < C or qd.shape[1] != C:
-        raise ValueError("bilinear_split: channel counts differ")
-    with nogil:
-        if floating is double:
-            st = ck.wt_bilinear_split_d(
-                P, C, CD, N, m, K2, &vp[0], &vi[0] if vi.shape[0] else &lzero,
-                &vd[0] if vd.shape[0] else &dzero, &cp[0], &cj[0] if cj.shape[0] else &izero,
-                &cd[0] if cd.shape[0] else &dzero, &D[0, 0, 0, 0], &fp[0],
-                &fq[0] if fq.shape[0] else &lzero, &fdv[0] if fdv.shape[0] else &dzero, &qp[0],
-                &qi[0] if qi.shape[0] else &izero, &qd[0, 0] if qd.shape[0] else &dzero,
-                &out[0, 0], num_threads, &pairs)
-        else:
-            st = ck.wt_bilinear_split_f(
-                P, C, CD, N, m, K2, &vp[0], &vi[0] if vi.shape[0] else &lzero,
-                &vd[0] if vd.shape[0] else &dzero, &cp[0], &cj[0] if cj.shape[0] else &izero,
-                &cd[0] if cd.shape[0] else &dzero, &D[0, 0, 0, 0], &fp[0],
-                &fq[0] if fq.shape[0] else &lzero, &fdv[0] if fdv.shape[0] else &dzero, &qp[0],
-                &qi[0] if qi.shape[0] else &izero, &qd[0, 0] if qd.shape[0] else &dzero,
-                &out[0, 0], num_threads, &pairs)
-    check_status(st, "split route: bilinear forms")
-    return int(pairs)
-
-
-def bilinear_split_rows(const int64_t[::1] ip, const int32_t[::1] iv, const double[::1] ivd,
-                        const int64_t[::1] tfs, const int32_t[::1] cj, const double[::1] cd,
-                        const floating[:, :, :, ::1] D, double[:, ::1] out, int num_threads):
-    """Overwrite ``out`` (P, C) with the coarse part of V_p^T M_c T_p, visiting D row by row
-    (V given by columns: ``ip``, ``iv``, ``ivd``); returns the pairs visited."""
-    cdef size_t P = out.shape[0], C = out.shape[1]
-    cdef size_t m = D.shape[1], K2 = D.shape[2], CD = D.shape[3], N = 6 * D.shape[1]
-    cdef int64_t pairs = 0
+def split_groups(const int64_t[:, ::1] gv, const int64_t[:, ::1] gt, const int64_t[:, ::1] gr,
+                 const int32_t[::1] vi, const double[::1] vd, const int32_t[::1] cj,
+                 const double[::1] cd, const int32_t[::1] rs, const int32_t[::1] rl,
+                 const int64_t[::1] rw, const double[::1] pw, const floating[:, :, :, ::1] D,
+                 const floating[:, ::1] L4, double[:, ::1] res, int num_threads):
+    """Fill ``res`` (G, 4) with each group's coarse pairs through ``D`` and tabulated pixel
+    runs against ``L4`` (see csrc/wt_relight.h); returns the pairs + pixels visited."""
+    cdef size_t G = gv.shape[0], K2 = D.shape[2]
+    cdef int64_t work = 0
     cdef int st
     cdef int32_t izero = 0
     cdef double dzero = 0.0
-    if P == 0:
+    if G == 0:
         return 0
-    if CD != 4 or C > 4 or ip.shape[0] != N + 1 or tfs.shape[0] != 7 * P:
-        raise ValueError("bilinear_split_rows: inconsistent shapes")
+    if gt.shape[0] != G or gr.shape[0] != G or gv.shape[1] != 2 or gt.shape[1] != 2 \
+            or gr.shape[1] != 2 or res.shape[0] != G or res.shape[1] != 4 \
+            or D.shape[3] != 4 or L4.shape[1] != 4 or vi.shape[0] != vd.shape[0] \
+            or cj.shape[0] != cd.shape[0] or rs.shape[0] != rl.shape[0] \
+            or rw.shape[0] != rs.shape[0] + 1 or rw[rs.shape[0]] != pw.shape[0]:
+        raise ValueError("split_groups: inconsistent shapes")
     with nogil:
         if floating is double:
-            st = ck.wt_bilinear_split_rows_d(
-                P, C, CD, N, m, K2, &ip[0], &iv[0] if iv.shape[0] else &izero,
-                &ivd[0] if ivd.shape[0] else &dzero, &tfs[0],
-                &cj[0] if cj.shape[0] else &izero, &cd[0] if cd.shape[0] else &dzero,
-                &D[0, 0, 0, 0], &out[0, 0], num_threads, &pairs)
+            st = ck.wt_split_groups_d(G, K2, &gv[0, 0], &gt[0, 0], &gr[0, 0],
+                                      &vi[0] if vi.shape[0] else &izero,
+                                      &vd[0] if vd.shape[0] else &dzero,
+                                      &cj[0] if cj.shape[0] else &izero,
+                                      &cd[0] if cd.shape[0] else &dzero,
+                                      &rs[0] if rs.shape[0] else &izero,
+                                      &rl[0] if rl.shape[0] else &izero, &rw[0],
+                                      &pw[0] if pw.shape[0] else &dzero, &D[0, 0, 0, 0],
+                                      &L4[0, 0], &res[0, 0], num_threads, &work)
         else:
-            st = ck.wt_bilinear_split_rows_f(
-                P, C, CD, N, m, K2, &ip[0], &iv[0] if iv.shape[0] else &izero,
-                &ivd[0] if ivd.shape[0] else &dzero, &tfs[0],
-                &cj[0] if cj.shape[0] else &izero, &cd[0] if cd.shape[0] else &dzero,
-                &D[0, 0, 0, 0], &out[0, 0], num_threads, &pairs)
-    check_status(st, "split route: bilinear forms by rows")
-    return int(pairs)
+            st = ck.wt_split_groups_f(G, K2, &gv[0, 0], &gt[0, 0], &gr[0, 0],
+                                      &vi[0] if vi.shape[0] else &izero,
+                                      &vd[0] if vd.shape[0] else &dzero,
+                                      &cj[0] if cj.shape[0] else &izero,
+                                      &cd[0] if cd.shape[0] else &dzero,
+                                      &rs[0] if rs.shape[0] else &izero,
+                                      &rl[0] if rl.shape[0] else &izero, &rw[0],
+                                      &pw[0] if pw.shape[0] else &dzero, &D[0, 0, 0, 0],
+                                      &L4[0, 0], &res[0, 0], num_threads, &work)
+    check_status(st, "split route: coarse pairs and fine pixels")
+    return int(work)

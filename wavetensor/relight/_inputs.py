@@ -16,7 +16,7 @@ __all__ = ["BRDFS", "ROUTES", "resolve_scene", "resolve_brdf", "resolve_envmap",
            "check_row_memory", "budget_label"]
 
 BRDFS = ("lambert", "glossy", "blinn")
-ROUTES = ("auto", "tensor", "basis", "haar", "split", "split32")
+ROUTES = ("auto", "tensor", "basis", "haar", "split")
 #: Built-in environment maps (beside ``skimage:<name>`` and image files).
 BUILTIN_MAPS = ("sky", "sun", "constant")
 #: Bytes per stored sparse coefficient: float64 value + int32 index.
@@ -106,7 +106,7 @@ def route_for(families, route, boundary="periodic"):
         if route == "haar" and not all_haar:
             raise ValueError(f"method 'haar' (Ng et al.'s closed form) needs families "
                              f"haar,haar,haar, got {','.join(families)}")
-        if route in ("split", "split32") and tuple(families)[0] != "haar":
+        if route == "split" and tuple(families)[0] != "haar":
             raise ValueError(f"method {route!r} needs Haar visibility, got "
                              f"{','.join(families)}; use method 'basis'")
         return route

@@ -34,20 +34,15 @@ Three ways to get M (``method=``):
 * ``"haar"`` (Ng et al. 2004, all three factors in Haar): the closed form of
   :mod:`wavetensor._haar_triple`, no tensor at all.
 * ``"split"`` (the fast route for Haar visibility with a smooth transport basis, e.g. the
-  default ``haar, db3, db3`` on interval faces): M's columns are split in two.  The K^2
-  coarsest transport functions of every face (``split_coarse = K`` per axis, default 16) cover
-  whole faces, so their columns of M are dense; they are stored as a dense block
-  ``D[f, i, jc, c]`` for every Haar function i of the face, formed per frame by one Haar
-  pyramid per group of coarse transport functions (the function is separable,
-  ``uy(y) ux(x)``, so the pyramid input is ``uy(y) ux(x) L~(y, x)``), and a vertex looks each
-  pair (i, jc) up in O(1): its cost is ``sum_f |V_p,f| |T_p,f|``, not a scan of M's rows.  The
-  remaining (fine) columns that any vertex uses are formed by the factored contraction
-  restricted to them and scanned as sparse columns.  Same numbers as ``"basis"`` to round-off;
-  needs Haar visibility, the nonstandard layout and all levels.
-* ``"split32"``: ``"split"`` with the dense block stored in float32 (half the bytes a pair
-  lookup moves; every sum is still accumulated in float64).  Not exact: its error against
-  ``"split"`` is float32 rounding of M's entries, about 1e-7 relative (measured in
-  ``benchmarks/bench_speed.py``).
+  default ``haar, db3, db3`` on interval faces; :mod:`wavetensor.relight._split`): no M at
+  all.  V is split at a Haar level l0 and T after its K^2 coarsest functions (``split_level``,
+  default: the least counted work for the stored rows; ``split_coarse = K``, default 16);
+  the coarse x coarse pairs are looked up in a small dense block D (6 x 4^l0 x K^2, formed
+  per frame by two passes over the lighting and a small Haar pyramid: the coarse transport
+  functions are separable), and everything else of V_p T_p (the fine visibility, and the
+  coarse visibility times the fine transport) is tabulated per vertex in pixels once, so a
+  frame costs one multiply-add per tabulated pixel.  Same numbers as ``"basis"`` to
+  round-off; needs Haar visibility, the nonstandard layout and all levels.
 
 M's entries at round-off (``|M| <= 64 eps max|M|``, SPEC §3) are dropped.
 """
@@ -72,10 +67,8 @@ __all__ = ["WaveletRelighter", "ChannelMatrix", "truncate_rows", "truncate_globa
 DEFAULT_FAMILIES = ("haar", "db3", "db3")
 
 #: Ways of contracting the lighting (see the module docstring).
-METHODS = ("tensor", "basis", "haar", "split", "split32")
+METHODS = ("tensor", "basis", "haar", "split")
 
-#: Coarse transport functions per face axis kept dense by the ``"split"`` route.
-SPLIT_COARSE = 16
 
 _CHUNK_ELEMENTS = CHUNK_ELEMENTS
 _ROUNDOFF = 64 * np.finfo(np.float64).eps
@@ -373,25 +366,6 @@ def _bilinear_scipy(V, T, M, out, chunk=4096):
     return int(M.row_nnz()[V[1]].sum())
 
 
-def _coarse_order(K):
-    """Nonstandard indices 0 .. K^2 - 1 of one face sorted by (level, Morton code of the
-    position, type)."""
-    idx = np.arange(K * K)
-    level = np.zeros(K * K, dtype=np.int64)
-    for lv in range(1, K.bit_length()):
-        level[idx >= 4 ** lv] = lv
-    base = 4 ** level
-    within = np.where(idx == 0, 0, idx - base)
-    side = np.maximum(1, 2 ** level)
-    typ = np.where(idx == 0, -1, within // (side * side))
-    pos = np.where(idx == 0, 0, within % (side * side))
-    ky, kx = np.divmod(pos, side)
-    morton = np.zeros_like(idx)
-    for bit in range(max(1, K.bit_length())):
-        morton |= ((ky >> bit) & 1) << (2 * bit + 1) | ((kx >> bit) & 1) << (2 * bit)
-    return np.lexsort((typ, morton, level))
-
-
 class WaveletRelighter:
     """Precomputed, truncated per-vertex visibility and transport in wavelet bases.
 
@@ -546,16 +520,16 @@ class WaveletRelighter:
             Lighting in the pixel domain.
         l_budget : int or None
             Lighting coefficients kept (global, shared by the channels; None: all).
-        method : {"auto", "tensor", "basis", "haar", "split", "split32"}
+        method : {"auto", "tensor", "basis", "haar", "split"}
             How M = sum_k C_ijk L_k is formed (see the module docstring). ``"auto"`` (default)
             picks the fastest measured route for the bases, as ``wavetensor relight`` does:
             ``"haar"`` for three Haar bases, ``"split"`` for Haar visibility on interval
             faces, ``"tensor"`` on periodized faces, ``"basis"`` otherwise. ``"tensor"`` through
             the binding tensor (the method), ``"basis"`` by the factored contraction
             W_V diag(L~) W_T^T (tensor-free, same numbers), ``"haar"`` by Ng et al.'s closed
-            form (all three families Haar), ``"split"`` with M's coarse columns dense and one
-            lookup per (V, T) pair (Haar visibility; same numbers as ``"basis"``),
-            ``"split32"`` the same with M's dense block in float32.
+            form (all three families Haar), ``"split"`` by a small dense block for the coarse
+            (V, T) pairs and per-vertex pixel tables for the rest (Haar visibility; same
+            numbers as ``"basis"``).
 
         Returns
         -------
@@ -568,17 +542,17 @@ class WaveletRelighter:
         if method not in METHODS:
             raise ValueError(f"method={method!r}: use 'tensor' (binding tensor), 'basis' "
                              f"(factored contraction), 'haar' (Ng et al. closed form) or "
-                             f"'split' (dense coarse block, Haar visibility)")
+                             f"'split' (coarse block + pixel tables, Haar visibility)")
         if method == "haar":
             self._check_haar()
-        if method in ("split", "split32"):
+        if method == "split":
             self._check_split()
         t0 = time.perf_counter()
         Lc = self.lighting_coefficients(L, l_budget)
         scalar = Lc.ndim == 1
         Lc = Lc[:, None] if scalar else Lc
         t1 = time.perf_counter()
-        if method in ("split", "split32"):
+        if method == "split":
             out = self._split_relight(Lc, t0, t1, l_budget, method)
             return out[:, 0] if scalar else out
         M = self.contract_channels(Lc, method)
@@ -637,7 +611,7 @@ class WaveletRelighter:
                 except MemoryBudgetError:
                     pass
             return stack_csr([self.contract(Lc[:, c]) for c in range(Lc.shape[1])])
-        if method in ("basis", "split", "split32"):
+        if method in ("basis", "split"):
             return self._basis_matrix(Lc)
         if method == "haar":
             self._check_haar()
@@ -743,173 +717,29 @@ class WaveletRelighter:
                              f"and all levels, got {self.families} ({self.layout}, levels="
                              f"{self.levels}); use method='basis'")
 
-    def _split_coarse_functions(self, K):
-        """The K^2 coarsest transport functions of one face as separable factors
-        ``uy[j](y) ux[j](x)`` (rank-1 splits of the basis images, checked)."""
-        n, m, K2 = self.n, self.n * self.n, K * K
-        eye = np.zeros((K2, m))
-        eye[np.arange(K2), np.arange(K2)] = 1.0
-        img = inverse(eye, self.families[1], shape=(n, n), levels=self.levels,
-                      layout=self.layout, boundary=self.boundary).reshape(K2, n, n)
-        u, sv, vt = np.linalg.svd(img)
-        if K2 and np.any(sv[:, 1] > 1e-11 * sv[:, 0]):
-            raise ValueError(f"method='split': the coarse functions of {self.families[1]!r} "
-                             f"are not separable; use method='basis'")
-        r = np.sqrt(sv[:, 0])
-        uy = np.ascontiguousarray(u[:, :, 0] * r[:, None])
-        ux = np.ascontiguousarray(vt[:, 0, :] * r[:, None])
-        return uy, ux
-
-    def _split_plan(self):
-        """Everything of the split route that depends on the bases and the stored T rows only
-        (cached): the separable coarse functions, T's rows split into coarse (face-local code)
-        and fine (sparse column ids) entries, and the pixel-lighting tensor of the fine columns
-        that any vertex uses."""
-        Tc, Vc = self.Tc, self.Vc
-        key = (id(Tc), Tc.nnz, id(Vc), Vc.nnz,
-               self.__dict__.get("split_coarse", SPLIT_COARSE))
-        plan = self.__dict__.get("_split")
-        if plan is not None and plan["key"] == key:
-            return plan
-        n, m = self.n, self.n * self.n
-        K = max(1, min(int(self.__dict__.get("split_coarse", SPLIT_COARSE)), n))
-        K2 = K * K
-        uy, ux = self._split_coarse_functions(K)
-        # D's columns in the order (level, Morton order of the position, type): a vertex's
-        # transport coefficients are clustered in space, so its lookups in a row of D fall
-        # into fewer cache lines than in the nonstandard order.
-        order = _coarse_order(K)
-        uy, ux = np.ascontiguousarray(uy[order]), np.ascontiguousarray(ux[order])
-        slot = np.empty(K2, dtype=np.int64)
-        slot[order] = np.arange(K2)
-        tp, tj, td = self._rows64("T")
-        face, local = np.divmod(tj, m)
-        coarse = local < K2
-        rows = np.repeat(np.arange(tp.size - 1), np.diff(tp))
-
-        def csr(sel, codes):
-            ptr = np.zeros(tp.size, dtype=np.int64)
-            np.cumsum(np.bincount(rows[sel], minlength=tp.size - 1), out=ptr[1:])
-            return ptr, codes, np.ascontiguousarray(td[sel])
-
-        code = face[coarse] * K2 + slot[local[coarse]]
-        srt = np.lexsort((code, rows[coarse]))          # ascending codes within each row
-        cp, cj, cd = csr(coarse, code[srt].astype(np.int32))
-        cd = np.ascontiguousarray(cd[srt])
-        # range of every vertex's coarse entries on each face (7 boundaries per vertex)
-        P = tp.size - 1
-        per = np.bincount(rows[coarse] * 6 + face[coarse], minlength=6 * P).reshape(P, 6)
-        tfs = np.zeros((P, 7), dtype=np.int64)
-        tfs[:, 0] = cp[:-1]
-        tfs[:, 1:] = cp[:-1, None] + np.cumsum(per, axis=1)
-        # V by columns (the vertices keeping each visibility function), for the row-major pass
-        Vcsc = sp.csc_array(sp.csr_array((self._rows64("V")[2], self._rows64("V")[1],
-                                          self._rows64("V")[0]), shape=(P, self.N)))
-        Vcsc.sort_indices()
-        ip = np.ascontiguousarray(Vcsc.indptr, dtype=np.int64)
-        iv = np.ascontiguousarray(Vcsc.indices, dtype=np.int32)
-        ivd = np.ascontiguousarray(Vcsc.data, dtype=np.float64)
-        fine_local = np.unique(local[~coarse])                 # union over faces
-        nf = fine_local.size
-        rank = np.searchsorted(fine_local, local[~coarse])
-        fp, fq, fdv = csr(~coarse, (face[~coarse] * nf + rank).astype(np.int64))
-        if nf:
-            Q, irow, ptr0 = self._column_products(fine_local)
-        else:
-            Q, irow, ptr0 = sp.csr_array((0, m)), np.zeros(0, np.int64), np.zeros(1, np.int64)
-        k = Q.shape[0]
-        qp = np.concatenate([[0], (ptr0[1:][None, :] + k * np.arange(6)[:, None]).ravel()])
-        qi = (irow[None, :] + m * np.arange(6)[:, None]).ravel().astype(np.int32)
-        plan = dict(key=key, K=K, K2=K2, uy=uy, ux=ux, cp=cp, cj=cj, cd=cd, tfs=tfs.ravel(),
-                    ip=ip, iv=iv, ivd=ivd, fp=fp, fq=fq,
-                    fdv=fdv, Q=Q, qp=qp.astype(np.int64), qi=qi, nf=nf)
-        self._split = plan
-        return plan
-
-    def _column_products(self, cols):
-        """Pixel-lighting tensor of the transport columns ``cols`` (face-local) against every
-        visibility function: Q[e, x] = W_V[i, x] W_T[j, x] for the overlapping pairs
-        e = (i, j), ordered column by column (j, then i); returns (Q, i of each e, column
-        pointer over ``cols``)."""
-        m = self.n * self.n
-        Wv = sp.csc_array(self._sparse_basis(self.families[0]))
-        Wt = sp.csc_array(sp.csr_array(self._sparse_basis(self.families[1]))[cols])
-        Wv.sort_indices()
-        Wt.sort_indices()
-        a, b = np.diff(Wv.indptr), np.diff(Wt.indptr)
-        cnt = a * b
-        total = int(cnt.sum())
-        base = np.concatenate([[0], np.cumsum(cnt)[:-1]])
-        x = np.repeat(np.arange(m, dtype=np.int64), cnt)
-        loc = np.arange(total, dtype=np.int64) - base[x]
-        bx = b[x]
-        vi = Wv.indptr[x] + loc // bx
-        ti = Wt.indptr[x] + loc % bx
-        key = Wt.indices[ti].astype(np.int64) * m + Wv.indices[vi]      # column-major
-        ukey, e = np.unique(key, return_inverse=True)
-        Q = sp.csr_array((Wv.data[vi] * Wt.data[ti], (e.ravel(), x)), shape=(ukey.size, m))
-        r, irow = np.divmod(ukey, m)
-        ptr0 = np.zeros(len(cols) + 1, dtype=np.int64)
-        np.cumsum(np.bincount(r, minlength=len(cols)), out=ptr0[1:])
-        return Q, irow, ptr0
-
     def _split_relight(self, Lc, t0, t1, l_budget, method="split"):
-        from wavetensor._ext import _relight_ext
+        """The split route (:func:`wavetensor.relight._split.split_relight`)."""
+        from wavetensor.relight._split import split_relight
 
-        plan = self._split_plan()
-        n, m, K2 = self.n, self.n * self.n, plan["K2"]
         C = Lc.shape[1]
         Lpix = inverse(Lc.T, self.families[2], shape=self.shape, levels=self.levels,
                        layout=self.layout, boundary=self.boundary)       # (C, 6, n, n)
-        CD = 4 if C <= 4 else C              # 4 lanes: one vector load per pair
-        L6 = np.zeros((6, n, n, CD))
-        L6[..., :C] = np.moveaxis(Lpix, 0, -1)
-        dtype = np.float32 if method == "split32" else np.float64
-        D = self.__dict__.get("_split_D")
-        if D is None or D.shape != (6, m, K2, CD) or D.dtype != dtype:
-            D = self._split_D = None          # (free the old block first)
-            D = self._split_D = np.empty((6, m, K2, CD), dtype=dtype)
-        threads = _threads()
-        _relight_ext.haar_coarse_block(L6, plan["uy"], plan["ux"], D, threads)
-        Q = plan["Q"]
-        k = Q.shape[0]
-        if k:
-            vals = Q @ Lpix.reshape(C * 6, m).T                  # (k, C * 6): [c, f]
-            qd = np.ascontiguousarray(vals.reshape(k, C, 6).transpose(2, 0, 1).reshape(6 * k, C))
-        else:
-            qd = np.zeros((0, C))
         t2 = time.perf_counter()
-        vp, vi, vd = self._rows64("V")
-        P = vp.size - 1
-        out = np.empty((P, C))
-        if CD == 4:
-            # coarse pairs row by row of D (each row read once, from L1), then the fine
-            # columns vertex by vertex
-            pairs = _relight_ext.bilinear_split_rows(plan["ip"], plan["iv"], plan["ivd"],
-                                                     plan["tfs"], plan["cj"], plan["cd"], D,
-                                                     out, threads)
-            if plan["fq"].size:
-                fine = np.empty((P, C))
-                pairs += _relight_ext.bilinear_split(
-                    vp, vi, vd, np.zeros(P + 1, dtype=np.int64), plan["cj"], plan["cd"], D,
-                    plan["fp"], plan["fq"], plan["fdv"], plan["qp"], plan["qi"], qd, fine,
-                    threads)
-                out += fine
-        else:
-            pairs = _relight_ext.bilinear_split(vp, vi, vd, plan["cp"], plan["cj"],
-                                                plan["cd"], D, plan["fp"], plan["fq"],
-                                                plan["fdv"], plan["qp"], plan["qi"], qd, out,
-                                                threads)
+        out, info = split_relight(self, Lpix.reshape(C, 6, self.n, self.n), method)
         t3 = time.perf_counter()
-        self.last_timing = {"transform_s": t1 - t0, "contract_s": t2 - t1,
-                            "bilinear_s": t3 - t2, "total_s": t3 - t0, "method": method,
-                            "l_budget": l_budget,
+        P = out.shape[0]
+        self.last_timing = {"transform_s": t1 - t0 + t2 - t1, "contract_s": info["form_s"],
+                            "bilinear_s": info["pairs_s"], "total_s": t3 - t0,
+                            "method": method, "l_budget": l_budget,
                             "l_nonzeros": int(np.count_nonzero(np.any(Lc != 0, axis=1))),
-                            "nnz_M": int(D.size // CD + qd.shape[0]),
-                            "scanned_per_vertex": pairs / max(1, out.shape[0]),
-                            "orientation": "pairs", "coarse": plan["K"],
-                            "fine_columns": plan["nf"]}
+                            "nnz_M": info["nnz_M"],
+                            "scanned_per_vertex": info["pairs"] / max(1, P),
+                            "orientation": "pairs", "coarse": info["coarse"],
+                            "split_level": info["split_level"],
+                            "fine_transport_entries": info["fine_transport_entries"],
+                            "stored_pixels_per_vertex": info["stored_pixels_per_vertex"]}
         return out
+
 
 def haar_triple_product(V, T, L, shape, levels=None):
     """B_p = sum_ijk C_ijk V[p, i] T[p, j] L_k for Haar coefficient rows V, T (dense or

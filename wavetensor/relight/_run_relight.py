@@ -62,7 +62,7 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         Wavelets on each cube face.  Default ``"interval"`` (boundary-adapted, no wrap at
         the face edges), which smooth maps need (see :data:`DEFAULT_BOUNDARY`); Haar is the
         same either way.
-    method : {"auto", "tensor", "basis", "haar", "split", "split32"}
+    method : {"auto", "tensor", "basis", "haar", "split"}
         Contraction route (see :class:`~wavetensor.relight.WaveletRelighter`; ``"auto"``:
         ``"haar"`` for three Haar bases, ``"split"`` for Haar visibility on interval faces,
         ``"tensor"`` on periodized faces, ``"basis"`` otherwise: interval tensors exist but

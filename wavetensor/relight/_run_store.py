@@ -105,9 +105,9 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         st.array("V", vk, "indices")
         st.array("T", tk, "indices")              # clear errors before any work
         route = route_for(triple, method, boundary)
-        if route in ("split", "split32"):
+        if route == "split":
             if method != "auto":
-                raise ValueError(f"method {method!r} keeps a dense block per relighter over all "
+                raise ValueError(f"method {method!r} tabulates per-vertex products over all "
                                  f"vertices; a store relights chunk by chunk: use 'basis' "
                                  f"(the same numbers) or 'auto'")
             route = "basis"         # streaming: M is formed once per frame, then chunks

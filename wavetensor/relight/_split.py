@@ -1,0 +1,382 @@
+"""The "split" relighting route: Haar visibility with a smooth, separable transport basis.
+
+B_p = sum_ij V_p,i M_ij T_p,j with M_ij = sum_x h_i(x) t_j(x) L~(x) (L~ the truncated lighting
+in pixels, discrete mode: the identity sum_ijk C_ijk V_i T_j L_k = sum_x V(x) T(x) L~(x)).
+Both factors are split in two, and each of the four parts is evaluated where it is cheapest:
+
+* V_p's Haar functions of the levels below ``split_level`` (l0; the 4^l0 coarse functions of a
+  face) against T_p's K^2 coarsest transport functions (``split_coarse = K``): one lookup per
+  (i, j) pair in a small dense block D[f, i, j, c] (6 x 4^l0 x K^2 x 4 lanes), formed per
+  frame from the lighting by two matrix products (the coarse transport functions are
+  separable, uy(y) ux(x), and a coarse Haar function is constant on blocks of (n / 2^l0)^2
+  pixels) and one small Haar transform;
+* the same coarse Haar functions against T_p's finer transport functions (few: a smooth
+  transport keeps its coefficients coarse): sparse columns of M, formed per frame by the
+  factored contraction restricted to them;
+* V_p's finer Haar functions, whose supports are small: V_p^fine(x) T_p(x) is tabulated per
+  vertex once (pixel indices and values on the support of V_p^fine), and a frame costs one
+  multiply-add per tabulated pixel against L~(x).
+
+Nothing is truncated or approximated: the result equals the factored contraction and the
+pixel-domain sum to round-off.  ``split_level`` defaults to the level that minimises the
+counted work (pairs + tabulated pixels) of the stored rows.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from wavetensor._transforms import forward, inverse
+
+__all__ = ["SPLIT_COARSE", "split_plan", "split_relight", "split_costs", "factor_sets"]
+
+#: Coarse transport functions per face axis kept dense by the ``"split"`` route.
+SPLIT_COARSE = 16
+
+#: Work arrays of the per-vertex tables are built in batches of at most this many numbers.
+_BATCH_ELEMENTS = 2 ** 21
+
+
+def _levels_of(local):
+    """Haar level of nonstandard face-local indices (the scaling function counts as level 0:
+    index < 4^l0 <=> level < l0 for l0 >= 1)."""
+    local = np.asarray(local, dtype=np.int64)
+    lev = np.zeros(local.shape, dtype=np.int64)
+    nz = local > 0
+    # 4^l <= local < 4^(l+1)  <=>  l = floor(log4(local)); exact with integer bit lengths
+    lev[nz] = (np.frexp(local[nz].astype(np.float64))[1] - 1) // 2
+    return lev
+
+
+def _cells(local):
+    """(level, row, column) of the dyadic cell of each nonstandard face-local Haar index."""
+    lev = _levels_of(local)
+    base = np.where(local > 0, 4 ** lev, 1)
+    pos = np.where(local > 0, (local - base) % base, 0)
+    side = 2 ** lev
+    return lev, pos // side, pos % side
+
+
+def coarse_order(K):
+    """Nonstandard indices 0 .. K^2 - 1 of one face sorted by (level, Morton code of the
+    position, type): a vertex's transport coefficients are clustered in space, so its
+    lookups in a row of D fall into fewer cache lines than in the nonstandard order."""
+    idx = np.arange(K * K)
+    level = np.zeros(K * K, dtype=np.int64)
+    for lv in range(1, K.bit_length()):
+        level[idx >= 4 ** lv] = lv
+    base = 4 ** level
+    within = np.where(idx == 0, 0, idx - base)
+    side = np.maximum(1, 2 ** level)
+    typ = np.where(idx == 0, -1, within // (side * side))
+    pos = np.where(idx == 0, 0, within % (side * side))
+    ky, kx = np.divmod(pos, side)
+    morton = np.zeros_like(idx)
+    for bit in range(max(1, K.bit_length())):
+        morton |= ((ky >> bit) & 1) << (2 * bit + 1) | ((kx >> bit) & 1) << (2 * bit)
+    return np.lexsort((typ, morton, level))
+
+
+def _coarse_functions(rl, K):
+    """The K^2 coarsest transport functions of one face as separable factors
+    ``uy[j](y) ux[j](x)`` (rank-1 splits of the basis images, checked)."""
+    n, m, K2 = rl.n, rl.n * rl.n, K * K
+    eye = np.zeros((K2, m))
+    eye[np.arange(K2), np.arange(K2)] = 1.0
+    img = inverse(eye, rl.families[1], shape=(n, n), levels=rl.levels, layout=rl.layout,
+                  boundary=rl.boundary).reshape(K2, n, n)
+    u, sv, vt = np.linalg.svd(img)
+    if K2 and np.any(sv[:, 1] > 1e-11 * sv[:, 0]):
+        raise ValueError(f"method='split': the coarse functions of {rl.families[1]!r} are "
+                         f"not separable; use method='basis'")
+    r = np.sqrt(sv[:, 0])
+    return (np.ascontiguousarray(u[:, :, 0] * r[:, None]),
+            np.ascontiguousarray(vt[:, 0, :] * r[:, None]))
+
+
+def split_costs(rl, K=SPLIT_COARSE):
+    """Counted work per frame of the split route at every ``split_level`` l0 = 1 .. log2 n:
+    {l0: (pairs, tabulated pixels (an upper bound: nested cells counted once each),
+    block entries)} for the stored rows of ``rl``."""
+    n, m = rl.n, rl.n * rl.n
+    J = n.bit_length() - 1
+    K = max(1, min(int(K), n))
+    K2 = K * K
+    vp, vi, _ = rl._rows64("V")
+    tp, tj, _ = rl._rows64("T")
+    P = vp.size - 1
+    vrow = np.repeat(np.arange(P), np.diff(vp))
+    trow = np.repeat(np.arange(P), np.diff(tp))
+    tface, tlocal = np.divmod(tj, m)
+    tc = tlocal < K2
+    seg = np.bincount(trow[tc] * 6 + tface[tc], minlength=6 * P)
+    vface, vlocal = np.divmod(vi, m)
+    lev, ky, kx = _cells(vlocal)
+    per = seg[vrow * 6 + vface]
+    area = (n >> lev) ** 2
+    cell = ((vrow * 6 + vface) * (J + 1) + lev) * m + ky * (1 << lev) + kx
+    first = np.zeros(cell.size, dtype=bool)
+    if cell.size:
+        _, idx = np.unique(cell, return_index=True)
+        first[idx] = True
+    out = {}
+    for l0 in range(1, J + 1):
+        coarse = lev < l0
+        out[l0] = (int(per[coarse].sum()), int(area[~coarse & first].sum()),
+                   6 * 4 ** l0 * K2 * 4)
+    return out
+
+
+def choose_level(costs):
+    """The split level with the least modelled time per frame.  Weights measured on the
+    knot-64 scene (``benchmarks/bench_speed.py``, one thread): a pair ~1.0-1.7 ns, a
+    tabulated pixel ~1.4-2.0 ns (it streams 12 bytes of table), a block entry formed ~7 ns
+    (two matrix passes and a Haar pyramid per entry group)."""
+    return min(costs, key=lambda l0: (costs[l0][0] + 1.3 * costs[l0][1] + 5 * costs[l0][2] / 4,
+                                      -l0))
+
+
+def _csr_of(rows, P, sel, values):
+    """CSR pointer over P vertices of the selected entries (already grouped by row)."""
+    ptr = np.zeros(P + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows[sel], minlength=P), out=ptr[1:])
+    return ptr, np.ascontiguousarray(values)
+
+
+def factor_sets(uy, ux):
+    """The distinct 1-D factors of the separable coarse functions: (Fy, Fx, iy, ix, scale)
+    with uy[j] (x) ux[j] = scale[j] Fy[iy[j]] (x) Fx[ix[j]] (unit-norm factors, sign fixed by a
+    generic projection; a 2-D nonstandard basis has about 2 K distinct factors per axis for
+    its K^2 coarse functions)."""
+    probe = np.random.default_rng(0).standard_normal(uy.shape[1])
+
+    def distinct(u):
+        norm = np.linalg.norm(u, axis=1)
+        f = u / np.where(norm > 0, norm, 1.0)[:, None]
+        sign = np.where(f @ probe < 0, -1.0, 1.0)
+        f = f * sign[:, None]
+        _, first, inv = np.unique(np.round(f, 9), axis=0, return_index=True,
+                                  return_inverse=True)
+        return np.ascontiguousarray(f[first]), inv.ravel(), norm * sign
+
+    Fy, iy, sy = distinct(uy)
+    Fx, ix, sx = distinct(ux)
+    return Fy, Fx, iy, ix, sy * sx
+
+
+def _pixel_tables(rl, vcoarse, plan):
+    """Per vertex, the pixels x where W_p(x) = V_p^fine(x) T_p(x) + V_p^coarse(x) T_p^fine(x)
+    is non-zero, and its values: every part of the product V_p T_p except coarse x coarse
+    (which goes through D).  ``vcoarse`` marks V's stored entries below the split level; T's
+    fine entries are those past the K^2 coarsest.  Returns (pointer, int32 global pixel index
+    f n^2 + y n + x, float64 values).  T_p is evaluated only on the faces where W_p can be
+    non-zero: its coarse part through the distinct separable factors (Fy^T C Fx per face),
+    its fine part through the sparse basis rows."""
+    n, m = rl.n, rl.n * rl.n
+    vp, vi, vd = rl._rows64("V")
+    tp, tj, td = rl._rows64("T")
+    P, N = vp.size - 1, rl.N
+    K2 = plan["K2"]
+    Fy, Fx, iy, ix, scale = plan["factors"]
+    ny, nx = Fy.shape[0], Fx.shape[0]
+    slot_of = plan["slot_of"]                  # face-local coarse index -> D column (slot)
+    Wt = sp.csr_array(rl._sparse_basis(rl.families[1]))
+    tfine = (tj % m) >= K2
+    step = max(1, _BATCH_ELEMENTS // (2 * N))
+    counts = np.zeros(P, dtype=np.int64)
+    idx_parts, val_parts = [], []
+    for s in range(0, P, step):
+        e = min(P, s + step)
+        vs, ts = slice(vp[s], vp[e]), slice(tp[s], tp[e])
+        if vcoarse[vs].all() and not tfine[ts].any():
+            continue
+        # V's two parts in pixels (Haar is the same basis on both boundaries)
+        Vb = np.zeros((2, e - s, N))
+        r = np.repeat(np.arange(e - s), np.diff(vp[s:e + 1]))
+        Vb[vcoarse[vs].astype(np.int64), r, vi[vs]] = vd[vs]      # [0]: fine, [1]: coarse
+        vpix = inverse(Vb, rl.families[0], shape=rl.shape, levels=rl.levels,
+                       layout=rl.layout).reshape(2, (e - s) * 6, m)
+        rows = np.repeat(np.arange(e - s), np.diff(tp[s:e + 1]))
+        face, local = np.divmod(tj[ts], m)
+        has_tf = np.zeros((e - s) * 6, dtype=bool)
+        has_tf[(rows * 6 + face)[tfine[ts]]] = True
+        pf = np.flatnonzero(np.any(vpix[0] != 0, axis=1) | has_tf)   # (vertex, face) pairs
+        where = np.full((e - s) * 6, -1, dtype=np.int64)
+        where[pf] = np.arange(pf.size)
+        b = where[rows * 6 + face]
+        use = b >= 0
+        coarse = use & ~tfine[ts]
+        j = slot_of[local[coarse]]
+        Cm = np.bincount((b[coarse] * ny + iy[j]) * nx + ix[j],
+                         weights=td[ts][coarse] * scale[j],
+                         minlength=pf.size * ny * nx).reshape(pf.size, ny, nx)
+        tpix = np.matmul(np.matmul(Fy.T, Cm), Fx).reshape(pf.size, m)   # T^coarse
+        fine = use & tfine[ts]
+        W = vpix[0][pf] * tpix
+        if fine.any():
+            A = sp.csr_array((td[ts][fine], (b[fine], local[fine])), shape=(pf.size, m))
+            tf_pix = (A @ Wt).toarray()                                    # T^fine
+            W += (vpix[0][pf] + vpix[1][pf]) * tf_pix
+        W = W.ravel()
+        nz = np.flatnonzero(W)
+        bb, xx = np.divmod(nz, m)
+        pr, pfc = np.divmod(pf[bb], 6)
+        counts[s:e] = np.bincount(pr, minlength=e - s)
+        idx_parts.append((pfc * m + xx).astype(np.int32))
+        val_parts.append(W[nz])
+    ptr = np.zeros(P + 1, dtype=np.int64)
+    np.cumsum(counts, out=ptr[1:])
+    idx = np.concatenate(idx_parts) if idx_parts else np.zeros(0, np.int32)
+    val = np.concatenate(val_parts) if val_parts else np.zeros(0)
+    return ptr, np.ascontiguousarray(idx), np.ascontiguousarray(val)
+
+
+def split_plan(rl):
+    """Everything of the split route that depends on the bases and the stored rows only
+    (cached on the relighter): the split level, the separable coarse transport functions
+    (as distinct 1-D factors), and one group per (vertex, face) holding its coarse V entries
+    (as rows of D), its coarse T entries (as columns of D) and its tabulated pixels, laid out
+    in group order."""
+    Tc, Vc = rl.Tc, rl.Vc
+    K_set = int(rl.__dict__.get("split_coarse", SPLIT_COARSE))
+    l0_set = rl.__dict__.get("split_level")
+    key = (id(Tc), Tc.nnz, id(Vc), Vc.nnz, K_set, l0_set)
+    plan = rl.__dict__.get("_split")
+    if plan is not None and plan["key"] == key:
+        return plan
+    n, m = rl.n, rl.n * rl.n
+    J = n.bit_length() - 1
+    K = max(1, min(K_set, n))
+    K2 = K * K
+    costs = split_costs(rl, K)
+    P = rl.Vc.shape[0]
+    l0 = choose_level(costs) if l0_set is None else int(l0_set)
+    if not 1 <= l0 <= J:
+        raise ValueError(f"split_level={l0}: use 1 .. {J} (log2 n) or None")
+    R = 4 ** l0
+    uy, ux = _coarse_functions(rl, K)
+    order = coarse_order(K)
+    uy, ux = np.ascontiguousarray(uy[order]), np.ascontiguousarray(ux[order])
+    slot = np.empty(K2, dtype=np.int64)
+    slot[order] = np.arange(K2)
+    # T: coarse entries as codes face * K2 + slot (ascending within a row), fine as columns
+    tp, tj, td = rl._rows64("T")
+    tface, tlocal = np.divmod(tj, m)
+    tcoarse = tlocal < K2
+    trows = np.repeat(np.arange(P), np.diff(tp))
+    code = tface[tcoarse] * K2 + slot[tlocal[tcoarse]]
+    srt = np.lexsort((code, trows[tcoarse]))
+    cp, cj = _csr_of(trows, P, tcoarse, code[srt].astype(np.int32))
+    cd = np.ascontiguousarray(td[tcoarse][srt])
+    # V: coarse entries (level < l0) renumbered as rows f * R + local of D
+    vp, vi, vd = rl._rows64("V")
+    vrows = np.repeat(np.arange(P), np.diff(vp))
+    vface, vlocal = np.divmod(vi, m)
+    vcoarse = vlocal < R
+    vpc, vic = _csr_of(vrows, P, vcoarse, (vface * R + vlocal)[vcoarse])
+    vdc = np.ascontiguousarray(vd[vcoarse])
+    plan = dict(key=key, K=K, K2=K2, l0=l0, R=R, costs=costs,
+                factors=factor_sets(uy, ux), slot_of=slot,
+                fine_t=int(np.count_nonzero(~tcoarse)))
+    pp, pj, pw = _pixel_tables(rl, vcoarse, plan)
+    if vic.max(initial=0) >= 6 * R or cj.max(initial=0) >= 6 * K2 \
+            or pj.max(initial=0) >= 6 * m:
+        raise AssertionError("split plan: an index is out of range")      # never expected
+    groups = _groups(P, vpc, vic // R, cp, cj // K2, pp, pj // m)
+    gv, gt, gx = groups.pop("v_gather"), groups.pop("t_gather"), groups.pop("x_gather")
+    plan.update(groups, g_vi=vic[gv].astype(np.int32), g_vd=vdc[gv],
+                g_cj=(cj[gt] % K2).astype(np.int32), g_cd=cd[gt], g_pw=pw[gx],
+                stored_pixels=int(pj.size), P=P)
+    plan.update(_runs(pj[gx], plan.pop("gx")))
+    rl._split = plan
+    return plan
+
+
+def _runs(pix, ranges):
+    """Runs of consecutive pixel indices within each group's range of ``pix``: (start pixel,
+    length, offset of the first value; one more offset at the end) and each group's range of
+    runs."""
+    G = ranges.shape[0]
+    new = np.ones(pix.size, dtype=bool)
+    if pix.size:
+        new[1:] = pix[1:] != pix[:-1] + 1
+        starts = ranges[:, 0][ranges[:, 1] > ranges[:, 0]]
+        new[starts] = True
+    first = np.flatnonzero(new)
+    rw = np.concatenate([first, [pix.size]]).astype(np.int64)
+    # runs per group: the runs whose first pixel lies in the group's range
+    gr = np.stack([np.searchsorted(first, ranges[:, 0]), np.searchsorted(first, ranges[:, 1])],
+                  axis=1) if G else np.zeros((0, 2), dtype=np.int64)
+    return dict(g_rs=pix[first].astype(np.int32), g_rl=np.diff(rw).astype(np.int32), g_rw=rw,
+                gr=np.ascontiguousarray(gr, dtype=np.int64))
+
+
+def _groups(P, vptr, vface, tptr, tface, xptr, xface):
+    """One group per (vertex, face) with coarse pairs or tabulated pixels on that face,
+    ordered by face then vertex.  Returns the groups' vertex and face, and for each of the
+    three streams (coarse V entries, coarse T entries, pixels) the gather that lays it out in
+    group order (so that the kernel reads every stream front to back) and the groups'
+    (start, end) ranges in it."""
+    def ranges(ptr, face):
+        key = np.repeat(np.arange(P, dtype=np.int64) * 6, np.diff(ptr)) + face
+        cnt = np.bincount(key, minlength=6 * P)
+        start = np.zeros(6 * P + 1, dtype=np.int64)
+        np.cumsum(cnt, out=start[1:])
+        return start, cnt
+    sv, nv = ranges(vptr, vface)
+    st, nt = ranges(tptr, tface)
+    sx, nx = ranges(xptr, xface)
+    keep = np.flatnonzero(((nv > 0) & (nt > 0)) | (nx > 0))
+    vert, face = np.divmod(keep, 6)
+    order = np.lexsort((vert, face))
+    keep, vert, face = keep[order], vert[order], face[order]
+
+    def layout(start, cnt):
+        c = cnt[keep]
+        new = np.zeros(keep.size + 1, dtype=np.int64)
+        np.cumsum(c, out=new[1:])
+        gather = np.repeat(start[keep] - new[:-1], c) + np.arange(new[-1], dtype=np.int64)
+        return gather, np.ascontiguousarray(np.stack([new[:-1], new[1:]], axis=1))
+    out = dict(gvert=vert, gface=np.ascontiguousarray(face))
+    for name, (start, cnt) in (("v", (sv, nv)), ("t", (st, nt)), ("x", (sx, nx))):
+        out[name + "_gather"], out["g" + name] = layout(start, cnt)
+    return out
+
+
+def split_relight(rl, Lpix, method="split"):
+    """out (P, C) of the split route for the pixel lighting ``Lpix`` (C, 6, n, n); returns
+    (out, timing details)."""
+    import time
+
+    from wavetensor._ext import _relight_ext
+    from wavetensor.relight._relighter import _threads
+
+    plan = split_plan(rl)
+    C = Lpix.shape[0]
+    if C > 4:
+        raise ValueError(f"method={method!r} takes at most 4 lighting channels, got {C}")
+    t0 = time.perf_counter()
+    dtype = np.float64
+    m = rl.n * rl.n
+    threads = _threads()
+    L4 = np.zeros((6 * m, 4))
+    L4[:, :C] = Lpix.reshape(C, 6 * m).T
+    D = np.empty((6, plan["R"], plan["K2"], 4), dtype=dtype)
+    Fy, Fx, iy, ix, scale = plan["factors"]
+    _relight_ext.coarse_block(L4, rl.n, plan["l0"], Fy, Fx, iy, ix, scale, D, threads)
+    t1 = time.perf_counter()
+    P = plan["P"]
+    G = plan["gface"].size
+    res = np.empty((G, 4))
+    work = _relight_ext.split_groups(plan["gv"], plan["gt"], plan["gr"],
+                                     plan["g_vi"], plan["g_vd"], plan["g_cj"], plan["g_cd"],
+                                     plan["g_rs"], plan["g_rl"], plan["g_rw"], plan["g_pw"], D,
+                                     L4, res, threads)
+    out = np.empty((P, C))
+    for c in range(C):
+        out[:, c] = np.bincount(plan["gvert"], weights=res[:, c], minlength=P)
+    t2 = time.perf_counter()
+    return out, {"form_s": t1 - t0, "pairs_s": t2 - t1, "pairs": work,
+                 "nnz_M": int(D.size // 4), "coarse": plan["K"],
+                 "split_level": plan["l0"], "fine_transport_entries": plan["fine_t"],
+                 "stored_pixels_per_vertex": plan["stored_pixels"] / max(1, P)}
