@@ -83,12 +83,23 @@ def _point(tmp, n, size, workers, frames, truth_sample, progress, kw=None):
         r["peak_rss_bytes"] = doc["peak_rss_bytes"]
         r["truth"] = doc["truth"]
         rec["relight"]["haar" if triple == HAAR else "d6_interval"] = r
+    # D6 through the split route: every row kept in memory with its per-vertex tables (the
+    # interactive mode; memory grows with the scene, reported as such)
+    _reset_peak_rss()
+    doc = relight_store(path, "sky", families=D6, l_budget=[128], frames=frames,
+                        truth_sample=truth_sample, progress=False, keep_rows=True)
+    r = doc["results"][0]
+    r["peak_rss_bytes"] = doc["peak_rss_bytes"]
+    r["truth"] = doc["truth"]
+    rec["relight"]["d6_interval_split"] = r
     print(f"n={n} P={pre['vertices']}: precompute {pre['run_s']:.0f} s "
           f"({pre['rays_per_s'] / 1e6:.2f} M rays/s), store {pre['store_bytes'] / 2**20:.0f} MiB,"
           f" peak RSS client {pre['peak_rss_client_bytes'] / 2**20:.0f} / worker "
           f"{pre['peak_rss_worker_bytes'] / 2**20:.0f} MiB; frame Haar "
           f"{rec['relight']['haar']['time_per_frame_s']:.3f} s, D6 "
-          f"{rec['relight']['d6_interval']['time_per_frame_s']:.3f} s", flush=True)
+          f"{rec['relight']['d6_interval']['time_per_frame_s']:.3f} s streamed, "
+          f"{rec['relight']['d6_interval_split']['time_per_frame_s']:.3f} s split (rows kept, "
+          f"setup {rec['relight']['d6_interval_split']['setup_s']:.1f} s)", flush=True)
     return rec, path
 
 
@@ -152,6 +163,13 @@ def _summary(points):
                                               for p in pts],
             "error_haar": [p["relight"]["haar"]["relative_l2"] for p in pts],
             "error_d6_interval": [p["relight"]["d6_interval"]["relative_l2"] for p in pts],
+            "frame_d6_split_kept_s": [p["relight"]["d6_interval_split"]["time_per_frame_s"]
+                                      for p in pts],
+            "setup_d6_split_kept_s": [p["relight"]["d6_interval_split"]["setup_s"] for p in pts],
+            "relight_rss_d6_split_kept_bytes": [p["relight"]["d6_interval_split"]
+                                                ["peak_rss_bytes"] for p in pts],
+            "error_d6_split_kept": [p["relight"]["d6_interval_split"]["relative_l2"]
+                                    for p in pts],
         }
         rss_keys = ("peak_rss_client_bytes", "peak_rss_worker_bytes", "relight_rss_haar_bytes",
                     "relight_rss_d6_interval_bytes")
@@ -164,13 +182,16 @@ def _summary(points):
                "haar_frame_per_300k_s_scaled_from_largest": haar_300k,
                "haar_within_5s_per_300k": haar_300k <= HAAR_LIMIT_S,
                "d6_interval_frame_per_300k_s_scaled_from_largest":
-                   series["frame_d6_interval_s"][-1] * TARGET_P / P_big}
+                   series["frame_d6_interval_s"][-1] * TARGET_P / P_big,
+               "d6_split_kept_frame_per_300k_s_scaled_from_largest":
+                   series["frame_d6_split_kept_s"][-1] * TARGET_P / P_big}
         if not measured:
             rec["projection_300k"] = {
                 "projected": True, "vertices": TARGET_P,
                 "how": "least-squares line a + b P through the measured sizes",
                 **{k: _fit(P, series[k], TARGET_P) for k in
-                   ("precompute_run_s", "store_bytes", "frame_haar_s", "frame_d6_interval_s")},
+                   ("precompute_run_s", "store_bytes", "frame_haar_s", "frame_d6_interval_s",
+                    "frame_d6_split_kept_s")},
                 "peak_rss_worker_bytes": max(series["peak_rss_worker_bytes"]),
                 "rss_note": "flat in P: the largest measured value"}
         out[str(n)] = rec
@@ -204,7 +225,7 @@ def _chart(points, summary, path):
         ax.plot(P, np.array(s["relight_rss_haar_bytes"]) / 2**20, "^-.", color=c, alpha=0.7,
                 label=f"relight Haar, n = {n}")
         ax.plot(P, np.array(s["relight_rss_d6_interval_bytes"]) / 2**20, "v:", color=c,
-                alpha=0.7, label=f"relight D6 interval, n = {n}")
+                alpha=0.7, label=f"relight D6 interval streamed, n = {n}")
         ax = axes[1, 0]
         ax.plot(P, np.array(s["store_bytes"]) / 2**20, "o-", color=c, label=f"n = {n}")
         if proj:
@@ -212,7 +233,10 @@ def _chart(points, summary, path):
                     ":", color=c)
         ax = axes[1, 1]
         ax.plot(P, s["frame_haar_s"], "o-", color=c, label=f"Haar, n = {n}")
-        ax.plot(P, s["frame_d6_interval_s"], "^--", color=c, label=f"D6 interval, n = {n}")
+        ax.plot(P, s["frame_d6_interval_s"], "^--", color=c,
+                label=f"D6 interval streamed, n = {n}")
+        ax.plot(P, s["frame_d6_split_kept_s"], "v-.", color=c,
+                label=f"D6 interval split (rows kept), n = {n}")
     axes[1, 1].plot([0, 300], [0, HAAR_LIMIT_S], color="gray", linewidth=0.8,
                     label="5 s per 300 k vertices")
     titles = (("precompute time (s)", "precompute wall time"),

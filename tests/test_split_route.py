@@ -70,7 +70,13 @@ def test_split_tables_hold_only_what_the_block_does_not():
     px = lambda X, fam: inverse(X.reshape(3, -1), fam, shape=(6, n, n),  # noqa: E731
                                 boundary="interval").reshape(3, 6 * m)
     W = px(Vf_, "haar") * px(Td, "db3") + px(Vc_, "haar") * px(Tf_, "db3")
-    assert plan["stored_pixels"] == np.count_nonzero(np.abs(W) > 1e-14)
+    got = np.zeros_like(W)                 # the tables, summed per pixel (a pixel may repeat)
+    for g, p in enumerate(plan["gvert"]):
+        for r in range(*plan["gr"][g]):
+            a, k = plan["g_rw"][r], plan["g_rl"][r]
+            got[p, plan["g_rs"][r]:plan["g_rs"][r] + k] += plan["g_pw"][a:a + k]
+    assert np.abs(got - W).max() <= 1e-12 * np.abs(W).max()
+    assert np.count_nonzero(W) <= plan["stored_pixels"] <= 2 * np.count_nonzero(W)
     pairs = sum(np.count_nonzero(Vc_[p, f]) * np.count_nonzero(Td[p, f, :K2])
                 for p in range(3) for f in range(6))
     assert split_costs(rl, 4)[2][0] == pairs

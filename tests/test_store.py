@@ -97,10 +97,12 @@ def test_relight_store_equals_relighting_in_memory(tmp_path):
     L = load_envmap("sky", 8)
     pre = precompute(scene, 8, resolve_brdf("glossy"), ("haar",), ("haar", "db3:interval"),
                      24, 40, lights={"env": L}, progress=False)
-    for triple, tkey, route in ((("haar",) * 3, "haar", "haar"),
-                                (("haar", "db3", "db3"), "db3:interval", "basis")):
+    for triple, tkey, route, keep in ((("haar",) * 3, "haar", "haar", False),
+                                      (("haar", "db3", "db3"), "db3:interval", "basis", False),
+                                      (("haar", "db3", "db3"), "db3:interval", "split", True)):
+        # streamed: the factored route; rows kept in memory: the split route's tables
         doc = relight_store(path, L, families=triple, l_budget=[16, None], out=str(tmp_path),
-                            progress=False, frames=2, keep_rows=route == "basis")
+                            progress=False, frames=2, keep_rows=keep)
         assert doc["method"] == route and doc["truth"]["vertices"] == "all"
         rl = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc[tkey], (6, 8, 8), triple,
                                                 24, 40, boundary="interval")

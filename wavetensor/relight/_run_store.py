@@ -50,13 +50,16 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         first triple).  With several triples every one is relit (the ground truth is shared).
     l_budget : sequence of int or None
         Lighting budgets, one frame each.
-    method : {"auto", "tensor", "basis", "haar"}
-        Contraction route (see :func:`~wavetensor.relight.relight`).
+    method : {"auto", "tensor", "basis", "haar", "split"}
+        Contraction route (see :func:`~wavetensor.relight.relight`).  Streaming, ``"auto"``
+        uses ``"basis"`` for Haar visibility with smooth bases; with ``keep_rows`` it uses
+        ``"split"`` (per-vertex tables over the whole scene).
     keep_rows : bool
         Keep the rows read in the first frame in memory (as the kernel's int64 / float64
         arrays) for the later frames of the same bases, instead of streaming them from the
         store every frame: what an interactive viewer would do, at 16 bytes per stored
-        coefficient (memory then grows with the vertex count).  Same results.
+        coefficient (memory then grows with the vertex count), and for Haar visibility with
+        smooth bases the split route's tables (8 bytes per tabulated pixel).  Same results.
     frames : int
         Frames timed per budget (the median is reported).
     truth_sample : int
@@ -105,11 +108,11 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         st.array("V", vk, "indices")
         st.array("T", tk, "indices")              # clear errors before any work
         route = route_for(triple, method, boundary)
-        if route == "split":
+        if route == "split" and not keep_rows:
             if method != "auto":
                 raise ValueError(f"method {method!r} tabulates per-vertex products over all "
                                  f"vertices; a store relights chunk by chunk: use 'basis' "
-                                 f"(the same numbers) or 'auto'")
+                                 f"(the same numbers), 'auto', or keep_rows=True")
             route = "basis"         # streaming: M is formed once per frame, then chunks
         models.append((triple, vk, tk, route))
     if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
@@ -154,13 +157,20 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         rl = WaveletRelighter.from_coefficients(empty, empty, (6, n, n), triple, s["v_budget"],
                                                 s["t_budget"], boundary=bd)
         ta = time.perf_counter()               # untimed warm-up: the route's structure
-        Lc = rl.lighting_coefficients(L, lb)   # (Haar closed form, factored-contraction
-        rl.contract_channels(Lc[:, None] if Lc.ndim == 1 else Lc, route)    # tensor, ...)
+        if route == "split":                   # all rows in memory: one relighter, its plan
+            rl = _whole_relighter(st, rl, vk, tk, rows_cache)
+            rl.relight(L, lb, method="split")
+        else:
+            Lc = rl.lighting_coefficients(L, lb)   # (Haar closed form, factored-contraction
+            rl.contract_channels(Lc[:, None] if Lc.ndim == 1 else Lc, route)  # tensor, ...)
         setup_s = time.perf_counter() - ta
         times, parts = [], []
         for f in range(frames):
-            B, tim = _frame(st, rl, L, lb, route, vk, tk, bilinear_channels,
-                            rows_cache.setdefault((vk, tk), {}) if keep_rows else None)
+            if route == "split":
+                B, tim = _split_frame(rl, L, lb)
+            else:
+                B, tim = _frame(st, rl, L, lb, route, vk, tk, bilinear_channels,
+                                rows_cache.setdefault((vk, tk), {}) if keep_rows else None)
             times.append(tim["total_s"])
             parts.append(tim)
             if f == 0:
@@ -247,6 +257,37 @@ def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels, cache=None):
                "bilinear_s": bil_s, "total_s": t3 - t0, "nnz_M": M.nnz,
                "orientation": orientation,
                "stored_per_vertex": nnz / max(1, st.n_vertices)}
+
+
+def _whole_relighter(st, rl, vk, tk, rows_cache):
+    """A relighter holding every row of the store (read once, cached per basis pair)."""
+    import scipy.sparse as sp
+
+    from wavetensor.relight._relighter import WaveletRelighter
+
+    key = ("whole", vk, tk)
+    if key not in rows_cache:
+        vs, ts = [], []
+        for i in range(st.n_chunks):
+            _, _, (vi, vv), (ti, tv) = st.read_chunk(i, vk, tk)
+            for (ind, val), acc in (((vi, vv), vs), ((ti, tv), ts)):
+                X = sp.csr_array(_chunk_rows(ind, val)[::-1], shape=(ind.shape[0], st.N))
+                X.eliminate_zeros()
+                acc.append(X)
+        rows_cache[key] = (sp.csr_array(sp.vstack(vs)), sp.csr_array(sp.vstack(ts)))
+    Vc, Tc = rows_cache[key]
+    return WaveletRelighter.from_coefficients(Vc, Tc, rl.shape, rl.families, rl.v_budget,
+                                              rl.t_budget, boundary=rl.boundary)
+
+
+def _split_frame(rl, L, lb):
+    """One frame of the split route over the whole relighter: (B, timing as _frame's)."""
+    B = rl.relight(L, lb, method="split")
+    t = rl.last_timing
+    return B, {"transform_s": t["transform_s"], "contract_s": t["contract_s"], "read_s": 0.0,
+               "bilinear_s": t["bilinear_s"], "total_s": t["total_s"], "nnz_M": t["nnz_M"],
+               "orientation": "pairs",
+               "stored_per_vertex": rl.stored_per_vertex + t["stored_pixels_per_vertex"]}
 
 
 def _store_brdf(settings, brdf, resolve_brdf):

@@ -1,32 +1,34 @@
 """The "split" relighting route: Haar visibility with a smooth, separable transport basis.
 
-B_p = sum_ij V_p,i M_ij T_p,j with M_ij = sum_x h_i(x) t_j(x) L~(x) (L~ the truncated lighting
-in pixels, discrete mode: the identity sum_ijk C_ijk V_i T_j L_k = sum_x V(x) T(x) L~(x)).
-Both factors are split in two, and each of the four parts is evaluated where it is cheapest:
+B_p = sum_x V_p(x) T_p(x) L~(x) (L~ the truncated lighting in pixels; discrete mode: the
+identity sum_ijk C_ijk V_i T_j L_k = sum_x V(x) T(x) L~(x)).  V_p is split at a Haar level l0
+(``split_level``) into V^c (the 4^l0 coarse functions of a face, constant on blocks of
+w x w pixels, w = n / 2^l0) and V^f, and T_p after its K^2 coarsest functions
+(``split_coarse = K``) into T^c and T^f.  Then
 
-* V_p's Haar functions of the levels below ``split_level`` (l0; the 4^l0 coarse functions of a
-  face) against T_p's K^2 coarsest transport functions (``split_coarse = K``): one lookup per
-  (i, j) pair in a small dense block D[f, i, j, c] (6 x 4^l0 x K^2 x 4 lanes), formed per
-  frame from the lighting by two matrix products (the coarse transport functions are
-  separable, uy(y) ux(x), and a coarse Haar function is constant on blocks of (n / 2^l0)^2
-  pixels) and one small Haar transform;
-* the same coarse Haar functions against T_p's finer transport functions (few: a smooth
-  transport keeps its coefficients coarse): sparse columns of M, formed per frame by the
-  factored contraction restricted to them;
-* V_p's finer Haar functions, whose supports are small: V_p^fine(x) T_p(x) is tabulated per
-  vertex once (pixel indices and values on the support of V_p^fine), and a frame costs one
-  multiply-add per tabulated pixel against L~(x).
+    B_p = sum_{i in V^c, j in T^c} V_i T_j D_ij  +  sum_x [V^f T + V T^f](x) L~(x)
 
-Nothing is truncated or approximated: the result equals the factored contraction and the
-pixel-domain sum to round-off.  ``split_level`` defaults to the level that minimises the
-counted work (pairs + tabulated pixels) of the stored rows.
+* the first sum: one lookup per (i, j) pair in a small dense block D[f, i, j, c]
+  (6 x 4^l0 x K^2 x 4 lanes), formed per frame from the lighting: the coarse transport
+  functions are separable, uy(y) ux(x), so the block sums of t_j L~ over the w x w blocks take
+  one pass over the lighting per distinct x-factor and one per function, and a Haar pyramid
+  on the 2^l0 x 2^l0 grid of block sums gives D (C kernel ``wt_coarse_block``);
+* the second: W_p = V^f T + V T^f is tabulated per vertex once, in pixels (V^f lives on the
+  few blocks holding fine Haar functions, T^f on the few faces holding fine transport
+  functions), and a frame costs one multiply-add per tabulated pixel against L~(x).
+
+The kernel (``wt_split_groups``) visits one group per (vertex, face), ordered by face so that
+one face's rows of D stay in cache, with every stream laid out in group order.  Nothing is
+truncated or approximated: the result equals the factored contraction and the pixel-domain
+sum to round-off.  ``split_level`` defaults to the level of least modelled time for the stored
+rows (:func:`choose_level`).
 """
 from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
 
-from wavetensor._transforms import forward, inverse
+from wavetensor._transforms import inverse
 
 __all__ = ["SPLIT_COARSE", "split_plan", "split_relight", "split_costs", "factor_sets"]
 
@@ -96,8 +98,8 @@ def _coarse_functions(rl, K):
 
 def split_costs(rl, K=SPLIT_COARSE):
     """Counted work per frame of the split route at every ``split_level`` l0 = 1 .. log2 n:
-    {l0: (pairs, tabulated pixels (an upper bound: nested cells counted once each),
-    block entries)} for the stored rows of ``rl``."""
+    {l0: (pairs, pixels of the blocks holding fine V (the tables' V^f T part, an upper
+    bound), block entries)} for the stored rows of ``rl``."""
     n, m = rl.n, rl.n * rl.n
     J = n.bit_length() - 1
     K = max(1, min(int(K), n))
@@ -113,16 +115,15 @@ def split_costs(rl, K=SPLIT_COARSE):
     vface, vlocal = np.divmod(vi, m)
     lev, ky, kx = _cells(vlocal)
     per = seg[vrow * 6 + vface]
-    area = (n >> lev) ** 2
-    cell = ((vrow * 6 + vface) * (J + 1) + lev) * m + ky * (1 << lev) + kx
-    first = np.zeros(cell.size, dtype=bool)
-    if cell.size:
-        _, idx = np.unique(cell, return_index=True)
-        first[idx] = True
+    face_key = vrow * 6 + vface
     out = {}
     for l0 in range(1, J + 1):
         coarse = lev < l0
-        out[l0] = (int(per[coarse].sum()), int(area[~coarse & first].sum()),
+        fine = ~coarse
+        sh = lev[fine] - l0
+        blocks = np.unique((face_key[fine] << (2 * l0))
+                           + ((ky[fine] >> sh) << l0) + (kx[fine] >> sh)).size
+        out[l0] = (int(per[coarse].sum()), int(blocks * (n >> l0) ** 2),
                    6 * 4 ** l0 * K2 * 4)
     return out
 
@@ -164,71 +165,126 @@ def factor_sets(uy, ux):
     return Fy, Fx, iy, ix, sy * sx
 
 
+def _tcoarse_blocks(Cm, Fy, Fx, Y, X, s, w):
+    """T's coarse part on w x w pixel blocks: Fy[:, block Y]^T C Fx[:, block X] for each
+    block (C: the (ny, nx) factor coefficients of the block's face)."""
+    ny, nx = Fy.shape[0], Fx.shape[0]
+    FyT = Fy.reshape(ny, s, w).transpose(1, 2, 0)            # [Y, w, ny]
+    FxB = Fx.reshape(nx, s, w).transpose(1, 0, 2)            # [X, nx, w]
+    return np.matmul(FyT[Y], np.matmul(Cm, FxB[X]))          # (B, w, w)
+
+
 def _pixel_tables(rl, vcoarse, plan):
     """Per vertex, the pixels x where W_p(x) = V_p^fine(x) T_p(x) + V_p^coarse(x) T_p^fine(x)
     is non-zero, and its values: every part of the product V_p T_p except coarse x coarse
     (which goes through D).  ``vcoarse`` marks V's stored entries below the split level; T's
     fine entries are those past the K^2 coarsest.  Returns (pointer, int32 global pixel index
-    f n^2 + y n + x, float64 values).  T_p is evaluated only on the faces where W_p can be
-    non-zero: its coarse part through the distinct separable factors (Fy^T C Fx per face),
-    its fine part through the sparse basis rows."""
+    f n^2 + y n + x, float64 values), grouped by face within each vertex (a pixel can
+    appear twice, once per part).
+
+    V's fine part lives on blocks of w x w pixels (w = n / 2^l0): within a block it is the
+    Haar synthesis of the fine coefficients inside it, on the w x w grid.  T's coarse part is
+    evaluated on those blocks only, through the distinct separable factors; the few faces
+    with fine T entries are evaluated whole (sparse basis rows) for both terms."""
     n, m = rl.n, rl.n * rl.n
+    l0, K2 = plan["l0"], plan["K2"]
+    s, w = 1 << l0, n >> l0
     vp, vi, vd = rl._rows64("V")
     tp, tj, td = rl._rows64("T")
-    P, N = vp.size - 1, rl.N
-    K2 = plan["K2"]
+    P = vp.size - 1
     Fy, Fx, iy, ix, scale = plan["factors"]
     ny, nx = Fy.shape[0], Fx.shape[0]
     slot_of = plan["slot_of"]                  # face-local coarse index -> D column (slot)
-    Wt = sp.csr_array(rl._sparse_basis(rl.families[1]))
-    tfine = (tj % m) >= K2
-    step = max(1, _BATCH_ELEMENTS // (2 * N))
-    counts = np.zeros(P, dtype=np.int64)
-    idx_parts, val_parts = [], []
-    for s in range(0, P, step):
-        e = min(P, s + step)
-        vs, ts = slice(vp[s], vp[e]), slice(tp[s], tp[e])
-        if vcoarse[vs].all() and not tfine[ts].any():
-            continue
-        # V's two parts in pixels (Haar is the same basis on both boundaries)
-        Vb = np.zeros((2, e - s, N))
-        r = np.repeat(np.arange(e - s), np.diff(vp[s:e + 1]))
-        Vb[vcoarse[vs].astype(np.int64), r, vi[vs]] = vd[vs]      # [0]: fine, [1]: coarse
-        vpix = inverse(Vb, rl.families[0], shape=rl.shape, levels=rl.levels,
-                       layout=rl.layout).reshape(2, (e - s) * 6, m)
-        rows = np.repeat(np.arange(e - s), np.diff(tp[s:e + 1]))
-        face, local = np.divmod(tj[ts], m)
-        has_tf = np.zeros((e - s) * 6, dtype=bool)
-        has_tf[(rows * 6 + face)[tfine[ts]]] = True
-        pf = np.flatnonzero(np.any(vpix[0] != 0, axis=1) | has_tf)   # (vertex, face) pairs
-        where = np.full((e - s) * 6, -1, dtype=np.int64)
-        where[pf] = np.arange(pf.size)
-        b = where[rows * 6 + face]
-        use = b >= 0
-        coarse = use & ~tfine[ts]
-        j = slot_of[local[coarse]]
-        Cm = np.bincount((b[coarse] * ny + iy[j]) * nx + ix[j],
-                         weights=td[ts][coarse] * scale[j],
-                         minlength=pf.size * ny * nx).reshape(pf.size, ny, nx)
-        tpix = np.matmul(np.matmul(Fy.T, Cm), Fx).reshape(pf.size, m)   # T^coarse
-        fine = use & tfine[ts]
-        W = vpix[0][pf] * tpix
-        if fine.any():
-            A = sp.csr_array((td[ts][fine], (b[fine], local[fine])), shape=(pf.size, m))
-            tf_pix = (A @ Wt).toarray()                                    # T^fine
-            W += (vpix[0][pf] + vpix[1][pf]) * tf_pix
-        W = W.ravel()
-        nz = np.flatnonzero(W)
-        bb, xx = np.divmod(nz, m)
-        pr, pfc = np.divmod(pf[bb], 6)
-        counts[s:e] = np.bincount(pr, minlength=e - s)
-        idx_parts.append((pfc * m + xx).astype(np.int32))
-        val_parts.append(W[nz])
+    vkey = np.repeat(np.arange(P, dtype=np.int64) * 6, np.diff(vp)) + vi // m
+    tkey = np.repeat(np.arange(P, dtype=np.int64) * 6, np.diff(tp)) + tj // m
+    vloc, tloc = vi % m, tj % m
+    tfine = tloc >= K2
+
+    def coarse_T(keys):
+        """(len(keys), ny, nx) factor coefficients of T's coarse part on each (vertex, face)
+        of the sorted ``keys``."""
+        lo, hi = np.searchsorted(tkey, [keys[0], keys[-1] + 1])
+        k = tkey[lo:hi]
+        rows = np.searchsorted(keys, k)
+        hit = (keys[np.minimum(rows, keys.size - 1)] == k) & ~tfine[lo:hi]
+        j = slot_of[tloc[lo:hi][hit]]
+        return np.bincount((rows[hit] * ny + iy[j]) * nx + ix[j],
+                           weights=td[lo:hi][hit] * scale[j],
+                           minlength=keys.size * ny * nx).reshape(keys.size, ny, nx)
+
+    parts = []                                 # (global pixel key p * 6 m + f m + x, value)
+    # 1. V^fine T on the blocks holding fine V entries
+    fine = ~vcoarse
+    if fine.any() and w >= 2:
+        lev, ky, kx = _cells(vloc[fine])
+        sh = lev - l0
+        Y, X = ky >> sh, kx >> sh
+        loc = 4 ** sh * ((vloc[fine] - 4 ** lev) // 4 ** lev + 1) \
+            + ((ky - (Y << sh)) << sh) + (kx - (X << sh))
+        bkey = (vkey[fine] * s + Y) * s + X
+        order = np.argsort(bkey, kind="stable")
+        bkey, loc, vals = bkey[order], loc[order], vd[fine][order]
+        ublk, first = np.unique(bkey, return_index=True)
+        first = np.append(first, bkey.size)
+        bface = ublk // (s * s)
+        fkeys = np.unique(bface)
+        fstep = max(1, _BATCH_ELEMENTS // (8 * ny * nx))
+        bstep = max(1, _BATCH_ELEMENTS // (w * w + ny * nx))
+        for f0 in range(0, fkeys.size, fstep):
+            fk = fkeys[f0:f0 + fstep]
+            Cf = coarse_T(fk)
+            lo_b, hi_b = np.searchsorted(bface, [fk[0], fk[-1] + 1])
+            for b0 in range(lo_b, hi_b, bstep):
+                b1 = min(hi_b, b0 + bstep)
+                blk = ublk[b0:b1]
+                e0, e1 = first[b0], first[b1]
+                rows = np.repeat(np.arange(b1 - b0), np.diff(first[b0:b1 + 1]))
+                Xb = np.zeros((b1 - b0, w * w))
+                Xb[rows, loc[e0:e1]] = vals[e0:e1]
+                vb = inverse(Xb, rl.families[0], shape=(w, w)).reshape(b1 - b0, w, w)
+                pf = blk // (s * s)
+                BY, BX = (blk // s) % s, blk % s
+                tb = _tcoarse_blocks(Cf[np.searchsorted(fk, pf)], Fy, Fx, BY, BX, s, w)
+                val = vb * tb
+                yy = BY[:, None, None] * w + np.arange(w)[None, :, None]
+                xx = BX[:, None, None] * w + np.arange(w)[None, None, :]
+                gk = pf[:, None, None] * m + yy * n + xx
+                nz = val != 0
+                parts.append((gk[nz], val[nz]))
+    # 2. the faces with fine T entries: V^fine T^fine + V^coarse T^fine, whole faces
+    fkeys = np.unique(tkey[tfine])
+    if fkeys.size:
+        Wt = sp.csr_array(rl._sparse_basis(rl.families[1]))
+        step = max(1, _BATCH_ELEMENTS // (2 * m))
+        for k0 in range(0, fkeys.size, step):
+            kb = fkeys[k0:k0 + step]
+            lo, hi = np.searchsorted(tkey, [kb[0], kb[-1] + 1])
+            sel = np.flatnonzero(tfine[lo:hi]) + lo
+            rows = np.searchsorted(kb, tkey[sel])
+            ok = kb[np.minimum(rows, kb.size - 1)] == tkey[sel]
+            A = sp.csr_array((td[sel][ok], (rows[ok], tloc[sel][ok])), shape=(kb.size, m))
+            tf_pix = (A @ Wt).toarray()
+            lo, hi = np.searchsorted(vkey, [kb[0], kb[-1] + 1])
+            rows = np.searchsorted(kb, vkey[lo:hi])
+            ok = kb[np.minimum(rows, kb.size - 1)] == vkey[lo:hi]
+            Xv = np.zeros((kb.size, m))
+            Xv[rows[ok], vloc[lo:hi][ok]] = vd[lo:hi][ok]
+            v_pix = inverse(Xv, rl.families[0], shape=(n, n)).reshape(kb.size, m)
+            val = v_pix * tf_pix
+            r, x = np.nonzero(val)
+            parts.append((kb[r] * m + x, val[r, x]))
+    if parts:
+        gk = np.concatenate([p[0] for p in parts])
+        gv = np.concatenate([p[1] for p in parts])
+        # grouped by (vertex, face); a pixel of both parts is kept twice (the sum is linear)
+        order = np.argsort(gk // m, kind="stable")
+        gk, gv = gk[order], gv[order]
+    else:
+        gk, gv = np.zeros(0, np.int64), np.zeros(0)
     ptr = np.zeros(P + 1, dtype=np.int64)
-    np.cumsum(counts, out=ptr[1:])
-    idx = np.concatenate(idx_parts) if idx_parts else np.zeros(0, np.int32)
-    val = np.concatenate(val_parts) if val_parts else np.zeros(0)
-    return ptr, np.ascontiguousarray(idx), np.ascontiguousarray(val)
+    np.cumsum(np.bincount(gk // (6 * m), minlength=P), out=ptr[1:])
+    return (ptr, np.ascontiguousarray((gk % (6 * m)).astype(np.int32)),
+            np.ascontiguousarray(gv))
 
 
 def split_plan(rl):
