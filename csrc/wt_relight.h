@@ -27,7 +27,11 @@ int wt_bilinear(size_t P, size_t C, size_t N, const int64_t *vp, const int64_t *
  * face (nonstandard order) and each coarse transport function j = scale[j] Fy[iy[j]](y)
  * Fx[ix[j]](x), the dense block
  *
- *     D[((f * R + i) * K2 + j) * 4 + c] = sum_{y,x} Haar_i(y, x) t_j(y, x) L[(f * n * n + y * n + x) * 4 + c]
+ *     D[((f * R + i) * K2 + j) * 4 + c] = sum_{y,x} Haar_i(y, x) t_j(y, x) L[f, y, x, c]
+ *
+ * with the lighting L in the blocked layout of the split route: face-major, then the
+ * 2^l0 x 2^l0 blocks of w x w pixels row by row, each block row-major, 4 lanes per pixel
+ * (index ((f * 4^l0 + Y * 2^l0 + X) * w + yy) * w + xx for pixel y = Y w + yy, x = X w + xx).
  *
  * A coarse Haar function is constant on blocks of w x w pixels (w = n / 2^l0): the block sums
  * of t_j L are formed from the distinct x-factors (one pass over the lighting per factor) and

@@ -31,7 +31,9 @@ int SUFFIX(wt_coarse_block)(size_t n, size_t l0, const double *L, size_t ny, con
                     for (size_t y = 0; y < n; ++y)
                         for (size_t X = 0; X < s; ++X) {
                             double acc[4] = {0.0, 0.0, 0.0, 0.0};
-                            const double *l = Lf + (y * n + X * w) * 4;
+                            /* L is blocked: block (Y, X) of w x w pixels is contiguous */
+                            const size_t Y = y / w, yy = y % w;
+                            const double *l = Lf + (((Y * s + X) * w + yy) * w) * 4;
                             for (size_t k = 0; k < w; ++k)
                                 for (int c = 0; c < 4; ++c) acc[c] += fx[X * w + k] * l[k * 4 + c];
                             double *o = rx + ((a * n + y) * s + X) * 4;
@@ -88,8 +90,6 @@ int SUFFIX(wt_coarse_block)(size_t n, size_t l0, const double *L, size_t ny, con
     return status;
 }
 
-/* Type template of the "split" route's kernels (see wt_relight.h): instantiated for double
- * and float storage of the dense coarse block D by wt_instantiate.h.  Sums are in double. */
 /* sum_a vd[a] sum_q cd[q] rows[a][cj[q] * 4 + 0..3] for the nv visibility entries of a group
  * (row of D: vi[a] * K2 * 4) and its nt transport entries (face-local slots cj): four rows at
  * a time, so that each transport entry's slot and weight are loaded once per four lookups. */

@@ -9,7 +9,7 @@ import pytest
 
 from wavetensor import inverse
 from wavetensor.relight._relighter import WaveletRelighter
-from wavetensor.relight._split import factor_sets, split_costs, split_plan
+from wavetensor.relight._split import _blocked, blocked_lighting, factor_sets, split_costs, split_plan
 
 
 def _case(n, P=4, seed=3):
@@ -71,10 +71,12 @@ def test_split_tables_hold_only_what_the_block_does_not():
                                 boundary="interval").reshape(3, 6 * m)
     W = px(Vf_, "haar") * px(Td, "db3") + px(Vc_, "haar") * px(Tf_, "db3")
     got = np.zeros_like(W)                 # the tables, summed per pixel (a pixel may repeat)
+    blocked = _blocked(np.arange(6 * m), n, 2)        # runs index the blocked layout
     for g, p in enumerate(plan["gvert"]):
         for r in range(*plan["gr"][g]):
             a, k = plan["g_rw"][r], plan["g_rl"][r]
-            got[p, plan["g_rs"][r]:plan["g_rs"][r] + k] += plan["g_pw"][a:a + k]
+            for q in range(k):
+                got[p, np.flatnonzero(blocked == plan["g_rs"][r] + q)[0]] += plan["g_pw"][a + q]
     assert np.abs(got - W).max() <= 1e-12 * np.abs(W).max()
     assert np.count_nonzero(W) <= plan["stored_pixels"] <= 2 * np.count_nonzero(W)
     pairs = sum(np.count_nonzero(Vc_[p, f]) * np.count_nonzero(Td[p, f, :K2])
@@ -131,3 +133,13 @@ def test_split_is_the_same_on_one_and_two_threads_and_under_a_thread_pool():
         wt.set_threads(None)
     assert np.array_equal(one, two)
     assert all(np.array_equal(one, b) for b in many)
+
+
+def test_blocked_lighting_is_a_permutation_of_the_pixels():
+    rng = np.random.default_rng(2)
+    Lpix = rng.random((3, 6, 8, 8))
+    for l0 in (1, 2, 3):
+        L4 = blocked_lighting(Lpix, l0)
+        idx = _blocked(np.arange(6 * 64), 8, l0)
+        assert sorted(idx) == list(range(6 * 64))
+        assert np.array_equal(L4[idx, :3], Lpix.reshape(3, -1).T) and not L4[:, 3].any()

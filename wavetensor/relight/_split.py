@@ -343,9 +343,35 @@ def split_plan(rl):
     plan.update(groups, g_vi=vic[gv].astype(np.int32), g_vd=vdc[gv],
                 g_cj=(cj[gt] % K2).astype(np.int32), g_cd=cd[gt], g_pw=pw[gx],
                 stored_pixels=int(pj.size), P=P)
-    plan.update(_runs(pj[gx], plan.pop("gx")))
+    # pixels renumbered into the blocked layout of the lighting (each w x w block of the split
+    # level contiguous), sorted within each group: a block of fine visibility is one run
+    pix = _blocked(pj[gx], n, l0)
+    gx_ = plan.pop("gx")
+    grp = np.repeat(np.arange(gx_.shape[0]), gx_[:, 1] - gx_[:, 0])
+    srt = np.lexsort((pix, grp))
+    plan["g_pw"] = plan["g_pw"][srt]
+    plan.update(_runs(pix[srt], gx_))
     rl._split = plan
     return plan
+
+
+def _blocked(pix, n, l0):
+    """Global pixel indices f n^2 + y n + x in the blocked layout of :func:`blocked_lighting`."""
+    m, s, w = n * n, 1 << l0, n >> l0
+    f, r = np.divmod(pix, m)
+    y, x = np.divmod(r, n)
+    (Y, yy), (X, xx) = np.divmod(y, w), np.divmod(x, w)
+    return f * m + ((Y * s + X) * w + yy) * w + xx
+
+
+def blocked_lighting(Lpix, l0):
+    """(C, 6, n, n) pixel lighting as (6 n^2, 4) lanes in the blocked layout: face-major, the
+    2^l0 x 2^l0 blocks of w x w pixels row by row, each block row-major."""
+    C, _, n, _ = Lpix.shape
+    s, w = 1 << l0, n >> l0
+    L4 = np.zeros((6, s, s, w, w, 4))
+    L4[..., :C] = Lpix.reshape(C, 6, s, w, s, w).transpose(1, 2, 4, 3, 5, 0)
+    return L4.reshape(6 * n * n, 4)
 
 
 def _runs(pix, ranges):
@@ -415,8 +441,7 @@ def split_relight(rl, Lpix, method="split"):
     dtype = np.float64
     m = rl.n * rl.n
     threads = _threads()
-    L4 = np.zeros((6 * m, 4))
-    L4[:, :C] = Lpix.reshape(C, 6 * m).T
+    L4 = blocked_lighting(Lpix, plan["l0"])
     D = np.empty((6, plan["R"], plan["K2"], 4), dtype=dtype)
     Fy, Fx, iy, ix, scale = plan["factors"]
     _relight_ext.coarse_block(L4, rl.n, plan["l0"], Fy, Fx, iy, ix, scale, D, threads)
