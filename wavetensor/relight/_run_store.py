@@ -9,6 +9,7 @@ import os
 import statistics
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -35,8 +36,9 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     Per frame (median over ``frames``, after one untimed warm-up contraction) the lighting is
     transformed and truncated and the contracted lighting matrix M is formed once
     (:class:`~wavetensor.relight.WaveletRelighter`), then the store's vertex chunks are read
-    one at a time and relit by the bilinear kernel, so memory holds one chunk of rows, M and
-    the (P, 3) result, whatever the vertex count.
+    in order, the next one in a background thread while the current one is relit by the
+    bilinear kernel, so memory holds two chunks of rows, M and the (P, 3) result, whatever
+    the vertex count.
 
     Parameters
     ----------
@@ -225,8 +227,8 @@ def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels, cache=None):
     read_s = bil_s = 0.0
     nnz = 0
     orientation, Mt = None, None
-    for i in range(st.n_chunks):
-        ta = time.perf_counter()
+
+    def read(i):
         got = None if cache is None else cache.get(i)
         if got is None:
             s, e, (vi, vv), (ti, tv) = st.read_chunk(i, vk, tk)
@@ -234,24 +236,34 @@ def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels, cache=None):
                    int(np.count_nonzero(vv)) + int(np.count_nonzero(tv)))
             if cache is not None:
                 cache[i] = got
-        s, e, V, T, nz = got
-        nnz += nz
-        tb = time.perf_counter()
-        if orientation is None:
-            # Scan M's rows (picked by V's nonzeros) or its columns (by T's), whichever the
-            # first chunk says is cheaper (bilinear_channels' rule), for every chunk: M is
-            # transposed at most once per frame, not once per chunk.
-            cost_v = float(np.bincount(V[1], minlength=M.N) @ M.row_nnz())
-            cost_t = float(np.bincount(T[1], minlength=M.N)
-                           @ np.bincount(M.indices, minlength=M.N))
-            orientation = "T" if cost_t < 0.7 * cost_v else "V"
-            Mt = M.transpose() if orientation == "T" else None
-        if orientation == "V":
-            B[s:e] = bilinear_channels(V, T, M, orientation="V")
-        else:                                     # v^T M t = t^T M^T v
-            B[s:e] = bilinear_channels(T, V, Mt, orientation="V")
-        read_s += tb - ta
-        bil_s += time.perf_counter() - tb
+        return got
+
+    # the next chunk is read (zarr decompression releases the GIL) while this one is relit
+    with ThreadPoolExecutor(1) as pool:
+        pending = pool.submit(read, 0) if st.n_chunks else None
+        for i in range(st.n_chunks):
+            ta = time.perf_counter()
+            got = pending.result()
+            if i + 1 < st.n_chunks:
+                pending = pool.submit(read, i + 1)
+            s, e, V, T, nz = got
+            nnz += nz
+            tb = time.perf_counter()
+            if orientation is None:
+                # Scan M's rows (picked by V's nonzeros) or its columns (by T's), whichever
+                # the first chunk says is cheaper (bilinear_channels' rule), for every chunk:
+                # M is transposed at most once per frame, not once per chunk.
+                cost_v = float(np.bincount(V[1], minlength=M.N) @ M.row_nnz())
+                cost_t = float(np.bincount(T[1], minlength=M.N)
+                               @ np.bincount(M.indices, minlength=M.N))
+                orientation = "T" if cost_t < 0.7 * cost_v else "V"
+                Mt = M.transpose() if orientation == "T" else None
+            if orientation == "V":
+                B[s:e] = bilinear_channels(V, T, M, orientation="V")
+            else:                                     # v^T M t = t^T M^T v
+                B[s:e] = bilinear_channels(T, V, Mt, orientation="V")
+            read_s += tb - ta                         # waiting for the read, not overlapped
+            bil_s += time.perf_counter() - tb
     t3 = time.perf_counter()
     return B, {"transform_s": t1 - t0, "contract_s": t2 - t1, "read_s": read_s,
                "bilinear_s": bil_s, "total_s": t3 - t0, "nnz_M": M.nnz,
