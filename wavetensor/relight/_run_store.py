@@ -20,12 +20,14 @@ DEFAULT_TRUTH_SAMPLE = 1024
 
 
 def _chunk_rows(ind, val):
-    """int64 CSR arrays (indptr, indices, data) of fixed-width rows, the bilinear kernel's
-    input (padding zeros are harmless: they add nothing)."""
-    P, K = ind.shape
-    return (np.arange(0, P * K + 1, K, dtype=np.int64),
-            np.ascontiguousarray(ind, dtype=np.int64).ravel(),
-            np.ascontiguousarray(val, dtype=np.float64).ravel())
+    """int64 CSR arrays (indptr, indices, data) of a chunk's fixed-width rows, the bilinear
+    kernel's input, without the padding (a padded entry holds index 0 and value 0: it adds
+    nothing, but the kernel would scan the row of M that index 0 picks, the densest one)."""
+    keep = np.asarray(val) != 0
+    ptr = np.zeros(ind.shape[0] + 1, dtype=np.int64)
+    np.cumsum(np.count_nonzero(keep, axis=1), out=ptr[1:])
+    return (ptr, np.ascontiguousarray(ind[keep], dtype=np.int64),
+            np.ascontiguousarray(np.asarray(val)[keep], dtype=np.float64))
 
 
 def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
