@@ -66,6 +66,12 @@ def _killable_run(path, kw):
     precompute_store(path, progress=False, **kw)
 
 
+def _kept_rows_relight(path, frames, truth_sample):
+    """Child process: relight D6 from the store with every row kept (the split route)."""
+    return relight_store(path, "sky", families=D6, l_budget=[128], frames=frames,
+                         truth_sample=truth_sample, progress=False, keep_rows=True)
+
+
 def _point(tmp, n, size, workers, frames, truth_sample, progress, kw=None):
     path = os.path.join(tmp, f"knot{size}_n{n}")
     _reset_peak_rss()
@@ -84,10 +90,10 @@ def _point(tmp, n, size, workers, frames, truth_sample, progress, kw=None):
         r["truth"] = doc["truth"]
         rec["relight"]["haar" if triple == HAAR else "d6_interval"] = r
     # D6 through the split route: every row kept in memory with its per-vertex tables (the
-    # interactive mode; memory grows with the scene, reported as such)
-    _reset_peak_rss()
-    doc = relight_store(path, "sky", families=D6, l_budget=[128], frames=frames,
-                        truth_sample=truth_sample, progress=False, keep_rows=True)
+    # interactive mode; memory grows with the scene, reported as such), in a child process
+    # so that its memory neither counts in nor lingers into this process's measurements
+    with mp.get_context("spawn").Pool(1) as pool:
+        doc = pool.apply(_kept_rows_relight, (path, frames, truth_sample))
     r = doc["results"][0]
     r["peak_rss_bytes"] = doc["peak_rss_bytes"]
     r["truth"] = doc["truth"]

@@ -180,8 +180,13 @@ class Store:
 
     def array(self, factor, key, what):
         """The zarr array ``factor/key/what`` (``what``: ``indices`` or ``values``)."""
+        name = f"{factor}/{_node(key)}/{what}"
+        cache = self.__dict__.setdefault("_arrays", {})
+        if name in cache:       # opening a node reads its metadata from disk: once per store
+            return cache[name]
         try:
-            return self._group[f"{factor}/{_node(key)}/{what}"]
+            arr = cache[name] = self._group[name]
+            return arr
         except KeyError:
             have = self.settings["v_keys"] if factor == "V" else self.settings["t_keys"]
             raise ValueError(f"store {self.path!r} has no {factor} rows in {key!r} (it holds "
