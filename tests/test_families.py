@@ -16,7 +16,7 @@ import wavetensor as wt
 
 FAMILIES = wt.families()
 EXPECTED = (["haar"] + [f"db{i}" for i in range(2, 39)] + [f"sym{i}" for i in range(2, 21)]
-            + [f"coif{i}" for i in range(1, 12)])
+            + [f"coif{i}" for i in range(1, 18)])
 ALIASES = {"H": "haar", "D4": "db2", "D6": "db3", "D8": "db4", "Coif5": "coif5", "Sym5": "sym5"}
 # Symlets whose published PyWavelets table is measurably not orthonormal (docs/filters.md);
 # sym9 (4e-15) and sym10 (8e-14) are published accurately enough to fall below 1e-13.
@@ -87,7 +87,7 @@ def test_non_orthogonal_families_are_refused(bad):
 
 
 @pytest.mark.parametrize("bad", ["foo", "", "db0", "db39", "db50", "sym1", "sym21", "coif0",
-                                 "coif12", "coif18", "d5", "haar2"])
+                                 "coif18", "coif20", "d5", "haar2"])
 def test_unknown_families_are_refused(bad):
     with pytest.raises(ValueError, match="unknown wavelet family") as info:
         wt.get_family(bad)

@@ -96,24 +96,19 @@ def test_grid_is_a_deprecated_name_of_shape(rng):
 
 
 NEW = ([f"db{i}" for i in range(11, 39)] + [f"sym{i}" for i in range(11, 21)]
-       + [f"coif{i}" for i in range(6, 12)])
-#: Not shipped yet (docs/pywavelets.md: the tool repairs coif12 to the standard, but each
-#: takes minutes in 50-digit arithmetic and they were not generated in time).
-NOT_YET = {f"coif{i}" for i in range(12, 18)}
+       + [f"coif{i}" for i in range(6, 18)])
+#: The longest coiflets (72-102 taps), shipped last (docs/pywavelets.md).
+LONG_COIFLETS = [f"coif{i}" for i in range(12, 18)]
 
 
 def test_every_orthogonal_pywt_family_is_supported():
     ours = set(wt.families())
-    missing = set()
     for fam in ("haar", "db", "sym", "coif"):
         for name in pywt.wavelist(fam):
-            if name in NOT_YET:
-                missing.add(name)
-                with pytest.raises(ValueError, match="unknown wavelet family"):
-                    wt.canonical(name)
-            else:
-                assert wt.canonical(name) in ours, name
-    assert missing == NOT_YET and set(NEW) <= ours
+            assert wt.canonical(name) in ours, name
+    assert set(NEW) <= ours and set(LONG_COIFLETS) <= ours
+    with pytest.raises(ValueError, match="unknown wavelet family"):
+        wt.canonical("coif18")                      # PyWavelets stops at coif17
 
 
 @pytest.mark.parametrize("name", NEW)
@@ -128,3 +123,41 @@ def test_new_families_meet_the_same_standard(name):
     level = max(1, pywt.dwt_max_level(512, pub.dec_len))
     ref = np.concatenate(_wavedec(x, pub, level))
     assert np.abs(wt.forward(x, name, levels=level) - ref).max() <= 1e-10 * math.sqrt(512)
+
+
+@pytest.mark.parametrize("name", LONG_COIFLETS)
+def test_long_coiflets_match_pywavelets(name, rng):
+    """coif12-coif17 against pywt.Wavelet(name): the filter to 1e-10, an orthonormal basis to
+    1e-14, and wt.forward equal to wavedec(mode="periodization") at full depth on a grid
+    longer than the filter (n = 128 > 102 taps: the coarse levels wrap, as in SPEC 2.1)."""
+    k = int(name[4:])
+    pub, fam = pywt.Wavelet(name), wt.get_family(name)
+    assert fam.filter_length == pub.dec_len == 6 * k
+    assert fam.vanishing_moments == pub.vanishing_moments_psi == 2 * k
+    assert np.abs(fam.dec_lo - np.asarray(pub.dec_lo)).max() <= 1e-10
+    assert np.abs(fam.dec_hi - np.asarray(pub.dec_hi)).max() <= 1e-10
+    assert wt.canonical(pub) == name and wt.canonical(name.upper()) == name
+    n, J = 128, 7
+    W = wt.basis_matrix(name, n)
+    assert np.abs(W @ W.T - np.eye(n)).max() <= 1e-14
+    x = rng.standard_normal((2, n))
+    ref = np.concatenate(_wavedec(x, pub, J), axis=-1)
+    c = wt.forward(x, name, shape=(n,))
+    assert np.abs(c - ref).max() <= 1e-12
+    np.testing.assert_allclose(c, x @ W.T, rtol=0, atol=1e-12)
+    assert np.abs(wt.inverse(c, name, shape=(n,)) - x).max() <= 1e-12
+    assert np.abs(wt.forward(x, pub, shape=(n,)) - c).max() == 0       # pywt.Wavelet = its name
+
+
+@pytest.mark.parametrize("name", LONG_COIFLETS)
+def test_long_coiflets_on_the_interval(name, rng):
+    """Boundary-adapted bases of the long coiflets at n = 64 (levels shorter than the filter:
+    polynomial spaces, docs/interval.md): orthonormal, and the transform exact.  (At n = 256
+    the construction takes 15-35 s per family on two cores: not tested here.)"""
+    n = 64
+    W = wt.basis_matrix(name, n, boundary="interval")
+    assert np.abs(W @ W.T - np.eye(n)).max() <= 1e-14
+    x = rng.standard_normal(n)
+    c = wt.forward(x, name, boundary="interval")
+    np.testing.assert_allclose(c, W @ x, rtol=0, atol=1e-13)
+    assert np.abs(wt.inverse(c, name, shape=(n,), boundary="interval") - x).max() <= 1e-13

@@ -355,7 +355,13 @@ def test_levels_zero_is_the_pixel_basis(shape, fams):
     np.testing.assert_array_equal(wt.forward(x, fams[1], levels=0), x.ravel())
 
 
-@pytest.mark.parametrize("name", wt.families())
+#: The continuous n = 2 tensor of the longest coiflets takes 10-33 s each on two cores
+#: (connection coefficients of 72-102-tap filters): slow, run by CI.
+_N2_SLOW = {f"coif{i}" for i in range(12, 18)}
+
+
+@pytest.mark.parametrize("name", [pytest.param(f, marks=pytest.mark.slow) if f in _N2_SLOW
+                                  else f for f in wt.families()])
 def test_n2_every_family(name):
     fams = (name, "haar", name)
     for shape in [(2,), (2, 2)]:

@@ -4,7 +4,8 @@
 PyWavelets publishes its filter tables with limited accuracy (the symlet
 tables carry orthonormality defects of up to ~1e-12).  This script starts
 from each published ``dec_lo`` table and refines it with minimum-norm
-Newton (Gauss-Newton) steps in 50-digit mpmath arithmetic on the defining
+Newton (Gauss-Newton) steps in 50-digit mpmath arithmetic (80 or 120 digits
+for a family that does not converge in 50: WORKING_DIGITS) on the defining
 equations of the filter:
 
 * orthonormality        sum_k h_k h_{k+2m} = delta_{m0},       m = 0..p-1
@@ -21,13 +22,34 @@ filter, computed accurately.
 
 Outputs ``wavetensor/_filter_data.py`` and ``docs/filters.md``.
 
-Run:  python tools/generate_filters.py
+Run:  python tools/generate_filters.py                       (every family)
+      python tools/generate_filters.py --only coif12,coif13  (incremental)
+
+The high-precision refinement is pure-Python mpmath and takes minutes for each long
+filter (coif12 onwards).  ``--only NAMES`` (comma-separated canonical names)
+refines only those families; every other family's repaired filter is read
+from the existing ``wavetensor/_filter_data.py`` (a family that is neither
+named nor there is an error).  Everything else -- the filter-bank convention
+check, published/repaired basis defect, filter defect, change vs published,
+the wavedec comparison and all the asserts -- is recomputed in float64 for
+*every* family, so the module and docs written are exactly what a full run
+gives.  Checked by running ``--only db3,coif11`` on the committed outputs of a
+full run (68 families, before coif12-coif17): ``git diff --exit-code
+wavetensor/_filter_data.py docs/filters.md`` was empty (byte-identical files);
+and again, with the final version of this script, on the outputs of the
+``--only coif12,...,coif17`` run (``cmp``: byte-identical).  The refinement
+is deterministic, so a re-refined family reproduces its committed filter bit
+for bit; the same comparison is made in-script (a named family that is
+already in the module must come out identical, or the run stops).
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
 import os
+import runpy
 import sys
 import time
 import warnings
@@ -46,9 +68,13 @@ FAMILIES = (
     ["haar"]
     + [f"db{i}" for i in range(2, 39)]
     + [f"sym{i}" for i in range(2, 21)]
-    + [f"coif{i}" for i in range(1, 12)]
+    + [f"coif{i}" for i in range(1, 18)]
 )
 
+#: Working precisions (decimal digits), tried in turn: a family is refined in the first one
+#: in which Newton converges and every equation holds (coif14 onwards: the equations are so
+#: nearly dependent that 50 digits stall, see docs/pywavelets.md).
+WORKING_DIGITS = (50, 80, 120)
 N_BASIS = 64          # size of the periodized DWT basis used for the defect
 RESIDUAL_TOL = mp.mpf("1e-40")
 MAX_ITER = 30
@@ -199,6 +225,7 @@ def refine(name, h_pub):
     rows = sysm.independent_rows(h_pub)
     h = [mp.mpf(x) for x in h_pub]  # exact binary values of the published table
     history = []
+    stalled = False
     for _it in range(MAX_ITER):
         F, J = sysm.residual_and_jacobian(h, rows)
         res = max(abs(x) for x in F)
@@ -211,25 +238,33 @@ def refine(name, h_pub):
         d = Jm.T * y
         h = [h[k] - d[k] for k in range(L)]
     else:
-        raise RuntimeError(f"{name}: Newton did not converge: {[mp.nstr(r, 3) for r in history]}")
+        # The float rank test kept rows that are dependent to ~1e-16 at the published table
+        # (coif14 in 50 digits: J J^T is then nearly singular and Newton stalls near 1e-29);
+        # the rank test in working precision below is tried instead.
+        stalled = True
     # Check every equation, including the ones dropped as dependent.
     F_all, _ = sysm.residual_and_jacobian(h)
     worst = max(abs(x) for x in F_all)
+    retry_converged = not stalled
     for _retry in range(3):
-        if worst <= mp.mpf("1e-35"):
+        if worst <= mp.mpf("1e-35") and not stalled:
             break
         # The float rank test at the published table dropped an equation that is not
-        # dependent (long coiflets): redo it in 50 digits at the refined filter, where
-        # dependent rows are dependent to ~1e-40, and solve again from there.
-        # restart from the published table with the rank test in 50 digits (threshold
-        # 1e-12: dependent rows there are dependent to the table's ~1e-16 accuracy)
+        # dependent (long coiflets), or kept dependent ones (Newton stalled): restart from
+        # the published table with the rank test in working precision (threshold 1e-12:
+        # dependent rows there are dependent to the table's ~1e-16 accuracy).  Where that
+        # system is still too ill-conditioned for the working precision, main() repeats
+        # the whole refinement with more digits (WORKING_DIGITS).
+        stalled = False
         h = [mp.mpf(x) for x in h_pub]
         rows = sysm.independent_rows_mp(h, tol=mp.mpf("1e-12") * (10 ** _retry))
+        retry_converged = False
         for _it in range(MAX_ITER):
             F, J = sysm.residual_and_jacobian(h, rows)
             res = max(abs(x) for x in F)
             history.append(res)
             if res < RESIDUAL_TOL:
+                retry_converged = True
                 break
             Jm = mp.matrix(J)
             y = mp.lu_solve(Jm * Jm.T, mp.matrix(F))
@@ -239,6 +274,10 @@ def refine(name, h_pub):
         worst = max(abs(x) for x in F_all)
     if worst > mp.mpf("1e-35"):
         bad = [sysm.labels[i] for i, x in enumerate(F_all) if abs(x) > mp.mpf("1e-35")]
+        if not retry_converged:       # (then the kept equations fail too)
+            raise RuntimeError(f"{name}: Newton did not converge in {mp.mp.dps} digits "
+                               f"(last residuals {[mp.nstr(r, 3) for r in history[-3:]]}); "
+                               f"{len(bad)} equations above 1e-35")
         raise RuntimeError(f"{name}: dropped equations not satisfied: {bad}")
     dropped = [sysm.labels[i] for i in range(len(sysm.labels)) if i not in rows]
     return h, sysm, rows, dropped, history, worst
@@ -282,7 +321,8 @@ def write_data_module(results):
         '"""Repaired orthogonal wavelet low-pass (dec_lo) filters.',
         "",
         "Each filter is the PyWavelets table refined by Newton iteration in",
-        "50-digit arithmetic on the orthonormality, normalisation and",
+        "50-digit (where needed 80- or 120-digit) arithmetic on the orthonormality,",
+        "normalisation and",
         "vanishing-moment equations, then rounded to float64.  See docs/filters.md.",
         "",
         "PUBLISHED_DEFECT / REPAIRED_DEFECT: max|W W^T - I| of the n=64",
@@ -336,7 +376,8 @@ def write_docs(results):
         "`tools/generate_filters.py` starts from each published `dec_lo` table",
         "and refines it with minimum-norm Newton steps",
         "(Δ = Jᵀ(JJᵀ)⁻¹ r) in 50-digit `mpmath` arithmetic on the equations",
-        "that define the filter:",
+        "that define the filter (in 80, then 120 digits for a family whose",
+        "nearly dependent equations stall the iteration in 50):",
         "",
         "* orthonormality: Σₖ hₖ hₖ₊₂ₘ = δₘ₀ for m = 0 … L/2 − 1;",
         "* normalisation: Σₖ hₖ = √2;",
@@ -387,12 +428,47 @@ def write_docs(results):
 
 
 # --------------------------------------------------------------------------
-def main():
+def load_existing():
+    """The repaired filters of the existing data module, as lists of floats (empty if none).
+
+    Read with runpy (not ``import wavetensor``) so the package is not built or imported."""
+    if not os.path.exists(DATA_PATH):
+        return {}
+    return {name: [float(x) for x in h] for name, h in runpy.run_path(DATA_PATH)["FILTERS"].items()}
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--only", default="",
+                    help="comma-separated families to refine (others are taken from the "
+                         "existing wavetensor/_filter_data.py); default: refine every family")
+    ap.add_argument("--dump-refined", default="", metavar="PATH",
+                    help="after each refined family, (re)write PATH as JSON {name: filter} "
+                         "(keeps the long refinements of a run that stops later)")
+    return ap.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
     t0 = time.time()
+    only = [x.strip() for x in args.only.split(",") if x.strip()]
+    existing = {}
+    if only:
+        unknown = [x for x in only if x not in FAMILIES]
+        if unknown:
+            raise SystemExit(f"--only: not in FAMILIES: {', '.join(unknown)}")
+        existing = load_existing()
+        missing = [x for x in FAMILIES if x not in only and x not in existing]
+        if missing:
+            raise SystemExit(f"--only: {', '.join(missing)} are neither named nor in "
+                             f"{os.path.relpath(DATA_PATH, ROOT)}; name them too")
     rng = np.random.default_rng(12345)
     signal = rng.standard_normal(1000)
     results = {}
+    timings = {}
+    refined_so_far = {}
     for name in FAMILIES:
+        t_family = time.time()
         w_pub = pywt.Wavelet(name)
         h_pub = np.asarray(w_pub.dec_lo, dtype=float)
 
@@ -403,11 +479,26 @@ def main():
             err = np.max(np.abs(np.asarray(got) - np.asarray(ref)))
             assert err <= 1e-15, f"{name}: {lab} convention mismatch ({err})"
 
-        if name == "haar":
+        reused = bool(only) and name not in only
+        if reused:
+            h_rep = existing[name]
+            dropped, iters = [], None
+        elif name == "haar":
             h_rep = [math.sqrt(0.5)] * 2  # correctly rounded 1/sqrt(2)
             dropped, iters = [], 0
         else:
-            h_mp, sysm, rows, dropped, history, worst = refine(name, h_pub)
+            failures = []
+            for dps in WORKING_DIGITS:
+                try:
+                    with mp.workdps(dps):
+                        h_mp, sysm, rows, dropped, history, worst = refine(name, h_pub)
+                    break
+                except (RuntimeError, ZeroDivisionError) as exc:
+                    failures.append(f"{dps} digits: {exc}")
+                    print(f"{name}: not refined in {dps} digits "
+                          f"({time.time() - t_family:.1f} s): {str(exc)[:200]}", flush=True)
+            else:
+                raise RuntimeError(f"{name}: " + "; ".join(failures))
             h_rep = [float(x) for x in h_mp]
             if name == "db2":
                 # Closed form (1+r3, 3+r3, 3-r3, 1-r3)/(4 r2), pywt order reversed.
@@ -416,6 +507,15 @@ def main():
                 err = max(abs(a - b / (4 * r2)) for a, b in zip(h_mp, exact))
                 assert err < mp.mpf("1e-45"), f"db2 closed-form check failed ({err})"
             iters = len(history) - 1
+            worst_eq = float(worst)
+            if only and name in existing and existing[name] != h_rep:
+                raise RuntimeError(f"{name}: re-refined filter differs from the one in "
+                                   f"{os.path.relpath(DATA_PATH, ROOT)}")
+        timings[name] = time.time() - t_family   # the high-precision refinement
+        if args.dump_refined and not reused:
+            refined_so_far[name] = h_rep
+            with open(args.dump_refined, "w", encoding="utf-8") as f:
+                json.dump(refined_so_far, f)
         h_rep_arr = np.asarray(h_rep)
         w_rep = make_wavelet(name + "_repaired", h_rep)
 
@@ -444,12 +544,20 @@ def main():
         assert wd_err <= WAVEDEC_TOL, f"{name}: wavedec differs by {wd_err}"
         r["wavedec_err"] = wd_err
 
+        if reused:
+            how = "reused"
+        elif name == "haar":
+            how = "closed form"
+        else:
+            how = f"{dps} digits iters={iters} worst eq {worst_eq:.1e}"
         print(
-            f"{name:7s} L={len(h_rep):2d} vm={r['vm']:2d} iters={iters} "
+            f"{name:7s} L={len(h_rep):3d} vm={r['vm']:2d} {how} refine {timings[name]:.1f} s, "
+            f"checks {time.time() - t_family - timings[name]:.1f} s  "
             f"basis defect {pub_defect:.1e} -> {rep_defect:.1e}  "
             f"filter defect {r['pub_fdefect']:.1e} -> {r['rep_fdefect']:.1e}  "
             f"max change {change:.1e}  wavedec diff {wd_err:.1e}"
-            + (f"  dropped: {', '.join(dropped)}" if dropped else "")
+            + (f"  dropped: {', '.join(dropped)}" if dropped else ""),
+            flush=True,
         )
 
     # sym2/sym3 are the same filters as db2/db3 (whose pywt tables are
@@ -459,6 +567,9 @@ def main():
 
     write_data_module(results)
     write_docs(results)
+    refined = [x for x in FAMILIES if not only or x in only]
+    print("refinement times: " + ", ".join(f"{x} {timings[x]:.1f} s" for x in refined
+                                            if x != "haar"))
     print(f"wrote {os.path.relpath(DATA_PATH, ROOT)} and {os.path.relpath(DOCS_PATH, ROOT)} "
           f"in {time.time() - t0:.1f} s")
     return 0
