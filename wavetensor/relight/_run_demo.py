@@ -314,7 +314,9 @@ def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=12
                          "image_size": [imager.width, imager.height],
                          "error_metric": "relative L2 over the object's pixels of ray-cast images "
                                          "(float64) against the ground-truth image; PSNR over the "
-                                         "same pixels; SSIM over the whole image",
+                                         "same pixels; SSIM (scikit-image's local SSIM map) "
+                                         "averaged over the same pixels (ssim_over: object; "
+                                         "ssim_image: the whole-image value)",
                          "time_per_frame": "median over frames (the lighting turned 20 degrees "
                                            "per frame) of the full relight call: lighting "
                                            "transform + truncation + contraction + bilinear forms; "
