@@ -19,6 +19,10 @@ __all__ = ["relight_store", "DEFAULT_TRUTH_SAMPLE"]
 DEFAULT_TRUTH_SAMPLE = 1024
 
 
+#: Chunks read ahead, each by its own thread, while the current chunk is relit.
+_READERS = 2
+
+
 def _chunk_rows(ind, val):
     """int64 CSR arrays (indptr, indices, data) of a chunk's fixed-width rows, the bilinear
     kernel's input, without the padding (a padded entry holds index 0 and value 0: it adds
@@ -38,8 +42,8 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     Per frame (median over ``frames``, after one untimed warm-up contraction) the lighting is
     transformed and truncated and the contracted lighting matrix M is formed once
     (:class:`~wavetensor.relight.WaveletRelighter`), then the store's vertex chunks are read
-    in order, the next one in a background thread while the current one is relit by the
-    bilinear kernel, so memory holds two chunks of rows, M and the (P, 3) result, whatever
+    in order, the next two by background threads while the current one is relit by the
+    bilinear kernel, so memory holds three chunks of rows, M and the (P, 3) result, whatever
     the vertex count.
 
     Parameters
@@ -240,14 +244,15 @@ def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels, cache=None):
                 cache[i] = got
         return got
 
-    # the next chunk is read (zarr decompression releases the GIL) while this one is relit
-    with ThreadPoolExecutor(1) as pool:
-        pending = pool.submit(read, 0) if st.n_chunks else None
+    # the next chunks are read by two threads (zarr's decompression releases the GIL) while
+    # this one is relit: a frame costs about the larger of reading and relighting
+    with ThreadPoolExecutor(_READERS) as pool:
+        pending = [pool.submit(read, i) for i in range(min(_READERS, st.n_chunks))]
         for i in range(st.n_chunks):
             ta = time.perf_counter()
-            got = pending.result()
-            if i + 1 < st.n_chunks:
-                pending = pool.submit(read, i + 1)
+            got = pending.pop(0).result()
+            if i + _READERS < st.n_chunks:
+                pending.append(pool.submit(read, i + _READERS))
             s, e, V, T, nz = got
             nnz += nz
             tb = time.perf_counter()
