@@ -51,53 +51,62 @@ TARGET_P = 300_000
 HAAR_LIMIT_S = 5.0                      # per frame per 300 k vertices (Ng et al.: 3-5 s)
 
 
-def _reset_peak_rss():
-    """Reset this process's VmHWM (Linux) so the next stage's peak is its own."""
-    try:
-        with open("/proc/self/clear_refs", "w", encoding="ascii") as fh:
-            fh.write("5")
-    except OSError:
-        pass
-
-
 def _killable_run(path, kw):
     """Child process: its own process group (so the parent can kill it with its workers)."""
     os.setpgrp()
     precompute_store(path, progress=False, **kw)
 
 
-def _kept_rows_relight(path, frames, truth_sample):
-    """Child process: relight D6 from the store with every row kept (the split route)."""
-    return relight_store(path, "sky", families=D6, l_budget=[128], frames=frames,
-                         truth_sample=truth_sample, progress=False, keep_rows=True)
+def _child_main(conn, fn, args, kwargs):
+    """Child process: run ``fn(*args, **kwargs)`` and send back its result (or the error)."""
+    try:
+        conn.send(("ok", fn(*args, **kwargs)))
+    except BaseException as exc:                            # noqa: BLE001 (re-raised above)
+        conn.send(("error", repr(exc)))
+    finally:
+        conn.close()
+
+
+def _in_child(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` in a fresh (spawned, non-daemonic: it may start a Dask
+    cluster) process, so that its peak RSS is its own and its memory does not linger into
+    the next measurement."""
+    ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child_main, args=(child, fn, args, kwargs))
+    proc.start()
+    child.close()
+    status, value = parent.recv()
+    proc.join()
+    if status != "ok":
+        raise RuntimeError(f"{fn.__name__} failed in its child process: {value}")
+    return value
+
+
+def _relight(path, triple, frames, truth_sample, keep_rows=False):
+    doc = relight_store(path, "sky", families=triple, l_budget=[128], frames=frames,
+                        truth_sample=truth_sample, progress=False, keep_rows=keep_rows)
+    r = doc["results"][0]
+    r["peak_rss_bytes"] = doc["peak_rss_bytes"]
+    r["truth"] = doc["truth"]
+    return r
 
 
 def _point(tmp, n, size, workers, frames, truth_sample, progress, kw=None):
+    """One size: precompute, then relight (Haar and D6 streamed, D6 with every row kept: the
+    split route), each in its own process."""
     path = os.path.join(tmp, f"knot{size}_n{n}")
-    _reset_peak_rss()
-    pre = precompute_store(path, "knot", size=size, n=n, workers=workers, progress=progress,
-                           **(kw or KW))
+    pre = _in_child(precompute_store, path, "knot", size=size, n=n, workers=workers,
+                    progress=progress, **(kw or KW))
     rec = {"n": n, "size": size, "vertices": pre["vertices"], "precompute": pre,
            "relight": {}}
     if kw is not None:
         return rec, path
-    for triple in FAMILIES:
-        _reset_peak_rss()
-        doc = relight_store(path, "sky", families=triple, l_budget=[128], frames=frames,
-                            truth_sample=truth_sample, progress=False)
-        r = doc["results"][0]
-        r["peak_rss_bytes"] = doc["peak_rss_bytes"]
-        r["truth"] = doc["truth"]
-        rec["relight"]["haar" if triple == HAAR else "d6_interval"] = r
-    # D6 through the split route: every row kept in memory with its per-vertex tables (the
-    # interactive mode; memory grows with the scene, reported as such), in a child process
-    # so that its memory neither counts in nor lingers into this process's measurements
-    with mp.get_context("spawn").Pool(1) as pool:
-        doc = pool.apply(_kept_rows_relight, (path, frames, truth_sample))
-    r = doc["results"][0]
-    r["peak_rss_bytes"] = doc["peak_rss_bytes"]
-    r["truth"] = doc["truth"]
-    rec["relight"]["d6_interval_split"] = r
+    rec["relight"]["haar"] = _in_child(_relight, path, HAAR, frames, truth_sample)
+    rec["relight"]["d6_interval"] = _in_child(_relight, path, D6, frames, truth_sample)
+    # the interactive mode; memory grows with the scene, reported as such
+    rec["relight"]["d6_interval_split"] = _in_child(_relight, path, D6, frames, truth_sample,
+                                                    keep_rows=True)
     print(f"n={n} P={pre['vertices']}: precompute {pre['run_s']:.0f} s "
           f"({pre['rays_per_s'] / 1e6:.2f} M rays/s), store {pre['store_bytes'] / 2**20:.0f} MiB,"
           f" peak RSS client {pre['peak_rss_client_bytes'] / 2**20:.0f} / worker "
