@@ -103,6 +103,8 @@ def _point(tmp, n, size, workers, frames, truth_sample, progress, kw=None):
     if kw is not None:
         return rec, path
     rec["relight"]["haar"] = _in_child(_relight, path, HAAR, frames, truth_sample)
+    rec["relight"]["haar_kept"] = _in_child(_relight, path, HAAR, frames, truth_sample,
+                                            keep_rows=True)
     rec["relight"]["d6_interval"] = _in_child(_relight, path, D6, frames, truth_sample)
     # the interactive mode; memory grows with the scene, reported as such
     rec["relight"]["d6_interval_split"] = _in_child(_relight, path, D6, frames, truth_sample,
@@ -180,6 +182,9 @@ def _summary(points):
             "error_d6_interval": [p["relight"]["d6_interval"]["relative_l2"] for p in pts],
             "frame_d6_split_kept_s": [p["relight"]["d6_interval_split"]["time_per_frame_s"]
                                       for p in pts],
+            "frame_haar_kept_s": [p["relight"]["haar_kept"]["time_per_frame_s"] for p in pts],
+            "relight_rss_haar_kept_bytes": [p["relight"]["haar_kept"]["peak_rss_bytes"]
+                                            for p in pts],
             "setup_d6_split_kept_s": [p["relight"]["d6_interval_split"]["setup_s"] for p in pts],
             "relight_rss_d6_split_kept_bytes": [p["relight"]["d6_interval_split"]
                                                 ["peak_rss_bytes"] for p in pts],
@@ -199,14 +204,16 @@ def _summary(points):
                "d6_interval_frame_per_300k_s_scaled_from_largest":
                    series["frame_d6_interval_s"][-1] * TARGET_P / P_big,
                "d6_split_kept_frame_per_300k_s_scaled_from_largest":
-                   series["frame_d6_split_kept_s"][-1] * TARGET_P / P_big}
+                   series["frame_d6_split_kept_s"][-1] * TARGET_P / P_big,
+               "haar_kept_frame_per_300k_s_scaled_from_largest":
+                   series["frame_haar_kept_s"][-1] * TARGET_P / P_big}
         if not measured:
             rec["projection_300k"] = {
                 "projected": True, "vertices": TARGET_P,
                 "how": "least-squares line a + b P through the measured sizes",
                 **{k: _fit(P, series[k], TARGET_P) for k in
                    ("precompute_run_s", "store_bytes", "frame_haar_s", "frame_d6_interval_s",
-                    "frame_d6_split_kept_s")},
+                    "frame_d6_split_kept_s", "frame_haar_kept_s")},
                 "peak_rss_worker_bytes": max(series["peak_rss_worker_bytes"]),
                 "rss_note": "flat in P: the largest measured value"}
         out[str(n)] = rec
@@ -247,7 +254,8 @@ def _chart(points, summary, path):
             ax.plot([P[-1], 300], [s["store_bytes"][-1] / 2**20, proj["store_bytes"] / 2**20],
                     ":", color=c)
         ax = axes[1, 1]
-        ax.plot(P, s["frame_haar_s"], "o-", color=c, label=f"Haar, n = {n}")
+        ax.plot(P, s["frame_haar_s"], "o-", color=c, label=f"Haar streamed, n = {n}")
+        ax.plot(P, s["frame_haar_kept_s"], "s:", color=c, label=f"Haar, rows kept, n = {n}")
         ax.plot(P, s["frame_d6_interval_s"], "^--", color=c,
                 label=f"D6 interval streamed, n = {n}")
         ax.plot(P, s["frame_d6_split_kept_s"], "v-.", color=c,

@@ -19,8 +19,9 @@ __all__ = ["relight_store", "DEFAULT_TRUTH_SAMPLE"]
 DEFAULT_TRUTH_SAMPLE = 1024
 
 
-#: Chunks read ahead, each by its own thread, while the current chunk is relit.
-_READERS = 2
+#: Chunks read ahead by a background thread while the current chunk is relit (a second
+#: reader did not help: zarr's reads and decodes run on its one event loop).
+_READERS = 1
 
 
 def _chunk_rows(ind, val):
@@ -42,8 +43,8 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     Per frame (median over ``frames``, after one untimed warm-up contraction) the lighting is
     transformed and truncated and the contracted lighting matrix M is formed once
     (:class:`~wavetensor.relight.WaveletRelighter`), then the store's vertex chunks are read
-    in order, the next two by background threads while the current one is relit by the
-    bilinear kernel, so memory holds three chunks of rows, M and the (P, 3) result, whatever
+    in order, the next one by a background thread while the current one is relit by the
+    bilinear kernel, so memory holds two chunks of rows, M and the (P, 3) result, whatever
     the vertex count.
 
     Parameters
@@ -244,8 +245,8 @@ def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels, cache=None):
                 cache[i] = got
         return got
 
-    # the next chunks are read by two threads (zarr's decompression releases the GIL) while
-    # this one is relit: a frame costs about the larger of reading and relighting
+    # the next chunk is read by a background thread while this one is relit: a frame costs
+    # about the larger of reading and relighting
     with ThreadPoolExecutor(_READERS) as pool:
         pending = [pool.submit(read, i) for i in range(min(_READERS, st.n_chunks))]
         for i in range(st.n_chunks):
