@@ -214,6 +214,11 @@ def test_cli_precompute_and_relight_store(tmp_path, capsys):
     rel = json.loads(capsys.readouterr().out)
     assert rel["families"] == ["haar", "haar", "haar"] and rel["method"] == "haar"
     assert os.path.isfile(tmp_path / "out" / "metrics.json")
+    assert main(["relight", "--store", store, "--l-budget", "8,all", "--keep-rows",
+                 "--no-progress", "--json"]) == 0                 # rows kept: same numbers
+    kept = json.loads(capsys.readouterr().out)
+    assert [r["relative_l2"] for r in kept["results"]] == pytest.approx(
+        [r["relative_l2"] for r in rel["results"]], rel=1e-12)
     assert main(argv[:-4] + ["--n", "16", "--store", store, "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "other settings" in err and "n: 16 here, 8 in the store" in err

@@ -80,6 +80,10 @@ def register(subparsers):
                         help="relight a store from 'wavetensor precompute' (streaming its "
                              "vertex chunks; the scene, n and budgets are the store's); the "
                              "ground truth is evaluated on --truth-sample vertices")
+    parser.add_argument("--keep-rows", action="store_true",
+                        help="with --store: keep the rows in memory after the first frame "
+                             "(faster frames, D6 by the split route; memory grows with the "
+                             "scene)")
     parser.add_argument("--truth-sample", type=positive_int, default=1024, metavar="K",
                         help="with --store: vertices of the ground truth when the scene has "
                              "more (default %(default)s)")
@@ -124,8 +128,8 @@ def _run_store(args):
                          "--store (drop one of them)")
     doc = relight_store(args.store, args.envmap, families=args.families,
                         l_budget=args.l_budget, method=args.method, frames=args.frames,
-                        truth_sample=args.truth_sample, out=args.out,
-                        progress=not args.no_progress)
+                        truth_sample=args.truth_sample, keep_rows=args.keep_rows,
+                        out=args.out, progress=not args.no_progress)
     if args.json:
         print_json(doc)
     else:
