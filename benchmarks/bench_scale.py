@@ -4,9 +4,12 @@ For the built-in knot scene at growing sizes (12 k, 50 k, 100 k vertices; 300 k 
 ``--with-300k``) and face sides n = 32 and 64, runs
 :func:`wavetensor.relight.precompute_store` on a local Dask cluster of 2 workers (Haar
 visibility; Haar and D6 transport on interval faces; 128 coefficients per vertex each) and
-:func:`wavetensor.relight.relight_store` from the store (Haar, and D6 interval through the
-factored contraction; 128 lighting coefficients; 3 frames, median; ground truth on a random
-sample of 512 vertices).  Records precompute time, rays per second, store size, peak RSS of
+:func:`wavetensor.relight.relight_store` from the store (128 lighting coefficients; 3 frames,
+median; ground truth on a random sample of 512 vertices): Haar and D6 interval streamed (the
+rows read from the store every frame; D6 through the factored contraction), and both with
+the rows kept in memory (``keep_rows=True``: Haar's closed form, D6 by the split route).
+Every stage runs in its own fresh process, so that each peak RSS is the stage's own.
+Records precompute time, rays per second, store size, peak RSS of
 the client and of the workers, per-frame time and its parts, and the error against the sampled
 truth; fits each against the vertex count and projects to 300,000 vertices where that size was
 not run (marked ``projected``).
@@ -17,12 +20,7 @@ group: the client and its workers) after two chunks and rerun gives the identica
 
 Writes benchmarks/results/scale.json and docs/figures/scale_growth.png.
 
-With ``--keep-rows-check``: on the 12 k knot at n = 32 only, per-frame time streaming the
-rows from the store every frame against keeping them in memory after the first frame
-(``relight_store(keep_rows=True)``), back to back, 5 frames each (medians); writes
-benchmarks/results/scale_keep_rows.json.
-
-Usage: python benchmarks/bench_scale.py [--quick] [--with-300k] [--keep-rows-check]
+Usage: python benchmarks/bench_scale.py [--quick] [--with-300k] [--plan N:SIZE,...]
 """
 from __future__ import annotations
 
@@ -279,57 +277,16 @@ def _chart(points, summary, path):
     fig.savefig(path)
 
 
-def _keep_rows_check(json_path, size=64, n=32, frames=5):
-    tmp = tempfile.mkdtemp(prefix="wt_scale_rows_")
-    t0 = time.perf_counter()
-    try:
-        path = os.path.join(tmp, "store")
-        pre = precompute_store(path, "knot", size=size, n=n, workers=2, progress=True, **KW)
-        out = {"vertices": pre["vertices"], "n": n, "frames": frames, "load_start":
-               os.getloadavg(), "methods": {}}
-        for triple in FAMILIES:
-            name = "haar" if triple == HAAR else "d6_interval"
-            out["methods"][name] = {}
-            for keep in (False, True, False, True):          # interleaved, twice
-                doc = relight_store(path, "sky", families=triple, l_budget=[128],
-                                    frames=frames, truth_sample=64, keep_rows=keep,
-                                    progress=False)
-                r = doc["results"][0]
-                key = "kept" if keep else "streamed"
-                out["methods"][name].setdefault(key, []).append(
-                    {k: r[k] for k in ("time_per_frame_s", "times_s", "read_s", "bilinear_s",
-                                       "contract_s", "transform_s", "relative_l2")})
-            for key in ("streamed", "kept"):
-                runs = out["methods"][name][key]
-                out["methods"][name][key + "_median_s"] = float(np.median(
-                    [t for r in runs for t in r["times_s"]]))
-        out["load_end"] = os.getloadavg()
-        out["wall_s"] = time.perf_counter() - t0
-        out["note"] = ("kept: every frame after the first reuses the rows in memory (the first "
-                       "frame still reads them); read_s includes the int64/float64 conversion")
-        write_json(json_path, out)
-        for name, m in out["methods"].items():
-            print(f"{name}: streamed {m['streamed_median_s']:.3f} s, kept "
-                  f"{m['kept_median_s']:.3f} s per frame ({out['vertices']} vertices)")
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return 0
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
                     help="tiny scenes at n = 8 (checks the script; writes under /tmp)")
     ap.add_argument("--with-300k", action="store_true", help="also 300 k vertices at n = 32")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--keep-rows-check", action="store_true",
-                    help="only the streamed-versus-kept-rows frame comparison (12 k, n = 32)")
     ap.add_argument("--plan", default=None, metavar="N:SIZE,...",
                     help="points to run, e.g. 32:64,64:64 (face side : knot size)")
     args = ap.parse_args(argv)
     os.chdir(ROOT)
-    if args.keep_rows_check:
-        return _keep_rows_check(os.path.join("benchmarks", "results", "scale_keep_rows.json"))
     if args.quick:
         plan, check, frames, truth_sample = [(8, 8), (8, 16), (16, 8)], (8, 8), 2, 64
         out_dir = tempfile.mkdtemp(prefix="bench_scale_")

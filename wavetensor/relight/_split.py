@@ -439,7 +439,6 @@ def split_relight(rl, Lpix, method="split"):
         raise ValueError(f"method={method!r} takes at most 4 lighting channels, got {C}")
     t0 = time.perf_counter()
     dtype = np.float64
-    m = rl.n * rl.n
     threads = _threads()
     L4 = blocked_lighting(Lpix, plan["l0"])
     D = np.empty((6, plan["R"], plan["K2"], 4), dtype=dtype)
