@@ -40,7 +40,7 @@ def register(subparsers):
                         help="bases of visibility, transport and lighting (default "
                              "haar,db3,db3); repeat to store the rows of several (the rays "
                              "are cast once)")
-    parser.add_argument("--boundary", choices=("periodic", "interval"), default="periodic",
+    parser.add_argument("--boundary", choices=("periodic", "interval"), default="interval",
                         help="wavelets on each cube face (default %(default)s)")
     parser.add_argument("--v-budget", type=budget, default=128, metavar="K",
                         help="visibility coefficients kept per vertex (default %(default)s)")

@@ -11,6 +11,7 @@ import statistics
 import sys
 import time
 
+from wavetensor.relight._defaults import DEFAULT_BOUNDARY
 from wavetensor.relight._inputs import (
     budget_label,
     check_row_memory,
@@ -27,12 +28,6 @@ __all__ = ["relight", "relight_adaptive"]
 DEFAULT_FAMILIES = ("haar", "db3", "db3")
 
 
-#: Default wavelets on each cube face: boundary-adapted (SPEC §2.1).  Smooth maps are not
-#: periodic across a face, so periodized smooth wavelets pay for a jump at every face edge
-#: (sky at n = 32, 16/64/128 lighting coefficients: D6 periodized 0.217/0.091/0.056, D6 on
-#: the interval 0.083/0.017/0.015, Haar 0.111/0.024/0.020; docs/interval.md).  Haar is the
-#: same basis either way.
-DEFAULT_BOUNDARY = "interval"
 
 
 def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_budget=128,

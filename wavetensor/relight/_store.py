@@ -36,6 +36,7 @@ import numpy as np
 
 from wavetensor._atomic import write_json
 from wavetensor._version import __version__
+from wavetensor.relight._defaults import DEFAULT_BOUNDARY
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "DEFAULT_CHUNK", "Store", "open_store",
            "precompute_store", "scene_digest", "family_triples"]
@@ -460,7 +461,7 @@ def _write_chunk(group, path, result, hook=None):
 
 
 def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db3"),),
-                     boundary="periodic", v_budget=128, t_budget=128, brdf="glossy",
+                     boundary=DEFAULT_BOUNDARY, v_budget=128, t_budget=128, brdf="glossy",
                      exponent=32.0, size=64, up="y", chunk=None, scheduler=None, workers=None,
                      dtype="float32", epsilon=None, progress=True, _hook=None):
     """Precompute a scene's truncated visibility and transport rows into a zarr store.
@@ -482,8 +483,9 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
     families : (str, str, str) or sequence of them
         Bases of (V, T, L); with several triples, the rows of every V and T basis named are
         stored (ray casting is shared), e.g. ``[("haar",) * 3, ("haar", "db3", "db3")]``.
-    boundary : {"periodic", "interval"}
-        Wavelets on each cube face.
+    boundary : {"interval", "periodic"}
+        Wavelets on each cube face (default: boundary-adapted, as ``wavetensor relight``:
+        periodized smooth wavelets lose on smooth maps, docs/interval.md).
     v_budget, t_budget : int or None
         Coefficients kept per vertex (None: all 6 n^2).
     brdf : str or BRDF
