@@ -291,9 +291,8 @@ def _whole_relighter(st, rl, vk, tk, rows_cache):
         for i in range(st.n_chunks):
             _, _, (vi, vv), (ti, tv) = st.read_chunk(i, vk, tk)
             for (ind, val), acc in (((vi, vv), vs), ((ti, tv), ts)):
-                X = sp.csr_array(_chunk_rows(ind, val)[::-1], shape=(ind.shape[0], st.N))
-                X.eliminate_zeros()
-                acc.append(X)
+                acc.append(sp.csr_array(_chunk_rows(ind, val)[::-1],
+                                        shape=(ind.shape[0], st.N)))
         rows_cache[key] = (sp.csr_array(sp.vstack(vs)), sp.csr_array(sp.vstack(ts)))
     Vc, Tc = rows_cache[key]
     return WaveletRelighter.from_coefficients(Vc, Tc, rl.shape, rl.families, rl.v_budget,

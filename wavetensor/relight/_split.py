@@ -438,10 +438,9 @@ def split_relight(rl, Lpix, method="split"):
     if C > 4:
         raise ValueError(f"method={method!r} takes at most 4 lighting channels, got {C}")
     t0 = time.perf_counter()
-    dtype = np.float64
     threads = _threads()
     L4 = blocked_lighting(Lpix, plan["l0"])
-    D = np.empty((6, plan["R"], plan["K2"], 4), dtype=dtype)
+    D = np.empty((6, plan["R"], plan["K2"], 4))
     Fy, Fx, iy, ix, scale = plan["factors"]
     _relight_ext.coarse_block(L4, rl.n, plan["l0"], Fy, Fx, iy, ix, scale, D, threads)
     t1 = time.perf_counter()
