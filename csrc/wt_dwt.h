@@ -3,7 +3,7 @@
  *
  * Conventions (identical to PyWavelets' mode="periodization"):
  *   a[o] = sum_j dec_lo[j] * x[(2o + F/2 - j) mod m],  d[o] likewise with dec_hi,
- * and the output is in the canonical coefficient order of SPEC section 2.1.
+ * and the output is in the canonical coefficient order of docs/design.md section 2.1.
  * Filters are always passed as double; they are rounded to the data type once.
  */
 #ifndef WT_DWT_H

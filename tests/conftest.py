@@ -45,7 +45,7 @@ settings.register_profile("thorough", parent=settings.get_profile("wavetensor"),
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "wavetensor"))
 
 # ---------------------------------------------------------------------------------------
-# PyWavelets references (SPEC §2.1), with wavetensor's filters
+# PyWavelets references (docs/design.md §2.1), with wavetensor's filters
 # ---------------------------------------------------------------------------------------
 _WAVELETS: dict[str, pywt.Wavelet] = {}
 
@@ -120,7 +120,7 @@ def pywt_ref():
 
 
 # ---------------------------------------------------------------------------------------
-# Tensor cache: tests never read or write the real user cache (SPEC §5)
+# Tensor cache: tests never read or write the real user cache (docs/design.md §5)
 # ---------------------------------------------------------------------------------------
 @pytest.fixture(scope="session")
 def _session_tensor_cache(tmp_path_factory):

@@ -1,4 +1,4 @@
-"""Discrete binding tensors against brute force (SPEC §2.2, §3; issue #3).
+"""Discrete binding tensors against brute force (docs/design.md §2.2, §3; issue #3).
 
 The reference is the definition itself: C_ijk = Σ_x W_a[i,x] W_b[j,x] W_c[k,x] with W the
 basis matrices, evaluated densely.  Every engine result must match it to 1e-12, hold every

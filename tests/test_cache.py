@@ -1,4 +1,4 @@
-"""The tensor cache (SPEC §5): format, hits, failure modes, concurrency, shipped database."""
+"""The tensor cache (docs/design.md §5): format, hits, failure modes, concurrency, shipped database."""
 from __future__ import annotations
 
 import hashlib

@@ -1,4 +1,4 @@
-"""Continuous binding coefficients (SPEC §2.3): connection coefficients, exact integrals, and
+"""Continuous binding coefficients (docs/design.md §2.3): connection coefficients, exact integrals, and
 the sampled-quadrature comparator.
 
 Independent references used here:

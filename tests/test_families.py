@@ -1,6 +1,6 @@
 """Wavelet families: names, aliases, refusals and the repaired filters.
 
-See SPEC §2.1 and docs/filters.md.
+See docs/design.md §2.1 and docs/filters.md.
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
-"""The engine's 2-D Haar tensor against the Ng et al. (2004) closed form (SPEC §2.4).
+"""The engine's 2-D Haar tensor against the Ng et al. (2004) closed form (docs/design.md §2.4).
 
 Everything here is independent of the wavetensor engine: the nonstandard Haar basis is
-enumerated from its definition (in wavetensor's canonical order, SPEC §2.1) and the tripling
+enumerated from its definition (in wavetensor's canonical order, docs/design.md §2.1) and the tripling
 coefficients come from the three cases of the Haar tripling coefficient theorem, with
 continuous normalisation on the unit square (a level-l node has side 2^-l):
 

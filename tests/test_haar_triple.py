@@ -37,7 +37,7 @@ def test_closed_form_is_the_brute_force_tensor():
 
 
 def test_three_cases_values():
-    """SPEC §2.4: discrete values are the continuous ones (1, +-2^l, +-2^l') times 1/n."""
+    """docs/design.md §2.4: discrete values are the continuous ones (1, +-2^l, +-2^l') times 1/n."""
     n = 8
     ht = HaarTriple((n, n))
     coords, data = ht.coo()

@@ -1,4 +1,4 @@
-"""Binding tensors of interval bases against brute force (SPEC §2.1, §2.2; issue #11).
+"""Binding tensors of interval bases against brute force (docs/design.md §2.1, §2.2; issue #11).
 
 The reference is the definition: C_ijk = Σ_x W_a[i,x] W_b[j,x] W_c[k,x] with the W of
 ``basis_matrix(..., boundary="interval")``.  Small grids are compared densely, entry by entry.

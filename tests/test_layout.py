@@ -1,4 +1,4 @@
-"""The package layout of SPEC §8: layers, build lists, one version, thin commands, public docs.
+"""The package layout of docs/design.md §8: layers, build lists, one version, thin commands, public docs.
 
 * the core (``wavetensor/*.py``) imports neither ``wavetensor.relight`` nor ``wavetensor.cli``;
   ``relight`` never imports ``cli``: checked in fresh interpreters, one per module, so a

@@ -1,6 +1,6 @@
 """product_integral, contract and block without materialising C (issue 14, item 1).
 
-References are independent: the pixel sum Σ_x f g h (discrete identity, SPEC §2.2), the
+References are independent: the pixel sum Σ_x f g h (discrete identity, docs/design.md §2.2), the
 dense tensor from T.todense() on small grids, and the engine's own listed entries.
 """
 import math

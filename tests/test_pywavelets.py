@@ -129,7 +129,7 @@ def test_new_families_meet_the_same_standard(name):
 def test_long_coiflets_match_pywavelets(name, rng):
     """coif12-coif17 against pywt.Wavelet(name): the filter to 1e-10, an orthonormal basis to
     1e-14, and wt.forward equal to wavedec(mode="periodization") at full depth on a grid
-    longer than the filter (n = 128 > 102 taps: the coarse levels wrap, as in SPEC 2.1)."""
+    longer than the filter (n = 128 > 102 taps: the coarse levels wrap, as in docs/design.md §2.1)."""
     k = int(name[4:])
     pub, fam = pywt.Wavelet(name), wt.get_family(name)
     assert fam.filter_length == pub.dec_len == 6 * k

@@ -2,7 +2,7 @@
 tables for the rest).
 
 Reference: the pixel-domain sum sum_x V T L (independent of every wavelet route) and the
-factored contraction; tolerances from float64 round-off (1e-10 relative, SPEC §6).
+factored contraction; tolerances from float64 round-off (1e-10 relative, docs/design.md §6).
 """
 import numpy as np
 import pytest

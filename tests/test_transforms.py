@@ -1,5 +1,5 @@
 """Periodized orthonormal transforms: orthonormality, perfect reconstruction, equality with
-PyWavelets in the canonical order (SPEC §2.1), dtypes, threads, and input errors."""
+PyWavelets in the canonical order (docs/design.md §2.1), dtypes, threads, and input errors."""
 from __future__ import annotations
 
 import math
@@ -100,7 +100,7 @@ def test_matches_pywavelets_and_reconstructs(name, kind, n, rng, pywt_ref):
 
 
 def test_pywavelets_docstring_form(pywt_ref):
-    """The SPEC's literal definition of the 1-D order, with the db filters pywt ships."""
+    """The literal (docs/design.md §2.1) definition of the 1-D order, with the db filters pywt ships."""
     import pywt
 
     x = np.random.default_rng(3).standard_normal(64)

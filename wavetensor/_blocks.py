@@ -4,7 +4,7 @@ A 1-D *item* is ``(family, kind, level)`` with kind 0 = scaling function φ and
 1 = wavelet ψ; its translations t = 0 .. n/2^level − 1 are shifts of the
 prototype (t = 0) by t·2^level samples.  The canonical 1-D basis with L levels
 is [φ_L, ψ_L, ψ_{L−1}, …, ψ_1]; 2-D nonstandard blocks pair row and column
-items of the same level (SPEC §2.1).
+items of the same level (docs/design.md §2.1).
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ __all__ = ["Block2D", "blocks_1d", "blocks_2d_nonstandard", "prototype", "suppor
 
 PHI, PSI = 0, 1
 
-#: Suffix of an item family on the interval (SPEC §2.1 writes a basis ``family:interval``).
+#: Suffix of an item family on the interval (docs/design.md §2.1 writes a basis ``family:interval``).
 INTERVAL_TAG = ":interval"
 
 

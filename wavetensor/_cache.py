@@ -1,4 +1,4 @@
-"""The versioned tensor cache (SPEC §5).
+"""The versioned tensor cache (docs/design.md §5).
 
 One ``.npz`` file per tensor entry, i.e. per (mode, layout, boundary, families,
 shape, levels, dtype, tol).  ``boundary`` enters the parameters only when it is

@@ -1,6 +1,6 @@
 """Connection coefficients Λ(l_1..l_{d-1}) = ∫ φ_0(x) Π_q φ_q(x − l_q) dx for mixed families.
 
-They are the unique fixed point of the two-scale relation (SPEC §2.3)
+They are the unique fixed point of the two-scale relation (docs/design.md §2.3)
 
     Λ(l) = 2^{d/2−1} Σ_{k_0..k_{d−1}} Π_q h^q_{k_q} Λ(2l_1 + k_1 − k_0, …, 2l_{d−1} + k_{d−1} − k_0)
 

@@ -95,7 +95,7 @@ def canonical(name) -> str:
     Parameters
     ----------
     name : str or pywt.Wavelet
-        A canonical name (``"db3"``), an alias of SPEC §2.1 (``"D6"``, ``"H"``, ...), in any
+        A canonical name (``"db3"``), an alias of docs/design.md §2.1 (``"D6"``, ``"H"``, ...), in any
         case, or an orthogonal ``pywt.Wavelet``.
 
     Returns

@@ -2,7 +2,7 @@
 
 For the 2-D nonstandard Haar basis (each cube-map face on its own), the discrete binding
 coefficients C_ijk = sum_x Psi_i[x] Psi_j[x] Psi_k[x] are nonzero in three cases only
-(SPEC §2.4):
+(docs/design.md §2.4):
 
 1. all three are the same coarsest scaling function (value ``1/s`` for a node of side s pixels);
 2. the three are the three different wavelet types of one node (value ``1/s``);

@@ -1,6 +1,6 @@
 """Boundary-adapted ("interval") orthonormal wavelet steps: wavelets that do not wrap.
 
-The periodized transform of SPEC §2.1 treats each axis as a circle.  A signal that is smooth
+The periodized transform of docs/design.md §2.1 treats each axis as a circle.  A signal that is smooth
 but not periodic (one cube-map face of a smooth environment map) then has a jump at the wrap,
 and every smooth wavelet whose support straddles it pays for that jump (docs/relighting.md).
 This module builds, for any orthogonal family, an orthonormal multiresolution on the
@@ -53,7 +53,7 @@ _ORTHO_TOL = 1e-9    # an interior wavelet row counts as orthogonal to a boundar
 def check_boundary(boundary):
     """Validate the ``boundary`` argument; returns it."""
     if boundary not in BOUNDARIES:
-        raise ValueError(f"boundary={boundary!r}: use 'periodic' (SPEC §2.1, wraps at the grid "
+        raise ValueError(f"boundary={boundary!r}: use 'periodic' (docs/design.md §2.1, wraps at the grid "
                          f"edge) or 'interval' (boundary-adapted wavelets that do not wrap)")
     return boundary
 

@@ -1,4 +1,4 @@
-"""Sampled-quadrature comparator for the continuous binding coefficients (SPEC §2.3).
+"""Sampled-quadrature comparator for the continuous binding coefficients (docs/design.md §2.3).
 
 The paper (Michiels et al., §3.2) integrates products of basis functions by
 *cascading* each one to a fine grid and summing the sampled product.  This
@@ -10,7 +10,7 @@ Conventions
 -----------
 A basis function on the n-grid is the continuous periodized function
 ``Ψ_i = Σ_p W[i, p] φ_{J,p}`` with ``φ_{J,p}(x) = 2^{J/2} φ(2^J x − p)`` and
-``φ(x) = √2 Σ_k h_k φ(2x − k)``, ``h = dec_lo[::-1]`` (SPEC §2.3).  Refining by
+``φ(x) = √2 Σ_k h_k φ(2x − k)``, ``h = dec_lo[::-1]`` (docs/design.md §2.3).  Refining by
 one level is the two-scale relation ``c_{j+1}[2p + k] += h_k c_j[p]``; the
 periodized inverse DWT (``wt.inverse``) applies the same relation with the
 output shifted by ``s = L/2 − 1`` samples (PyWavelets' periodization

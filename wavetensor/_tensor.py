@@ -639,15 +639,15 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
     levels : int, optional
         Decomposition levels (default log2 n).
     mode : {"discrete", "continuous"}
-        Pixel-exact sums (SPEC §2.2) or exact integrals of the continuous
-        periodized wavelets via connection coefficients (SPEC §2.3).
+        Pixel-exact sums (docs/design.md §2.2) or exact integrals of the continuous
+        periodized wavelets via connection coefficients (docs/design.md §2.3).
     tol : float
         Relative pruning tolerance: 1-D branch entries with
         ``|C| <= tol * S`` are dropped, S an a-priori bound on max|C|.  The
         error this introduces is reported in ``T.stats``.
     cache : bool
         Look the tensor's branches up in the tensor cache (user directory, then the
-        shipped database) and store them there after a build (SPEC §5); ``False``
+        shipped database) and store them there after a build (docs/design.md §5); ``False``
         computes in memory only.  ``T.cache_info`` says what happened.  Tensors already
         looked up in this process are reused from memory (a small LRU) while their cache
         files are unchanged; ``T.from_memory`` says so.
@@ -661,7 +661,7 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
     progress : callable, optional
         ``progress(done, total)`` is called as branches are computed (for a progress bar).
     boundary : {"periodic", "interval"}
-        Basis of every factor on each axis / face (SPEC §2.1): periodized, or the
+        Basis of every factor on each axis / face (docs/design.md §2.1): periodized, or the
         boundary-adapted interval wavelets of ``docs/interval.md``.  The tensor is
         the same discrete sum Σ_x W_a W_b W_c, exact; branches holding an interval
         function are tabulated explicitly (nothing slides), Haar-only branches slide as
@@ -829,7 +829,7 @@ def product_integral(factors, families, shape, layout="nonstandard", levels=None
     Notes
     -----
     No tensor is built or materialised.  In discrete mode the sum is the identity
-    Σ C F G H = Σ_x f g h (SPEC §2.2) with f = ``inverse(F)`` etc., so it costs the
+    Σ C F G H = Σ_x f g h (docs/design.md §2.2) with f = ``inverse(F)`` etc., so it costs the
     inverse transforms and one pixel sum.  In continuous mode Haar-only products are
     the discrete sum times n^{(d-2)/2} per grid dimension; other mixes use the cached
     tensor (looked up once per process) and expand only the entries whose index is a
@@ -871,7 +871,7 @@ def product_integral(factors, families, shape, layout="nonstandard", levels=None
             prod = x if prod is None else np.multiply(prod, x, out=prod)
         total = float(prod.sum())
         if mode == "continuous":
-            # continuous Haar = discrete x 2^{J/2} per dimension and extra factor (SPEC §2.3)
+            # continuous Haar = discrete x 2^{J/2} per dimension and extra factor (docs/design.md §2.3)
             total *= 2.0 ** (J / 2 * (len(fams) - 2) * (1 if len(grid) == 1 else 2))
         return total
     if boundary != "periodic":

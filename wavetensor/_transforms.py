@@ -1,6 +1,6 @@
-"""Orthonormal wavelet transforms in the canonical coefficient order (SPEC §2.1).
+"""Orthonormal wavelet transforms in the canonical coefficient order (docs/design.md §2.1).
 
-``boundary="periodic"`` (the default, SPEC §2.1) is the periodized DWT; ``boundary="interval"``
+``boundary="periodic"`` (the default, docs/design.md §2.1) is the periodized DWT; ``boundary="interval"``
 uses the boundary-adapted bases of ``wavetensor/_interval.py`` (no wrap at the grid edges),
 in the same canonical order.
 """
@@ -136,14 +136,14 @@ def forward(x, family, shape=None, levels=None, layout="nonstandard", boundary="
         :func:`basis_matrix` and :func:`wavetensor.binding_tensor`.  Default: ``x.shape``.
     levels : int, optional
         Decomposition steps, ``0 <= levels <= log2(n)``; default ``log2(n)``, the full
-        depth down to one scaling coefficient per axis (SPEC §2.1).  **This differs from**
+        depth down to one scaling coefficient per axis (docs/design.md §2.1).  **This differs from**
         ``pywt.wavedec``, whose default ``pywt.dwt_max_level(n, filter_length)`` stops
         before the filter is longer than the signal (e.g. 3 levels for db3 at n = 64, where
         this gives 6); pass ``levels=pywt.dwt_max_level(n, w.dec_len)`` to match it.
     layout : {"nonstandard", "standard"}
         2-D (and cube-face) decomposition.
     boundary : {"periodic", "interval"}
-        ``"periodic"`` (SPEC §2.1): the periodized DWT, PyWavelets' ``mode="periodization"``.
+        ``"periodic"`` (docs/design.md §2.1): the periodized DWT, PyWavelets' ``mode="periodization"``.
         ``"interval"``: boundary-adapted wavelets that do not wrap at the grid (or cube-face)
         edges, see ``docs/interval.md``; Haar is the same in both.
     grid : tuple of int, optional
@@ -250,7 +250,7 @@ def basis_matrix(family, shape, levels=None, layout="nonstandard", dtype=np.floa
     Returns
     -------
     ndarray, shape (N, N)
-        N = the number of grid points; row i is Ψ_i in the canonical order (SPEC §2.1).
+        N = the number of grid points; row i is Ψ_i in the canonical order (docs/design.md §2.1).
 
     Examples
     --------

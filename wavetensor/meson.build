@@ -28,5 +28,5 @@ py.install_sources(
    'cli/_demo.py', 'cli/_bench.py', 'cli/_precompute.py'],
   subdir: 'wavetensor/cli')
 
-# The shipped read-only tensor database (SPEC §5), installed as wavetensor/tensors.
+# The shipped read-only tensor database (docs/design.md §5), installed as wavetensor/tensors.
 install_subdir('../tensors', install_dir: py.get_install_dir() / 'wavetensor')

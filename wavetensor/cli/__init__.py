@@ -1,4 +1,4 @@
-"""The ``wavetensor`` command line (SPEC §4).
+"""The ``wavetensor`` command line (docs/design.md §4).
 
 Each command lives in its own module ``wavetensor.cli._<name>`` that exposes
 

@@ -49,7 +49,7 @@ def register(subparsers):
                              "wrap; the default because a smooth map is not periodic across "
                              "a face, and periodized smooth wavelets pay for that jump: on "
                              "the sky D6 errs 0.08 at 16 coefficients on the interval, 0.22 "
-                             "periodized) or periodic (SPEC §2.1's periodized bases). Haar "
+                             "periodized) or periodic (docs/design.md §2.1's periodized bases). Haar "
                              "is the same either way (default %(default)s)")
     parser.add_argument("--method", choices=ROUTES, default="auto",
                         help="contraction: tensor (binding tensor), basis (factored, "

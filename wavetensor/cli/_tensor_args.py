@@ -53,7 +53,7 @@ def add_tensor_arguments(parser, default_order=None, required=True):
                         help="2-D basis layout (default: nonstandard)")
     parser.add_argument("--boundary", choices=("periodic", "interval"), default="periodic",
                         help="periodized wavelets (default) or boundary-adapted ones on the "
-                             "interval (SPEC §2.1; Haar is the same either way)")
+                             "interval (docs/design.md §2.1; Haar is the same either way)")
     parser.add_argument("--levels", type=int, default=None, metavar="L",
                         help="decomposition levels (default: log2 N)")
     parser.add_argument("--mode", choices=MODES, default="discrete",

@@ -1,4 +1,4 @@
-"""Relighting meshes under environment maps with wavelet triple products (SPEC §6).
+"""Relighting meshes under environment maps with wavelet triple products (docs/design.md §6).
 
 The application built on the core: a scene (triangle mesh and camera), a BRDF and an
 environment map resampled to a ``(6, n, n)`` cube map; per-vertex visibility (Embree ray

@@ -20,7 +20,7 @@ How it stays cheap:
 
 Three kinds of candidate (issue #11: "model no more than the scene needs"):
 
-* ``"periodic"``: periodized wavelets (SPEC §2.1), relit through the binding tensor;
+* ``"periodic"``: periodized wavelets (docs/design.md §2.1), relit through the binding tensor;
 * ``"interval"``: boundary-adapted wavelets on each face, relit by the factored contraction
   (the same numbers as their binding tensor, faster);
 * ``"pixel"``: no wavelets at all, the pixel-domain sum Σ_x V T L at n, n/2 and n/4 (V, T and L

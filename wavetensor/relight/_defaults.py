@@ -9,7 +9,7 @@ VERTEX_CHUNK = 1024
 FRAME_ROTATION_DEG = 20.0
 #: (width, height) of rendered views.
 IMAGE_SIZE = (480, 360)
-#: Default wavelets on each cube face: boundary-adapted (SPEC §2.1).  Smooth maps are not
+#: Default wavelets on each cube face: boundary-adapted (docs/design.md §2.1).  Smooth maps are not
 #: periodic across a face, so periodized smooth wavelets pay for a jump at every face edge
 #: (sky at n = 32, 16/64/128 lighting coefficients: D6 periodized 0.217/0.091/0.056, D6 on
 #: the interval 0.083/0.017/0.015, Haar 0.111/0.024/0.020; docs/interval.md).  Haar is the

@@ -1,6 +1,6 @@
 """The relighting application shared by ``wavetensor relight``, ``demo`` and ``bench``.
 
-Pipeline (SPEC §6):
+Pipeline (docs/design.md §6):
 
 1. :func:`precompute` ray-casts the visibility V_p and evaluates the transport T_p of every
    vertex in chunks of vertices, encodes them in the requested bases (truncated to per-vertex

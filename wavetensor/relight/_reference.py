@@ -1,4 +1,4 @@
-"""The ground truth's own error (SPEC §6, "Reference error").
+"""The ground truth's own error (docs/design.md §6, "Reference error").
 
 The pixel-domain ground truth at face size n, B_p = Σ_x V_p[x] T_p[x] L[x] dω, is itself a
 quadrature of the rendering integral: visibility, transport and lighting are sampled at one

@@ -1,4 +1,4 @@
-"""Wavelet triple-product relighting (SPEC §6): B_p = sum_ijk C_ijk V_i T_j L_k.
+"""Wavelet triple-product relighting (docs/design.md §6): B_p = sum_ijk C_ijk V_i T_j L_k.
 
 Each factor lives in its own orthogonal basis on the cube map (default: visibility in Haar,
 transport and lighting in D6 = ``db3``; any mix works), through the discrete binding
@@ -44,7 +44,7 @@ Three ways to get M (``method=``):
   frame costs one multiply-add per tabulated pixel.  Same numbers as ``"basis"`` to
   round-off; needs Haar visibility, the nonstandard layout and all levels.
 
-M's entries at round-off (``|M| <= 64 eps max|M|``, SPEC §3) are dropped.
+M's entries at round-off (``|M| <= 64 eps max|M|``, docs/design.md §3) are dropped.
 """
 from __future__ import annotations
 
@@ -230,7 +230,7 @@ class ChannelMatrix:
 
 
 def _prune(indptr, indices, data, N, min_fraction=0.0):
-    """Drop entries at round-off in every channel (|x| <= 64 eps max|M|, SPEC §3), unless
+    """Drop entries at round-off in every channel (|x| <= 64 eps max|M|, docs/design.md §3), unless
     fewer than ``min_fraction`` of them are (then compressing costs more than it saves in
     the bilinear forms; the round-off entries are harmless)."""
     if data.size == 0:
@@ -384,7 +384,7 @@ class WaveletRelighter:
     tensor : BindingTensor, optional
         A precomputed ``wt.binding_tensor(families, shape=(6, n, n), ...)``.
     boundary : {"periodic", "interval"}
-        Basis on each cube face (all three factors): the periodized bases of SPEC §2.1, or
+        Basis on each cube face (all three factors): the periodized bases of docs/design.md §2.1, or
         the boundary-adapted bases of ``docs/interval.md`` that do not wrap at the
         face edges.  Either works with every route: ``method="tensor"`` uses the interval
         binding tensor (``wt.binding_tensor(..., boundary="interval")``, cached like the

@@ -225,7 +225,7 @@ def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5
         "records": records,
         "pareto": fronts,
         "d6_vs_haar": comparison,
-        # The ground truth's own error (n against 2n on a vertex sample, SPEC §6).
+        # The ground truth's own error (n against 2n on a vertex sample, docs/design.md §6).
         "reference": {mp: reference_error(scene, n, brdf, mp) for mp in maps},
         "figure": fig_path,
         "wall_s": time.perf_counter() - t_start,

@@ -324,7 +324,7 @@ def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=12
                                            "during precomputation"},
             "timing": {"precompute_s": t_pre, **pre.timing},
             "maps": results, "claim": claim, "speed": speed, "pareto": fronts,
-            # The ground truth's own error (n against 2n on a vertex sample, SPEC §6).
+            # The ground truth's own error (n against 2n on a vertex sample, docs/design.md §6).
             "reference": {mp: reference_error(scene, n, brdf, fn) for mp, fn in
                           (("sky", sky_envmap), ("sun", sun_envmap))},
             "figures": {k: os.path.relpath(v, out) for k, v in (
@@ -341,7 +341,7 @@ def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=12
 def _claim(results, budgets):
     """The paper's claim, tested with D6 on boundary-adapted faces (``d6_interval``, the
     basis that does not wrap at the cube-face edges) and, for the record, with the
-    periodized D6 of SPEC §2.1 (``d6``)."""
+    periodized D6 of docs/design.md §2.1 (``d6``)."""
     sel = [b for b in CLAIM_BUDGETS if b in budgets] or budgets[-2:]
 
     def errs(mp, method):

@@ -1,4 +1,4 @@
-"""Precomputation at scale: vertex chunks on Dask into a resumable zarr store (SPEC §6, Scale).
+"""Precomputation at scale: vertex chunks on Dask into a resumable zarr store (docs/design.md §6, Scale).
 
 A *store* is a folder holding a zarr group:
 
