@@ -476,17 +476,25 @@ def test_shipped_database_verifies():
     assert all(r["status"] == "ok" for r in report), [r for r in report if r["status"] != "ok"]
 
 
+def _fresh(p):
+    return wt.binding_tensor(p["families"], tuple(p["shape"]), cache=False,
+                             layout=p["layout"] if p["layout"] != "1d" else "nonstandard",
+                             levels=p["levels"], mode=p["mode"], tol=p["tol"],
+                             boundary=p.get("boundary", "periodic"))
+
+
 def test_shipped_entries_equal_fresh_builds():
-    """Every shipped entry holds exactly what the engine computes now (not stale)."""
+    """Every shipped periodic entry holds exactly what the engine computes now (not stale):
+    periodic branches come from the C kernels and the shipped filters alone, so they are
+    equal bit for bit on every machine."""
     folder = _shipped()
     manifest = json.loads((folder / "manifest.json").read_text())
-    for e in manifest["entries"]:
+    periodic = [e for e in manifest["entries"] if "boundary" not in e["params"]]
+    assert len(periodic) >= 20
+    for e in periodic:
         p = e["params"]
         table, combos, starts, _ = _cache.load_file(folder / e["file"], p)
-        fresh = wt.binding_tensor(p["families"], tuple(p["shape"]), cache=False,
-                                  layout=p["layout"] if p["layout"] != "1d" else "nonstandard",
-                                  levels=p["levels"], mode=p["mode"], tol=p["tol"],
-                                  boundary=p.get("boundary", "periodic"))
+        fresh = _fresh(p)
         a, b = table.to_arrays(), fresh._table.to_arrays()
         assert a.keys() == b.keys()
         for key in a:
@@ -495,6 +503,39 @@ def test_shipped_entries_equal_fresh_builds():
         for key in ca:
             np.testing.assert_array_equal(ca[key], cb[key], err_msg=f"{e['file']}: {key}")
         np.testing.assert_array_equal(starts, fresh._block_starts)
+
+
+def test_shipped_interval_entries_equal_fresh_builds(tmp_path, monkeypatch):
+    """Every shipped interval entry (all of them, not a sample) against a fresh build on
+    this machine.  The interval basis is the same everywhere only to round-off (its
+    construction is deterministic, docs/interval.md), so entries built on another machine
+    may differ in the last bits, and a value at the pruning threshold may fall on the other
+    side of it.  Compared therefore: the trilinear form C(u, v, w) for one random w and four
+    random (u, v) pairs, the shipped tensor (a cache hit from the shipped database) against the fresh
+    one.  For Gaussian u, v the form's root mean square is ||C w||_F, and round-off in
+    either is about eps sqrt(nnz) max|C w| <= eps ||C w||_F sqrt(nnz): the bound is 1e-10
+    of the RMS over the four pairs (the 1.5e9-entry cube tensors are never materialised)."""
+    folder = _shipped()
+    monkeypatch.setenv("WAVETENSOR_CACHE", str(tmp_path / "empty"))
+    manifest = json.loads((folder / "manifest.json").read_text())
+    interval = [e for e in manifest["entries"] if e["params"].get("boundary") == "interval"]
+    assert len(interval) >= 10
+    rng = np.random.default_rng(20)
+    for e in interval:
+        p = e["params"]
+        kw = dict(layout=p["layout"] if p["layout"] != "1d" else "nonstandard",
+                  levels=p["levels"], mode=p["mode"], tol=p["tol"], boundary="interval")
+        shipped = wt.binding_tensor(p["families"], tuple(p["shape"]), **kw)
+        assert shipped.cache_info["status"] == "hit", e["file"]
+        assert shipped.cache_info["location"] == "shipped", e["file"]
+        fresh = _fresh(p)
+        N = shipped.shape[0]
+        w = rng.standard_normal(N)
+        U, V = rng.standard_normal((2, 4, N))
+        got = np.einsum("ti,ti->t", U, (shipped.contract(w, axis=2) @ V.T).T)
+        want = np.einsum("ti,ti->t", U, (fresh.contract(w, axis=2) @ V.T).T)
+        rms = float(np.sqrt(np.mean(want ** 2)))
+        assert rms > 0 and np.abs(got - want).max() <= 1e-10 * rms, (e["file"], got, want)
 
 
 def test_shipped_entry_is_used(tmp_path, monkeypatch):

@@ -255,4 +255,9 @@ def test_shipped_interval_entry_hits(tmp_path):
                           cache_dir=tmp_path)
     assert T.cache_info["location"] == "shipped"
     ref = interval_tensor(("haar", "db3", "db3"), (6, 8, 8))
-    assert np.array_equal(T.coords, ref.coords) and np.array_equal(T.data, ref.data)
+    # Built on another machine, the shipped entry may differ from a fresh build in the last
+    # bits (the interval basis is deterministic to round-off, not bit for bit across BLAS
+    # kernels): the same entries to 1e-14 of the largest (tests/test_cache.py checks every
+    # shipped interval entry through random contractions).
+    assert np.array_equal(T.coords, ref.coords)
+    np.testing.assert_allclose(T.data, ref.data, rtol=0, atol=1e-14 * np.abs(ref.data).max())

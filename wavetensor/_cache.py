@@ -14,6 +14,7 @@ Keys are HDF-like group paths:
 ``meta/schema``           int, :data:`SCHEMA_VERSION`
 ``meta/package_version``  str, the wavetensor version that wrote the file
 ``meta/filter_hash``      str, :func:`wavetensor._families.filter_hash` of the families
+                          (the basis fingerprint itself is in ``meta/params``)
 ``meta/params``           str, JSON of the entry parameters (see :func:`entry_params`)
 ``meta/checksum``         str, SHA-256 over every other array (see :func:`checksum`)
 ``table/…``               grid size, mode, drop threshold, factor, work counters
@@ -60,6 +61,7 @@ from wavetensor._engine import (
 )
 from wavetensor._entry_check import check_entry
 from wavetensor._families import filter_hash
+from wavetensor._interval import BOUNDARIES, basis_fingerprint
 from wavetensor._version import __version__
 
 __all__ = ["SCHEMA_VERSION", "CacheWarning", "cache_dir", "shipped_dir", "entry_params",
@@ -69,7 +71,7 @@ __all__ = ["SCHEMA_VERSION", "CacheWarning", "cache_dir", "shipped_dir", "entry_
 
 #: Version of the file layout *and* of the engine's numerical output.  Bump it whenever
 #: either changes: files of another version are reported and rebuilt.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2   # 2: the basis fingerprint joined the parameters
 ENV_VAR = "WAVETENSOR_CACHE"
 MANIFEST = "manifest.json"
 LOCK_TIMEOUT = 600.0          # seconds a builder waits for another builder of the same entry
@@ -128,7 +130,10 @@ def entry_params(families, grid, layout, levels, mode, tol, dtype="float64",
                  boundary="periodic") -> dict:
     """The parameters that identify an entry (JSON-serialisable, canonical).
 
-    The layout of a 1-D grid is irrelevant and recorded as ``"1d"``.  ``boundary`` is
+    ``basis`` is :func:`wavetensor._interval.basis_fingerprint` of the families on that
+    boundary: an entry built from other filters or another boundary construction has
+    another key, so it is never a hit.  The layout of a 1-D grid is irrelevant and
+    recorded as ``"1d"``.  ``boundary`` is
     recorded only when it is ``"interval"`` (a missing key means periodic), so periodic
     entries keep the parameters, names and hashes they had before interval bases.  Haar
     on the interval is the periodic Haar basis: an all-Haar interval entry is the
@@ -141,6 +146,7 @@ def entry_params(families, grid, layout, levels, mode, tol, dtype="float64",
     if boundary != "periodic" and any(item_family(str(f), boundary) != str(f)
                                       for f in families):
         out["boundary"] = str(boundary)
+    out["basis"] = basis_fingerprint(out["families"], entry_boundary(out), grid[-1])
     return out
 
 
@@ -319,7 +325,9 @@ def _params_sane(p):
                 and isinstance(p["levels"], int) and 0 <= p["levels"] <= 30
                 and shape[-1] & (shape[-1] - 1) == 0 and (1 << p["levels"]) <= shape[-1]
                 and p["mode"] in ("discrete", "continuous")
-                and isinstance(p["tol"], float) and math.isfinite(p["tol"]) and p["tol"] >= 0)
+                and isinstance(p["tol"], float) and math.isfinite(p["tol"]) and p["tol"] >= 0
+                and p.get("boundary", "periodic") in BOUNDARIES
+                and isinstance(p["basis"], str) and len(p["basis"]) == 64)
     except (KeyError, TypeError):
         return False
 
@@ -377,6 +385,10 @@ def load_file(path, params=None, check_values=True):
         raise CacheFileError(f"meta/params names unusable families ({exc})") from None
     if _str(arrays, "meta/filter_hash") != fh:
         raise CacheFileError("it was built with different filters (filter hash mismatch)")
+    if stored["basis"] != basis_fingerprint(stored["families"], entry_boundary(stored),
+                                            stored["shape"][-1]):
+        raise CacheFileError("it was built from another basis (basis fingerprint mismatch: "
+                             "other filters or another interval construction)")
     try:
         drop = float(stored["tol"]) * scale_bound(tuple(stored["families"]),
                                                   int(stored["shape"][-1]),

@@ -39,7 +39,8 @@ import numpy as np
 
 from wavetensor._families import get_family
 
-__all__ = ["IntervalStep", "interval_steps", "BOUNDARIES", "check_boundary"]
+__all__ = ["IntervalStep", "interval_steps", "construct_steps", "BOUNDARIES", "check_boundary",
+           "basis_fingerprint", "CONSTRUCTION_VERSION", "TABLE_MAX_N"]
 
 #: Accepted values of the ``boundary`` argument of the transforms.
 BOUNDARIES = ("periodic", "interval")
@@ -48,6 +49,55 @@ _TOL = 1e-9          # relative rank tolerance of the construction (all in float
 _SPLIT_TOL = 1e-12   # the same for the boundary rows at one end (the residuals of high-degree
                      # polynomials there are small but genuine)
 _ORTHO_TOL = 1e-9    # an interior wavelet row counts as orthogonal to a boundary row below this
+_GAP_TOL = 1e-8      # smallest relative gap between the Laplacian eigenvalues of a boundary space
+_SIGN_TOL = 1e-6     # the sign of a boundary vector is that of its first entry above this x max
+
+#: Version of the boundary construction; it enters every interval basis fingerprint, so an
+#: entry built by another construction is never taken for this one.  Bump it whenever a
+#: change alters any step's values.
+CONSTRUCTION_VERSION = 2
+
+
+def basis_fingerprint(families, boundary="periodic", n=None) -> str:
+    """SHA-256 (hex) of what the bases of ``families`` on ``boundary`` (``n`` samples per
+    axis) are built from.
+
+    For each family in order: its name and its exact float64 decomposition filter (the
+    shipped table, :mod:`wavetensor._filter_data`); for a non-Haar family on the interval
+    also its boundary functions: the SHA-256 of the shipped interval table's entry for
+    (family, n) where the table holds it (n <= :data:`TABLE_MAX_N`), else the construction
+    that makes them at run time (:data:`CONSTRUCTION_VERSION` and the tolerances that decide
+    its ranks and signs).  Every cache key carries it (docs/cache.md), so an entry built
+    from other filters or other boundary functions is never a hit.
+
+    A run-time construction's float64 output is not hashed: it is the same on every machine
+    only to round-off, and a hash of it would differ between machines.
+
+    Examples
+    --------
+    >>> from wavetensor._interval import basis_fingerprint
+    >>> len(basis_fingerprint(["haar", "db3"], "interval", 32))
+    64
+    >>> basis_fingerprint(["haar"], "interval", 32) == basis_fingerprint(["haar"], "periodic")
+    True
+    """
+    import hashlib
+
+    digest = hashlib.sha256(b"wavetensor basis fingerprint 1\0")
+    construction = repr((CONSTRUCTION_VERSION, _TOL, _SPLIT_TOL, _ORTHO_TOL, _GAP_TOL,
+                         _SIGN_TOL)).encode()
+    for name in families:
+        fam = get_family(name)
+        digest.update(fam.name.encode() + b"\0")
+        digest.update(np.ascontiguousarray(fam.dec_lo, dtype=np.float64).tobytes())
+        if check_boundary(boundary) == "interval" and fam.name != "haar":
+            if n is None:
+                raise ValueError("basis_fingerprint: give n for interval bases")
+            table = table_digest(fam.name, n)
+            digest.update(b"interval table\0" + table.encode() if table is not None
+                          else b"interval construction\0" + construction)
+        digest.update(b"\0")
+    return digest.hexdigest()
 
 
 def check_boundary(boundary):
@@ -254,14 +304,53 @@ def _scaling_rows(m, lo_r, polys):
 
 
 def _null_rows(rows, lo, hi):
-    """Orthonormal vectors supported in [lo, hi) orthogonal to every row."""
+    """Orthonormal vectors supported in [lo, hi) orthogonal to every row, in the canonical
+    basis of :func:`_canonical_rows` (smoothest first, signs fixed).
+
+    The *space* is well defined: an SVD finds it to round-off whatever LAPACK does.  Its
+    *basis* is not (the SVD's null vectors differ between BLAS kernels by a rotation), so it
+    is replaced by the one basis the space determines: the eigenvectors of the discrete
+    Laplacian restricted to it.
+    """
     from scipy.linalg import null_space
     local = [r.window(lo, hi) for r in rows if r.start < hi and r.stop > lo]
     if not local:
         basis = np.eye(hi - lo)
     else:
-        basis = null_space(np.array(local)).T
-    return [_Row(lo, v) for v in basis]
+        basis = null_space(np.array(local))
+    return [_Row(lo, v) for v in _canonical_rows(basis)]
+
+
+def _canonical_rows(basis):
+    """The canonical orthonormal basis of the span of ``basis``'s orthonormal columns (w, k):
+    rows of ``(k, w)``.
+
+    Convention (docs/interval.md, "Sign and order"): the eigenvectors of the path-graph
+    Laplacian D^T D restricted to the span, by increasing eigenvalue (smoothest first, a
+    DCT-like order), each signed so that its first entry above 1e-6 of its largest is
+    positive.  Eigenvalues are checked to be distinct (relative gap > 1e-8), so each vector
+    is determined by the span alone to round-off: nothing depends on the SVD's, or the BLAS
+    kernel's, choice of basis.
+    """
+    basis = np.asarray(basis, dtype=np.float64)
+    w, k = basis.shape
+    if k == 0:
+        return np.zeros((0, w))
+    if k > 1:
+        D = np.diff(basis, axis=0)
+        lam, Q = np.linalg.eigh(D.T @ D)
+        scale = max(float(np.abs(lam).max()), 1.0)
+        if np.any(np.diff(lam) <= _GAP_TOL * scale):
+            raise RuntimeError(f"interval construction: the Laplacian on a {k}-dimensional "
+                               f"boundary space has a repeated eigenvalue (gap "
+                               f"{np.diff(lam).min():.1e}); the canonical basis is undefined")
+        basis = basis @ Q
+    out = basis.T.copy()
+    for v in out:
+        big = np.nonzero(np.abs(v) > _SIGN_TOL * np.abs(v).max())[0]
+        if v[big[0]] < 0:
+            v *= -1.0
+    return out
 
 
 def _complement_rows(m, known, rest):
@@ -283,16 +372,12 @@ def _complement_rows(m, known, rest):
 
 
 def _smoothest_first(rows, m):
-    """The same span in the orthonormal basis that diagonalises the discrete Laplacian on it,
-    smoothest first (a DCT-like order).  Used for the wavelets of short intervals, where the
-    two ends cannot be separated: a smooth signal's part in that space then sits in the first
-    few functions instead of being spread by an arbitrary null-space basis."""
+    """The same span in the canonical basis of :func:`_canonical_rows` (smoothest first).
+    Used for the wavelets of short intervals, where the two ends cannot be separated: a
+    smooth signal's part in that space then sits in the first few functions."""
     if not rows:
         return [], []
-    R = np.array([r.window(0, m) for r in rows])
-    D = np.diff(R, axis=1)
-    _, Q = np.linalg.eigh(D @ D.T)
-    R = Q.T @ R
+    R = _canonical_rows(np.array([r.window(0, m) for r in rows]).T)
     R[np.abs(R) < 1e-15 * np.abs(R).max()] = 0.0
     return [_Row(0, v) for v in R], []
 
@@ -390,7 +475,20 @@ def interval_steps(family, n, levels):
 
 @lru_cache(maxsize=64)
 def _all_steps(family, n):
-    """The full-depth construction (log2 n steps) behind :func:`interval_steps`."""
+    """The full-depth steps (log2 n of them) behind :func:`interval_steps`: from the shipped
+    table where it holds (family, n), else constructed now."""
+    fam = get_family(family)
+    tabulated = _table_steps(fam.name, int(n))
+    return tabulated if tabulated is not None else construct_steps(fam.name, n)
+
+
+def construct_steps(family, n):
+    """The full-depth construction (log2 n steps) in float64, as it runs on this machine.
+
+    Deterministic (no basis is left to LAPACK), but its round-off is amplified by the
+    conditioning of the boundary spaces, which grows with the vanishing moments: the shipped
+    table (``tools/generate_interval_tables.py``) fixes the result for n <= TABLE_MAX_N.
+    """
     levels = int(n).bit_length() - 1
     fam = get_family(family)
     lo_r = np.asarray(fam.dec_lo, dtype=np.float64)[::-1].copy()
@@ -412,3 +510,97 @@ def _all_steps(family, n):
         polys = tuple(_carry(step, P, right, width) for right, P in zip((False, True), polys))
         m //= 2
     return tuple(out)
+
+
+# ---------------------------------------------------------------------------------------
+# The shipped table: the construction's output fixed once, as the filters are
+# ---------------------------------------------------------------------------------------
+#: The table holds every family at n = 2, 4, ..., TABLE_MAX_N (every cube-face size the
+#: relighting uses); larger n are constructed at run time.
+TABLE_MAX_N = 64
+_TABLE_FILE = "_interval_tables.npz"
+_DIGEST_FILE = "_interval_tables.json"
+
+
+def table_key(family, n):
+    return f"{family}/{int(n)}"
+
+
+def table_arrays(steps):
+    """One (family, n)'s steps as the table stores them: concatenated CSR arrays."""
+    sizes = np.array([s.m for s in steps], dtype=np.int64)
+    nnz = np.array([s.vals.size for s in steps], dtype=np.int64)
+    return {"m": sizes, "nnz": nnz,
+            "n_boundary": np.array([s.n_boundary for s in steps], dtype=np.int64).reshape(-1, 2),
+            "indptr": np.concatenate([s.indptr for s in steps]) if steps else np.zeros(0, np.int64),
+            "indices": np.concatenate([s.indices for s in steps]).astype(np.int32)
+            if steps else np.zeros(0, np.int32),
+            "vals": np.concatenate([s.vals for s in steps]) if steps else np.zeros(0)}
+
+
+def arrays_digest(arrays):
+    """SHA-256 over one key's arrays (name, dtype, shape, bytes; sorted by name)."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        digest.update(f"{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        digest.update(a.tobytes())
+    return digest.hexdigest()
+
+
+@lru_cache(maxsize=1)
+def _table():
+    """The shipped table, its file checked against the SHA-256 recorded beside it: a dict
+    ``{key: (digest, loader)}`` (an empty dict where the package ships no table)."""
+    import hashlib
+    import json
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    path, meta_path = here / _TABLE_FILE, here / _DIGEST_FILE
+    if not path.is_file() or not meta_path.is_file():
+        return {}
+    meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    data = path.read_bytes()
+    if hashlib.sha256(data).hexdigest() != meta.get("sha256"):
+        raise RuntimeError(f"{path} does not match the SHA-256 in {meta_path.name}: the "
+                           f"package's interval table is damaged; reinstall wavetensor")
+    if meta.get("construction_version") != CONSTRUCTION_VERSION:
+        raise RuntimeError(f"{path} was made by interval construction "
+                           f"{meta.get('construction_version')}, this is {CONSTRUCTION_VERSION}; "
+                           f"rerun tools/generate_interval_tables.py")
+    import io
+    archive = np.load(io.BytesIO(data))
+    return {key: (digest, archive) for key, digest in meta["keys"].items()}
+
+
+def table_digest(family, n):
+    """The shipped table's SHA-256 for (family, n), or None where it is constructed."""
+    entry = _table().get(table_key(family, n))
+    return entry[0] if entry else None
+
+
+def _table_steps(family, n):
+    entry = _table().get(table_key(family, n))
+    if entry is None:
+        return None
+    digest, archive = entry
+    key = table_key(family, n)
+    arrays = {name: archive[f"{key}/{name}"] for name in
+              ("m", "nnz", "n_boundary", "indptr", "indices", "vals")}
+    if arrays_digest(arrays) != digest:
+        raise RuntimeError(f"interval table entry {key} does not match its SHA-256; "
+                           f"reinstall wavetensor")
+    steps, p0, v0 = [], 0, 0
+    for m, nnz, nb in zip(arrays["m"], arrays["nnz"], arrays["n_boundary"]):
+        m, nnz = int(m), int(nnz)
+        indptr = arrays["indptr"][p0:p0 + m + 1].astype(np.int64)
+        indices = arrays["indices"][v0:v0 + nnz].astype(np.int64)
+        vals = arrays["vals"][v0:v0 + nnz].astype(np.float64)
+        for a in (indptr, indices, vals):
+            a.setflags(write=False)
+        steps.append(IntervalStep(m, indptr, indices, vals, (int(nb[0]), int(nb[1]))))
+        p0, v0 = p0 + m + 1, v0 + nnz
+    return tuple(steps)
