@@ -109,3 +109,56 @@ def test_public_api_has_complete_numpydoc_sections():
         if not re.search(r"^Returns\n-{7}", doc, re.M):
             problems.append(f"{qualname}: no Returns section")
     assert not problems, "\n".join(problems)
+
+
+#: File types whose text may cite the design contract.
+_CITING_SUFFIXES = (".py", ".md", ".pyx", ".pxd", ".h", ".c", ".toml", "meson.build")
+#: ``docs/design.md §2.1``, also ``docs/design.md`` (section 3) and ``docs/design.md section 2.1``
+#: (the form the ASCII-only C sources use).
+_DESIGN_CITATION = re.compile(r"docs/design\.md`{0,2}\s*(?:§\s*|\(?section\s+)(\d+(?:\.\d+)?)")
+#: The external contract cited as a document: the uppercase word followed by a section sign or
+#: ".md", or preceded by "the".  Code names such as ``SPEC =`` or ``_SPEC`` do not match.
+_SPEC_CITATION = re.compile(r"\bSPEC(?:\s*§|\.md)|\b[Tt]he\s+SPEC\b")
+_SKIP_DIRS = {".git", ".venv", "build", "node_modules", "__pycache__", ".pytest_cache"}
+
+
+def _citing_files():
+    for folder, dirs, files in os.walk(ROOT):
+        dirs[:] = sorted(d for d in dirs if d not in _SKIP_DIRS and not d.startswith(".mesonpy"))
+        for name in sorted(files):
+            if name.endswith(_CITING_SUFFIXES):
+                path = os.path.join(folder, name)
+                with open(path, encoding="utf-8", errors="replace") as fh:
+                    yield os.path.relpath(path, ROOT), fh.read()
+
+
+def _design_sections():
+    """Section numbers of docs/design.md: ``## 2. Mathematics`` gives "2", ``### 2.1 Bases`` "2.1"."""
+    return set(re.findall(r"^#{2,3} (\d+(?:\.\d+)?)\.? \S", _read("docs", "design.md"), flags=re.M))
+
+
+def test_design_contract_has_every_section():
+    assert _design_sections() >= {"1", "2", "2.1", "2.2", "2.3", "2.4", "3", "4", "5", "6", "7", "8"}
+
+
+def test_design_citations_name_existing_sections():
+    """Every ``docs/design.md §N[.M]`` in the sources and docs names a heading of that page."""
+    sections = _design_sections()
+    cited, missing = 0, []
+    for rel, text in _citing_files():
+        for m in _DESIGN_CITATION.finditer(text):
+            cited += 1
+            if m.group(1) not in sections:
+                line = text.count("\n", 0, m.start()) + 1
+                missing.append(f"{rel}:{line}: §{m.group(1)}")
+    assert cited > 0, "no citation of docs/design.md found: is the pattern still right?"
+    assert not missing, "citations of sections docs/design.md does not have:\n" + "\n".join(missing)
+
+
+def test_nothing_cites_an_external_spec():
+    """The contract is docs/design.md; no file cites a SPEC document that does not ship."""
+    found = []
+    for rel, text in _citing_files():
+        for m in _SPEC_CITATION.finditer(text):
+            found.append(f"{rel}:{text.count(chr(10), 0, m.start()) + 1}: {m.group(0)!r}")
+    assert not found, "cite docs/design.md instead of:\n" + "\n".join(found)

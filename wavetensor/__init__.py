@@ -3,7 +3,7 @@
 The core: families and filters, periodized and interval transforms, binding tensors (discrete
 and continuous), the tensor cache and the sampled-quadrature comparator.  The relighting
 application is :mod:`wavetensor.relight` (imported on demand); the command line is
-:mod:`wavetensor.cli`.  See ``docs/design.md`` (section 3) for the public API contract.
+:mod:`wavetensor.cli`.  See docs/design.md §3 for the public API contract.
 """
 from wavetensor._cache import CacheWarning
 from wavetensor._config import (
