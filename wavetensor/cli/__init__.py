@@ -37,6 +37,7 @@ COMMANDS = [
     "cache",
     "slice",
     "precompute",
+    "store",
     "relight",
     "bench",
     "demo",

@@ -47,7 +47,7 @@ from wavetensor.relight._run_demo import demo
 from wavetensor.relight._run_relight import relight, relight_adaptive
 from wavetensor.relight._run_store import relight_store
 from wavetensor.relight._scene import Camera, Scene, load_scene
-from wavetensor.relight._store import Store, open_store, precompute_store
+from wavetensor.relight._store import Store, StoreDamageError, open_store, precompute_store, verify_store
 from wavetensor.relight._view import CoarseMeshWarning, subdivide_scene
 from wavetensor.relight._visibility import visibility
 
@@ -60,6 +60,7 @@ __all__ = [
     "Precomputed",
     "Scene",
     "Store",
+    "StoreDamageError",
     "WaveletRelighter",
     "bench",
     "cube_directions",
@@ -86,6 +87,7 @@ __all__ = [
     "subdivide_scene",
     "sun_envmap",
     "transport",
+    "verify_store",
     "vertex_metrics",
     "visibility",
     "write_cube_faces",

@@ -9,10 +9,20 @@ A *store* is a folder holding a zarr group:
 ``zarr.json`` attributes ``wavetensor``
     What makes the run reproducible and checkable: the scene (how to rebuild it and the
     SHA-256 of its geometry, normals and camera), the map-independent settings (n, BRDF,
-    bases, boundary, budgets, ray offset, chunk size, dtype) and the package version.
+    bases, boundary, budgets, ray offset, chunk size, dtype), the package version, and
+    ``sha256``, the digest of that document (:func:`_meta_digest`): an edited setting is
+    detected when the store is opened.
 ``chunks_done/<i>.json``
     One marker per finished chunk, written atomically *after* the chunk's arrays: a chunk
-    is part of the store only when its marker exists (with the SHA-256 of its arrays).
+    is part of the store only when its marker exists.  It holds the SHA-256 of the chunk's
+    rows of every stored array (:func:`_array_digest`), the chunk's digest over those in
+    sorted order of the array names (:func:`_chunk_digest`) and the settings digest.
+
+Format version 2 (docs/design.md §6, Scale: each chunk's digest is recorded with its marker
+and verified when read; damage is an error).  Every chunk read for relighting is checked
+against its marker (:meth:`Store.read_chunk`), :func:`verify_store` checks them all
+(``wavetensor store verify``), and rerunning :func:`precompute_store` checks every marked
+chunk and recomputes the damaged ones.
 
 :func:`precompute_store` computes the missing chunks (all of them for a new store) with
 :func:`wavetensor.relight._precompute.encode_batches`, serially or as Dask tasks (a
@@ -25,6 +35,7 @@ never by the scene's vertex count.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -38,11 +49,13 @@ from wavetensor._atomic import write_json
 from wavetensor._version import __version__
 from wavetensor.relight._defaults import DEFAULT_BOUNDARY
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "DEFAULT_CHUNK", "Store", "open_store",
-           "precompute_store", "scene_digest", "family_triples"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "DEFAULT_CHUNK", "Store", "StoreDamageError",
+           "open_store", "precompute_store", "verify_store", "scene_digest", "family_triples"]
 
 FORMAT = "wavetensor-store"
-FORMAT_VERSION = 1
+#: 2: per-array chunk digests in the markers and a digest of the settings document (format 1
+#: stores, with one digest per chunk and none of the settings, are refused: precompute again).
+FORMAT_VERSION = 2
 #: Vertices per chunk (one Dask task, one zarr chunk, one marker).
 DEFAULT_CHUNK = 2048
 _DONE = "chunks_done"
@@ -117,16 +130,65 @@ def _check_budget(budget, N, what):
 
 
 # ---------------------------------------------------------------------------------------------
+# digests (format 2)
+# ---------------------------------------------------------------------------------------------
+class StoreDamageError(ValueError):
+    """A store whose data or settings do not match the digests recorded with them: a chunk
+    file deleted, changed or swapped, a marker missing or edited, the settings edited.  The
+    fix is to rerun ``wavetensor precompute`` with the arguments the store was made with: it
+    verifies every chunk and recomputes the damaged ones."""
+
+
+_META_FIELDS = ("format", "format_version", "settings", "scene")
+
+
+def _meta_digest(meta):
+    """SHA-256 of the store's settings document: the canonical JSON (sorted keys, no spaces)
+    of its ``format``, ``format_version``, ``settings`` and ``scene``."""
+    doc = {k: meta.get(k) for k in _META_FIELDS}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, separators=(",", ":"))
+                          .encode()).hexdigest()
+
+
+def _array_digest(name, s, e, a):
+    """SHA-256 of the rows ``s:e`` of the stored array ``name``: the header line
+    ``"<name> rows <s>:<e> <dtype> <shape>\\n"`` then the C-order bytes of the rows."""
+    a = np.ascontiguousarray(a)
+    h = hashlib.sha256(f"{name} rows {s}:{e} {a.dtype.str} {a.shape}\n".encode())
+    h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _chunk_digest(i, s, e, array_digests):
+    """SHA-256 of chunk ``i``: the line ``"wavetensor-store chunk <i> rows <s>:<e>\\n"`` then
+    one line ``"<name> <array digest>\\n"`` per stored array, in sorted order of the names
+    (``T/...`` before ``V/...``; ``indices`` before ``values``)."""
+    h = hashlib.sha256(f"{FORMAT} chunk {i} rows {s}:{e}\n".encode())
+    for name in sorted(array_digests):
+        h.update(f"{name} {array_digests[name]}\n".encode())
+    return h.hexdigest()
+
+
+def _rerun_hint(path, what="recompute the damaged chunks"):
+    return (f"rerun 'wavetensor precompute' with the arguments the store was made with (same "
+            f"--store {path}) to {what}")
+
+
+# ---------------------------------------------------------------------------------------------
 # reading
 # ---------------------------------------------------------------------------------------------
 class Store:
     """A precomputed store, opened for reading (:func:`open_store`).
 
+    Opening checks the settings document against its recorded digest
+    (:class:`StoreDamageError` if it was edited); :meth:`read_chunk` checks every chunk it
+    reads against the digests in the chunk's marker.
+
     Attributes
     ----------
     path : str
     meta : dict
-        The ``wavetensor`` attributes (settings, scene, version).
+        The ``wavetensor`` attributes (settings, scene, version, digest).
     n, N, n_vertices, chunk, n_chunks : int
     """
 
@@ -141,20 +203,20 @@ class Store:
             self._group = zarr.open_group(self.path, mode="r")
         except Exception as exc:  # zarr raises several types for a folder that is not a store
             raise ValueError(f"store {self.path!r} is not a zarr store ({exc})") from None
-        meta = dict(self._group.attrs).get("wavetensor")
-        if not meta or meta.get("format") != FORMAT:
-            raise ValueError(f"store {self.path!r} holds no wavetensor precomputation")
-        if meta.get("format_version") != FORMAT_VERSION:
-            raise ValueError(f"store {self.path!r} has format version "
-                             f"{meta.get('format_version')}, this wavetensor reads "
-                             f"{FORMAT_VERSION}: precompute it again")
+        meta = _check_meta(self.path, dict(self._group.attrs).get("wavetensor"))
         self.meta = meta
-        s = meta["settings"]
-        self.n = int(s["n"])
-        self.N = 6 * self.n * self.n
-        self.n_vertices = int(meta["scene"]["n_vertices"])
-        self.chunk = int(s["chunk"])
-        self.n_chunks = -(-self.n_vertices // self.chunk)
+        self._markers = {}
+        try:
+            s = meta["settings"]
+            self.n = int(s["n"])
+            self.N = 6 * self.n * self.n
+            self.n_vertices = int(meta["scene"]["n_vertices"])
+            self.chunk = int(s["chunk"])
+            self.n_chunks = -(-self.n_vertices // self.chunk)
+        except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
+            raise StoreDamageError(f"store {self.path!r}: its settings document is not "
+                                   f"readable ({type(exc).__name__}: {exc}); "
+                                   f"{_rerun_hint(self.path, 'restore it')}") from None
 
     @property
     def settings(self):
@@ -162,67 +224,169 @@ class Store:
 
     def done(self):
         """Indices of the chunks whose marker exists."""
-        return _done_chunks(self.path)
+        return {i for i in _done_chunks(self.path) if i < self.n_chunks}
 
     @property
     def complete(self):
         return len(self.done()) == self.n_chunks
 
     def check_complete(self):
-        """Raise ``ValueError`` unless every chunk is done."""
+        """Raise ``ValueError`` unless every chunk has its marker (:class:`StoreDamageError`
+        when none has: every marker deleted)."""
         k = len(self.done())
+        if k == 0 and self.n_chunks:
+            raise StoreDamageError(
+                f"store {self.path!r} has no chunk markers ({_DONE}/ is missing or empty): "
+                f"none of its {self.n_chunks} chunks can be checked, so none is used; "
+                f"{_rerun_hint(self.path, 'recompute them')}")
         if k != self.n_chunks:
+            missing = sorted(set(range(self.n_chunks)) - self.done())
             raise ValueError(f"store {self.path!r} is incomplete: {k} of {self.n_chunks} chunks "
-                             f"done; rerun the same 'wavetensor precompute' command to finish "
-                             f"it")
+                             f"done (no marker for chunk{'s' if len(missing) > 1 else ''} "
+                             f"{_list(missing)}); rerun the same 'wavetensor precompute' "
+                             f"command to finish it")
 
     def chunk_range(self, i):
         return i * self.chunk, min(self.n_vertices, (i + 1) * self.chunk)
 
     def array(self, factor, key, what):
-        """The zarr array ``factor/key/what`` (``what``: ``indices`` or ``values``)."""
+        """The zarr array ``factor/key/what`` (``what``: ``indices`` or ``values``), its
+        shape, type and chunking checked against the settings."""
         name = f"{factor}/{_node(key)}/{what}"
         cache = self.__dict__.setdefault("_arrays", {})
         if name in cache:       # opening a node reads its metadata from disk: once per store
             return cache[name]
-        try:
-            arr = cache[name] = self._group[name]
-            return arr
-        except KeyError:
-            have = self.settings["v_keys"] if factor == "V" else self.settings["t_keys"]
+        have = self.settings["v_keys"] if factor == "V" else self.settings["t_keys"]
+        if key not in have:
             raise ValueError(f"store {self.path!r} has no {factor} rows in {key!r} (it holds "
-                             f"{', '.join(have)})") from None
-
-    def read_chunk(self, i, v_key, t_key):
-        """``(start, stop, (V indices, V values), (T indices, T values))`` of chunk ``i``."""
-        s, e = self.chunk_range(i)
-        rows = []
-        for factor, key in (("V", v_key), ("T", t_key)):
-            rows.append((self.array(factor, key, "indices")[s:e],
-                         self.array(factor, key, "values")[s:e]))
-        return s, e, rows[0], rows[1]
-
-    def chunk_digest(self, i):
-        """SHA-256 of chunk ``i`` as stored (recomputed from the arrays)."""
-        s, e = self.chunk_range(i)
-        return _digest_arrays({name: self._group[name][s:e] for name in self._names()})
+                             f"{', '.join(have)})")
+        try:
+            arr = self._group[name]
+        except KeyError:
+            raise StoreDamageError(f"store {self.path!r}: the array {name} its settings name "
+                                   f"is missing; precompute the store again (delete the "
+                                   f"folder first)") from None
+        K = self.settings["v_budget" if factor == "V" else "t_budget"]
+        want = ((self.n_vertices, K), np.dtype("int32" if what == "indices"
+                                               else self.settings["dtype"]),
+                (min(self.chunk, max(self.n_vertices, 1)), K))
+        got = (tuple(arr.shape), np.dtype(arr.dtype), tuple(arr.chunks))
+        if got != want:
+            raise StoreDamageError(f"store {self.path!r}: array {name} has shape, type and "
+                                   f"chunks {got[0]}, {got[1]}, {got[2]}, its settings say "
+                                   f"{want[0]}, {want[1]}, {want[2]} (its metadata was "
+                                   f"edited); precompute the store again (delete the folder "
+                                   f"first)")
+        cache[name] = arr
+        return arr
 
     def _names(self):
         s = self.settings
         return [f"{f}/{_node(k)}/{w}" for f, keys in (("V", s["v_keys"]), ("T", s["t_keys"]))
                 for k in keys for w in ("indices", "values")]
 
+    def _array_of(self, name):
+        factor, node, what = name.split("/")
+        keys = self.settings["v_keys"] if factor == "V" else self.settings["t_keys"]
+        return self.array(factor, next(k for k in keys if _node(k) == node), what)
+
+    def marker_problem(self, i):
+        """``(marker, None)`` for chunk ``i``'s marker if it is present and consistent (its
+        chunk, vertex range, settings digest, arrays and digest), else ``(None, problem)``."""
+        if i in self._markers:
+            return self._markers[i], None
+        where = os.path.relpath(_marker_path(self.path, i), self.path)
+        try:
+            m = _read_marker(self.path, i)
+        except FileNotFoundError:
+            return None, f"no marker ({where} is missing)"
+        except (OSError, ValueError) as exc:
+            return None, f"marker {where} is unreadable ({exc})"
+        s, e = self.chunk_range(i)
+        arrays = m.get("arrays") if isinstance(m, dict) else None
+        if not isinstance(m, dict) or not isinstance(arrays, dict):
+            return None, f"marker {where} is not a format-{FORMAT_VERSION} marker"
+        if m.get("chunk") != i or m.get("start") != s or m.get("stop") != e:
+            return None, (f"marker {where} is for chunk {m.get('chunk')!r} (vertices "
+                          f"{m.get('start')!r}:{m.get('stop')!r}), not chunk {i} ({s}:{e})")
+        if m.get("settings_sha256") != self.meta["sha256"]:
+            return None, f"marker {where} was written with other settings"
+        if sorted(arrays) != sorted(self._names()) or \
+                m.get("sha256") != _chunk_digest(i, s, e, arrays):
+            return None, f"marker {where} was edited (its digests do not add up)"
+        self._markers[i] = m
+        return m, None
+
+    def _check_rows(self, i, names):
+        """``(rows by name, problem or None)``: the rows of chunk ``i`` of the arrays
+        ``names``, each checked against its digest in the chunk's marker."""
+        m, problem = self.marker_problem(i)
+        if problem is not None:
+            return None, problem
+        s, e = self.chunk_range(i)
+        rows = {}
+        for name in names:
+            try:
+                a = self._array_of(name)[s:e]
+            except StoreDamageError:
+                raise
+            except Exception as exc:  # zarr/numcodecs: a corrupt or truncated chunk file
+                return None, f"{name} cannot be read ({type(exc).__name__}: {exc})"
+            if _array_digest(name, s, e, a) != m["arrays"][name]:
+                return None, (f"{name} does not match its digest (a chunk file was "
+                              f"deleted, changed or swapped)")
+            rows[name] = a
+        return rows, None
+
+    def _damaged(self, i, problem):
+        s, e = self.chunk_range(i)
+        return StoreDamageError(f"store {self.path!r}: chunk {i} (vertices {s}:{e}) is "
+                                f"damaged: {problem}; {_rerun_hint(self.path)} "
+                                f"('wavetensor store verify {self.path}' lists them)")
+
+    def read_chunk(self, i, v_key, t_key):
+        """``(start, stop, (V indices, V values), (T indices, T values))`` of chunk ``i``,
+        checked against the digests of its marker (:class:`StoreDamageError` if they differ:
+        damaged data is never returned)."""
+        names = [f"{f}/{_node(k)}/{w}" for f, k in (("V", v_key), ("T", t_key))
+                 for w in ("indices", "values")]
+        for f, k in (("V", v_key), ("T", t_key)):
+            self.array(f, k, "indices")                 # an unknown basis: a clear error
+        rows, problem = self._check_rows(i, names)
+        if problem is not None:
+            raise self._damaged(i, problem)
+        s, e = self.chunk_range(i)
+        return s, e, (rows[names[0]], rows[names[1]]), (rows[names[2]], rows[names[3]])
+
+    def check_chunk(self, i):
+        """None if chunk ``i`` (every array, and its marker) matches its digests, else a
+        sentence saying what is wrong."""
+        return self._check_rows(i, self._names())[1]
+
+    def chunk_digest(self, i):
+        """SHA-256 of chunk ``i`` as stored (recomputed from the arrays, see
+        :func:`_chunk_digest`)."""
+        s, e = self.chunk_range(i)
+        return _chunk_digest(i, s, e, {name: _array_digest(name, s, e, self._array_of(name)[s:e])
+                                       for name in self._names()})
+
+    def problems(self):
+        """``[(chunk, problem)]`` of every chunk that is missing its marker or does not match
+        it (all chunks are read)."""
+        out = []
+        for i in range(self.n_chunks):
+            p = self.check_chunk(i)
+            if p is not None:
+                out.append((i, p))
+        return out
+
     def verify(self):
-        """Recompute every done chunk's digest and compare it with its marker; returns the
-        number of chunks checked, raises ``ValueError`` on a mismatch."""
-        done = self.done()
-        for i in sorted(done):
-            want = _read_marker(self.path, i)["sha256"]
-            if self.chunk_digest(i) != want:
-                raise ValueError(f"store {self.path!r}: chunk {i} does not match its marker "
-                                 f"(the data was changed or half-written); delete "
-                                 f"{_marker_path(self.path, i)} and rerun precompute")
-        return len(done)
+        """Check every chunk against its marker; returns the number of chunks checked, raises
+        :class:`StoreDamageError` naming the first bad or missing one."""
+        self.check_complete()
+        for i, p in self.problems():
+            raise self._damaged(i, p)
+        return self.n_chunks
 
     def digest(self):
         """SHA-256 of the settings and of every chunk's digest, in order: equal digests mean
@@ -231,7 +395,10 @@ class Store:
         h = hashlib.sha256(json.dumps(self.settings, sort_keys=True).encode())
         h.update(self.meta["scene"]["sha256"].encode())
         for i in range(self.n_chunks):
-            h.update(_read_marker(self.path, i)["sha256"].encode())
+            m, problem = self.marker_problem(i)
+            if problem is not None:
+                raise self._damaged(i, problem)
+            h.update(m["sha256"].encode())
         return h.hexdigest()
 
     def nbytes(self):
@@ -264,6 +431,75 @@ class Store:
     def __repr__(self):
         return (f"Store({self.path!r}, {self.n_vertices} vertices, n={self.n}, "
                 f"{len(self.done())}/{self.n_chunks} chunks)")
+
+
+def _list(items, limit=8):
+    items = list(items)
+    text = ", ".join(map(str, items[:limit]))
+    return text + (f", ... ({len(items)} in all)" if len(items) > limit else "")
+
+
+def _old_format(path, version):
+    return (f"store {path!r} has format version {version!r}; this wavetensor reads format "
+            f"{FORMAT_VERSION} (per-array chunk digests and a settings digest since format "
+            f"2): precompute it again into a new --store folder (or delete this one first)")
+
+
+def _check_meta(path, meta):
+    """The store's ``wavetensor`` attributes, checked: the format, its version and the
+    settings digest (:class:`StoreDamageError` if the document was edited)."""
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise ValueError(f"store {path!r} holds no wavetensor precomputation")
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise ValueError(_old_format(path, meta.get("format_version")))
+    if meta.get("sha256") != _meta_digest(meta):
+        raise StoreDamageError(
+            f"store {path!r}: its settings were edited (the 'wavetensor' attributes in "
+            f"{os.path.join(path, 'zarr.json')} no longer match the SHA-256 recorded with "
+            f"them; a changed setting such as n would relight to a wrong result); "
+            f"{_rerun_hint(path, 'restore them')}")
+    return meta
+
+
+def verify_store(path):
+    """Check a store: its settings against their digest, every chunk's arrays against the
+    digests in its marker (every chunk is read).
+
+    What ``wavetensor store verify DIR`` runs.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    dict
+        ``store``, ``ok`` (settings intact and every chunk present and matching),
+        ``chunks``, ``verified`` (chunks that match), ``problems``: one
+        ``{"chunk", "vertices", "problem"}`` per bad or missing chunk (``chunk`` None for
+        the settings), and ``fix`` (what to run) when not ``ok``.
+
+    Raises
+    ------
+    ValueError
+        The folder is not a store, or a store of another format version.
+    """
+    path = os.fspath(path)
+    try:
+        st = Store(path)
+        found = [(i, list(st.chunk_range(i)), p) for i, p in st.problems()]
+        n_chunks = st.n_chunks
+    except StoreDamageError as exc:
+        found, n_chunks = [(None, None, str(exc))], None
+    problems = [{"chunk": i, "vertices": v, "problem": p} for i, v, p in found]
+    ok = not problems
+    doc = {"store": path, "ok": ok, "chunks": n_chunks,
+           "verified": None if n_chunks is None else n_chunks - len(problems),
+           "problems": problems}
+    if not ok:
+        doc["fix"] = _rerun_hint(path, "restore the settings" if n_chunks is None
+                                 else "recompute the bad or missing chunks")
+    return doc
 
 
 def open_store(path, complete=True):
@@ -300,15 +536,6 @@ def _done_chunks(path):
         return set()
     return {int(f[:-5]) for f in os.listdir(folder)
             if f.endswith(".json") and f[:-5].isdigit()}
-
-
-def _digest_arrays(arrays):
-    h = hashlib.sha256()
-    for name in sorted(arrays):
-        a = np.ascontiguousarray(arrays[name])
-        h.update(f"{name}:{a.dtype.str}{a.shape}".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -397,12 +624,15 @@ def _differences(a, b):
 
 def _create_or_check(path, settings, scene_meta):
     """Open the store at ``path`` for writing: create it, or check that it holds the same
-    precomputation (refusing one from other settings).  Returns the zarr group."""
+    precomputation (refusing one from other settings).  An edited settings document whose
+    recorded digest is this command's is rewritten (repaired).  Returns (the zarr group, the
+    settings digest, whether the settings were repaired)."""
     import zarr
 
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "settings": settings,
             "scene": scene_meta}
     meta = json.loads(json.dumps(meta))                  # as it reads back
+    meta["sha256"] = _meta_digest(meta)
     if os.path.isdir(path) and os.listdir(path):
         old = None
         if os.path.exists(os.path.join(path, "zarr.json")):
@@ -410,25 +640,39 @@ def _create_or_check(path, settings, scene_meta):
                 old = dict(zarr.open_group(path, mode="r").attrs).get("wavetensor")
             except Exception:  # a half-created group: treated as absent below
                 old = None
-        if old is None:
+        if not isinstance(old, dict) or old.get("format") != FORMAT:
             if _done_chunks(path) or not os.path.exists(os.path.join(path, "zarr.json")):
                 raise ValueError(f"store {path!r} exists and is not a wavetensor store: give "
                                  f"a new or empty folder")
         else:
-            diff = []
             if old.get("format_version") != FORMAT_VERSION:
-                diff.append(f"format_version: {FORMAT_VERSION} here, "
-                            f"{old.get('format_version')!r} in the store")
-            if old["scene"]["sha256"] != meta["scene"]["sha256"]:
+                raise ValueError(_old_format(path, old.get("format_version")))
+            intact = old.get("sha256") == _meta_digest(old)
+            if not intact and old.get("sha256") == meta["sha256"]:
+                g = zarr.open_group(path, mode="r+")   # edited: this command's are the
+                g.attrs["wavetensor"] = meta           # recorded settings, restore them
+                os.makedirs(os.path.join(path, _DONE), exist_ok=True)
+                return g, meta["sha256"], True
+            diff = []
+            if old.get("scene", {}).get("sha256") != meta["scene"]["sha256"]:
+                sc = old.get("scene", {})
                 diff.append(f"scene: {scene_meta['name']!r} ({scene_meta['n_vertices']} "
-                            f"vertices) here, {old['scene']['name']!r} "
-                            f"({old['scene']['n_vertices']} vertices) in the store")
-            diff += _differences(meta["settings"], old["settings"])
+                            f"vertices) here, {sc.get('name')!r} "
+                            f"({sc.get('n_vertices')} vertices) in the store")
+            diff += _differences(meta["settings"], old.get("settings") or {})
+            if not intact:
+                raise StoreDamageError(
+                    f"store {path!r}: its settings were edited (they no longer match the "
+                    f"SHA-256 recorded with them), and this command's settings are not the "
+                    f"recorded ones either ({'; '.join(diff) or 'the digest was edited'}): "
+                    f"rerun with the arguments the store was made with, or delete the "
+                    f"folder to start over")
             if diff:
                 raise ValueError(f"store {path!r} holds a precomputation with other settings ("
                                  + "; ".join(diff) + "): give another --store folder, or "
                                  "delete this one to start over")
-            return zarr.open_group(path, mode="r+")
+            os.makedirs(os.path.join(path, _DONE), exist_ok=True)   # markers deleted
+            return zarr.open_group(path, mode="r+"), meta["sha256"], False
     os.makedirs(path, exist_ok=True)
     g = zarr.open_group(path, mode="w")
     P, chunk = scene_meta["n_vertices"], settings["chunk"]
@@ -440,24 +684,30 @@ def _create_or_check(path, settings, scene_meta):
                                chunks=(min(chunk, max(P, 1)), K), fill_value=0)
     os.makedirs(os.path.join(path, _DONE), exist_ok=True)
     g.attrs["wavetensor"] = meta            # last: the store exists from here on
-    return g
+    return g, meta["sha256"], False
 
 
-def _write_chunk(group, path, result, hook=None):
-    s, e = result["start"], result["stop"]
+def _write_chunk(group, path, result, settings_sha256, hook=None):
+    """Write a chunk's arrays, then its marker (format 2): the chunk, its vertex range, the
+    settings digest, the SHA-256 of each array's rows (:func:`_array_digest`) and of the
+    chunk (:func:`_chunk_digest`), non-zero counts, rays and seconds."""
+    i, s, e = result["chunk"], result["start"], result["stop"]
     arrays = result["arrays"]
     for name, a in arrays.items():
         group[name][s:e] = a
     if hook is not None:
-        hook("written", result["chunk"])
+        hook("written", i)
     tim = result["timing"]
-    marker = {"chunk": result["chunk"], "start": s, "stop": e, "sha256": _digest_arrays(arrays),
+    digests = {name: _array_digest(name, s, e, a) for name, a in sorted(arrays.items())}
+    marker = {"format_version": FORMAT_VERSION, "chunk": i, "start": s, "stop": e,
+              "settings_sha256": settings_sha256, "sha256": _chunk_digest(i, s, e, digests),
+              "arrays": digests,
               "nnz": {k: int(np.count_nonzero(a)) for k, a in arrays.items()
                       if k.endswith("values")},
               "rays": int(tim["rays"]), "seconds": tim["seconds"]}
-    write_json(_marker_path(path, result["chunk"]), marker)
+    write_json(_marker_path(path, i), marker)
     if hook is not None:
-        hook("marked", result["chunk"])
+        hook("marked", i)
 
 
 def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db3"),),
@@ -468,7 +718,9 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
 
     Runs the chunks that the store does not hold yet (all of them for a new store), so
     rerunning the same call after a crash finishes the run; a store made with other settings
-    is refused.
+    is refused.  On an existing store every marked chunk is first checked against its marker
+    and the damaged ones (a chunk file deleted, changed or swapped) are recomputed; an edited
+    settings document whose recorded digest is this call's settings is restored.
 
     Parameters
     ----------
@@ -515,7 +767,9 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
     -------
     dict
         ``store``, ``scene``, ``vertices``, ``chunks``, ``computed_chunks``,
-        ``resumed_chunks`` (already done), ``wall_s``, ``compute_s`` (sum over the computed
+        ``resumed_chunks`` (already done and verified), ``repaired_chunks`` (marked but
+        damaged, recomputed; ``damaged`` says what was wrong with each),
+        ``settings_repaired`` (the settings document was restored), ``wall_s``, ``compute_s`` (sum over the computed
         chunks), ``cluster_start_s`` (starting or joining the cluster, within ``run_s``),
         ``rays``, ``rays_per_s`` (rays of this run per wall second after the start),
         ``store_bytes``, ``peak_rss_client_bytes``, ``peak_rss_worker_bytes`` (largest over
@@ -548,9 +802,9 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
     settings = _settings(scene, n, brdf_obj, triples, boundary, v_budget, t_budget, epsilon,
                          chunk, dtype, [brdf, float(exponent)] if isinstance(brdf, str) else None)
     scene_meta = _scene_meta(scene, spec)
-    group = _create_or_check(path, settings, scene_meta)
+    group, settings_sha256, settings_repaired = _create_or_check(path, settings, scene_meta)
     st = Store(path)
-    done = st.done()
+    done, damaged = _verify_done(st)
     todo = [i for i in range(st.n_chunks) if i not in done]
     cfg = dict(settings, n_vertices=scene.n_vertices, scene_sha256=scene_meta["sha256"],
                brdf_obj=brdf_obj)
@@ -558,7 +812,7 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
 
     def record(res):
         nonlocal rays, compute_s
-        _write_chunk(group, path, res, _hook)
+        _write_chunk(group, path, res, settings_sha256, _hook)
         tim = res["timing"]
         rays += tim["rays"]
         compute_s += tim["seconds"]
@@ -587,7 +841,9 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
         "faces": scene.n_faces, "n": n, "families": [list(t) for t in triples],
         "boundary": boundary, "v_budget": settings["v_budget"], "t_budget": settings["t_budget"],
         "dtype": dtype, "chunk": chunk, "chunks": st.n_chunks, "computed_chunks": len(todo),
-        "resumed_chunks": len(done), "complete": st.complete, "scheduler": mode,
+        "resumed_chunks": len(done), "repaired_chunks": len(damaged),
+        "damaged": [{"chunk": i, "problem": p} for i, p in sorted(damaged.items())],
+        "settings_repaired": settings_repaired, "complete": st.complete, "scheduler": mode,
         "workers": n_workers, "processes_used": len(pids),
         "wall_s": time.perf_counter() - t_start, "run_s": run_s, "compute_s": compute_s,
         "cluster_start_s": start_s, "rays": rays,
@@ -599,10 +855,25 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
     }
 
 
+def _verify_done(st):
+    """Check every marked chunk of an existing store against its marker; remove the marker of
+    each damaged one (so that it is recomputed, and a run killed meanwhile leaves it
+    unmarked).  Returns (indices of the intact chunks, {damaged chunk: problem})."""
+    done, damaged = set(), {}
+    for i in sorted(st.done()):
+        problem = st.check_chunk(i)
+        if problem is None:
+            done.add(i)
+        else:
+            damaged[i] = problem
+            with contextlib.suppress(FileNotFoundError):
+                os.remove(_marker_path(st.path, i))
+    return done, damaged
+
+
 def _run_dask(scene, cfg, todo, record, scheduler, workers, progress, bar_kw):
     """Run the chunks ``todo`` as Dask tasks; ``record`` each result on the client as it
     completes.  Returns (scheduler description, number of workers, seconds to start)."""
-    import contextlib
     import logging
 
     from distributed import Client, LocalCluster, as_completed
