@@ -61,7 +61,7 @@ def markdown(rows, target):
     for r in rows:
         ref = r["reference"]
         lines.append(f"* {r['envmap']}: reference n = {ref['n']}, its own error "
-                     f"{ref['relative_l2']:.4f} against n = {ref['against_n']} "
+                     f"{ref['vertex_relative_l2']:.4f} against n = {ref['against_n']} "
                      f"({ref['reference_sample']} vertices); candidates by kind "
                      f"{r['candidates_by_kind']}")
         for kind in ("periodic", "interval", "pixel"):

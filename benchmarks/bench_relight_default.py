@@ -41,7 +41,7 @@ def main(argv=None):
             errs = " / ".join(f"{r['relative_l2']:.4f}" for r in doc["results"])
             times = " / ".join(f"{r['time_per_frame_s']:.3f}" for r in doc["results"])
             print(f"{key:<18} rel. L2 {errs}  s/frame {times}  route {doc['method']}  "
-                  f"reference {doc['reference']['relative_l2']:.4f}", flush=True)
+                  f"reference {doc['reference']['vertex_relative_l2']:.4f}", flush=True)
     new, old = docs["interval-auto"], docs["periodic-auto"]
     summary = {
         "settings": "wavetensor relight defaults (knot size 64, n = 32, haar/db3/db3, "
@@ -52,7 +52,7 @@ def main(argv=None):
         "relative_l2_old": [r["relative_l2"] for r in old["results"]],
         "new_beats_old_at_every_budget": all(
             a["relative_l2"] < b["relative_l2"] for a, b in zip(new["results"], old["results"])),
-        "reference_relative_l2": new["reference"]["relative_l2"],
+        "reference_relative_l2": new["reference"]["vertex_relative_l2"],
         "interval_tensor_vs_factored_vertex_l2": [
             abs(a["vertex_relative_l2"] - b["vertex_relative_l2"])
             for a, b in zip(docs["interval-tensor"]["results"], new["results"])],

@@ -176,8 +176,8 @@ def _summary(points):
             "relight_rss_haar_bytes": [p["relight"]["haar"]["peak_rss_bytes"] for p in pts],
             "relight_rss_d6_interval_bytes": [p["relight"]["d6_interval"]["peak_rss_bytes"]
                                               for p in pts],
-            "error_haar": [p["relight"]["haar"]["relative_l2"] for p in pts],
-            "error_d6_interval": [p["relight"]["d6_interval"]["relative_l2"] for p in pts],
+            "error_haar": [p["relight"]["haar"]["vertex_relative_l2"] for p in pts],
+            "error_d6_interval": [p["relight"]["d6_interval"]["vertex_relative_l2"] for p in pts],
             "frame_d6_split_kept_s": [p["relight"]["d6_interval_split"]["time_per_frame_s"]
                                       for p in pts],
             "frame_haar_kept_s": [p["relight"]["haar_kept"]["time_per_frame_s"] for p in pts],
@@ -186,7 +186,7 @@ def _summary(points):
             "setup_d6_split_kept_s": [p["relight"]["d6_interval_split"]["setup_s"] for p in pts],
             "relight_rss_d6_split_kept_bytes": [p["relight"]["d6_interval_split"]
                                                 ["peak_rss_bytes"] for p in pts],
-            "error_d6_split_kept": [p["relight"]["d6_interval_split"]["relative_l2"]
+            "error_d6_split_kept": [p["relight"]["d6_interval_split"]["vertex_relative_l2"]
                                     for p in pts],
         }
         rss_keys = ("peak_rss_client_bytes", "peak_rss_worker_bytes", "relight_rss_haar_bytes",

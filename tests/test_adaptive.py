@@ -38,7 +38,7 @@ def test_adaptive_model_meets_the_target_on_the_whole_scene(scene, envmap):
     kinds = result.to_json()["candidates_by_kind"]
     assert kinds["periodic"] > 0 and kinds["interval"] > 0 and kinds["pixel"] > 0
     ref = result.reference
-    assert ref["against_n"] == 2 * ref["n"] and 0 < ref["relative_l2"] < target / 3
+    assert ref["against_n"] == 2 * ref["n"] and 0 < ref["vertex_relative_l2"] < target / 3
 
 
 def test_pixel_domain_at_full_resolution_is_exact_on_the_sample(scene):
@@ -95,5 +95,5 @@ def test_adapt_raises_the_reference_for_a_tight_target(scene):
     moves to n = 32, the candidates stay at n <= 16, and the choice is verified there."""
     model, result, reference, _ = adapt(scene, "sky", 0.02, **SEARCH)
     assert result.reference_n == 32 and result.reference["n"] == 32
-    assert result.reference["relative_l2"] * 3 <= 0.02
+    assert result.reference["vertex_relative_l2"] * 3 <= 0.02
     assert model is not None and model.error <= 0.02 and model.n <= 16

@@ -70,7 +70,8 @@ def test_relight_defaults_to_interval_faces_and_reports_the_reference(tmp_path, 
     doc = json.loads(cap.out)
     assert doc["boundary"] == "interval" and doc["method"] == "split"
     ref = doc["reference"]
-    assert ref["n"] == 8 and ref["against_n"] == 16 and ref["relative_l2"] > 0
+    assert ref["n"] == 8 and ref["against_n"] == 16 and ref["vertex_relative_l2"] > 0
+    assert ref["vertex_truth"] == "sampled" and "relative_l2" not in ref
 
 
 def test_relight_interval_tensor_route_matches_the_factored_route(tmp_path, capsys):

@@ -226,8 +226,8 @@ def test_reference_error_of_the_ground_truth(factors):
     r2 = reference_error(scene, 4, brdf, "sky", sample=32)
     r4 = reference_error(scene, 4, brdf, "sky", factor=4, sample=32)
     assert r2["against_n"] == 8 and r4["against_n"] == 16
-    assert 0 < r2["relative_l2"] < 0.5 and 0 < r4["relative_l2"] < 0.5
+    assert 0 < r2["vertex_relative_l2"] < 0.5 and 0 < r4["vertex_relative_l2"] < 0.5
     arr = reference_error(scene, 4, brdf, E.sky_envmap(4))
-    assert arr["relative_l2"] is None and "array" in arr["note"]
+    assert arr["vertex_relative_l2"] is None and "array" in arr["note"]
     with pytest.raises(ValueError, match="factor"):
         reference_error(scene, 4, brdf, "sky", factor=3)

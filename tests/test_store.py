@@ -103,7 +103,7 @@ def test_relight_store_equals_relighting_in_memory(tmp_path):
         # streamed: the factored route; rows kept in memory: the split route's tables
         doc = relight_store(path, L, families=triple, l_budget=[16, None], out=str(tmp_path),
                             progress=False, frames=2, keep_rows=keep)
-        assert doc["method"] == route and doc["truth"]["vertices"] == "all"
+        assert doc["method"] == route and doc["truth"]["vertices"] == "full"
         rl = WaveletRelighter.from_coefficients(pre.Vc["haar"], pre.Tc[tkey], (6, 8, 8), triple,
                                                 24, 40, boundary="interval")
         for rec, lb in zip(doc["results"], [16, None]):
@@ -112,17 +112,19 @@ def test_relight_store_equals_relighting_in_memory(tmp_path):
             scale = np.abs(ref).max()
             assert np.abs(got - ref).max() <= 1e3 * np.finfo(float).eps * scale
             truth_err = np.linalg.norm(ref - pre.truth["env"]) / np.linalg.norm(pre.truth["env"])
-            assert rec["relative_l2"] == pytest.approx(truth_err, rel=1e-9)
+            assert rec["vertex_relative_l2"] == pytest.approx(truth_err, rel=1e-9)
+            assert rec["vertex_truth"] == "full" and "relative_l2" not in rec
 
 
 def test_relight_store_samples_the_truth(serial):
     path, _ = serial
     doc = relight_store(path, "sky", l_budget=[32], truth_sample=50, progress=False)
     t = doc["truth"]
-    assert t["vertices"] == "sample" and t["count"] == 50 and "50 random vertices" in t["note"]
-    assert 0 < doc["results"][0]["relative_l2"] < 1
+    assert t["vertices"] == "sampled" and t["count"] == 50 and "50 random vertices" in t["note"]
+    assert 0 < doc["results"][0]["vertex_relative_l2"] < 1
+    assert doc["results"][0]["vertex_truth"] == "sampled"
     full = relight_store(path, "sky", l_budget=[32], progress=False)
-    assert full["truth"]["vertices"] == "all"
+    assert full["truth"]["vertices"] == "full"
 
 
 def test_other_settings_are_refused(serial, tmp_path):
@@ -217,8 +219,8 @@ def test_cli_precompute_and_relight_store(tmp_path, capsys):
     assert main(["relight", "--store", store, "--l-budget", "8,all", "--keep-rows",
                  "--no-progress", "--json"]) == 0                 # rows kept: same numbers
     kept = json.loads(capsys.readouterr().out)
-    assert [r["relative_l2"] for r in kept["results"]] == pytest.approx(
-        [r["relative_l2"] for r in rel["results"]], rel=1e-12)
+    assert [r["vertex_relative_l2"] for r in kept["results"]] == pytest.approx(
+        [r["vertex_relative_l2"] for r in rel["results"]], rel=1e-12)
     assert main(argv[:-4] + ["--n", "16", "--store", store, "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "other settings" in err and "n: 16 here, 8 in the store" in err

@@ -12,9 +12,9 @@ def print_store(doc):
     print(f"{doc['scene']} (store {doc['store']}): {doc['vertices']} vertices, n = {doc['n']}, "
           f"families {','.join(doc['families'])} ({doc['method']}, {doc['boundary']}); truth "
           f"on {t['count']} vertices ({t['vertices']})")
-    print(f"{'l-budget':>9}  {'rel. L2':>9}  {'s/frame':>8}  {'read s':>7}")
+    print(f"{'l-budget':>9}  {'vertex L2':>9}  {'s/frame':>8}  {'read s':>7}")
     for r in doc["results"]:
-        print(f"{budget_label(r['l_budget']):>9}  {r['relative_l2']:9.4g}  "
+        print(f"{budget_label(r['l_budget']):>9}  {r['vertex_relative_l2']:9.4g}  "
               f"{r['time_per_frame_s']:8.3f}  {r['read_s']:7.3f}")
     print(f"wrote {doc['metrics']}")
 

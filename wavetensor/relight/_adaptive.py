@@ -267,7 +267,7 @@ def choose_model(scene, envmap, target_error, brdf="lambert", reference_n=32, re
     L_ref = np.asarray(light(reference_n), dtype=np.float64)
     B_ref = ground_truth(V_ref, T_ref, L_ref)
     reference = {"n": reference_n, "sample": int(idx.size), "against_n": None,
-                 "relative_l2": None}
+                 "vertex_relative_l2": None, "vertex_truth": "sampled"}
     if check_reference:
         m = 2 * reference_n
         sub = np.sort(rng.choice(idx.size, size=min(REFERENCE_SAMPLE, idx.size), replace=False))
@@ -276,7 +276,7 @@ def choose_model(scene, envmap, target_error, brdf="lambert", reference_n=32, re
                           np.asarray(light(m), dtype=np.float64))
         del V2
         ref_err = _rel_error(B_ref[sub], B2)
-        reference.update(against_n=m, relative_l2=ref_err, reference_sample=int(sub.size),
+        reference.update(against_n=m, vertex_relative_l2=ref_err, reference_sample=int(sub.size),
                          resolvable_target=RESOLVE_FACTOR * ref_err)
         if target_error < RESOLVE_FACTOR * ref_err:
             raise ReferenceTooCoarse(

@@ -409,15 +409,18 @@ def precompute(scene, n, brdf, v_families=("haar",), t_families=("haar", "db3"),
 # images
 # ---------------------------------------------------------------------------------------------
 def image_record(img, truth_img, mask, est=None, truth=None):
-    """Metrics of one rendered image against the ground-truth image (relative L2, PSNR and
+    """Metrics of one rendered image against the ground-truth image (``relative_l2``, PSNR and
     SSIM over the object's pixels; ``ssim_over`` says so, ``ssim_image`` is the whole-image
-    SSIM) and, given per-vertex values, the relative L2 over vertices."""
+    SSIM) and, given per-vertex values, ``vertex_relative_l2``, the relative L2 over every
+    vertex (``vertex_truth: "full"``).  One meaning per key in every command's JSON:
+    ``relative_l2`` is always an image error, ``vertex_*`` always a vertex error."""
     from wavetensor.relight._metrics import image_metrics, relative_l2
     m = image_metrics(img, truth_img, mask=mask)
     rec = {"relative_l2": m["relative_l2"], "psnr": m["psnr"], "ssim": m["ssim"],
            "ssim_over": m["ssim_over"], "ssim_image": m["ssim_image"], "rmse": m["rmse"]}
     if est is not None:
         rec["vertex_relative_l2"] = relative_l2(est, truth)
+        rec["vertex_truth"] = "full"
     return rec
 
 

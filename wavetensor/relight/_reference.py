@@ -51,7 +51,8 @@ def reference_error(scene, n, brdf, envmap, factor=2, sample=DEFAULT_SAMPLE, see
     brdf : BRDF
     envmap : str or callable
         A map name or file (resampled at each face size) or ``envmap(m) -> (6, m, m, C)``.
-        An array cannot be resampled finer: the result then says so (``relative_l2`` None).
+        An array cannot be resampled finer: the result then says so
+        (``vertex_relative_l2`` None).
     factor : {2, 4}
         The finer face size is ``factor * n``.
     sample : int
@@ -60,13 +61,15 @@ def reference_error(scene, n, brdf, envmap, factor=2, sample=DEFAULT_SAMPLE, see
     Returns
     -------
     dict
-        ``n``, ``against_n``, ``sample`` (vertices used), ``relative_l2`` (None when it
-        cannot be measured, with ``note``), ``seconds``.
+        ``n``, ``against_n``, ``sample`` (vertices used), ``vertex_relative_l2`` (over the
+        sample's vertices, ``vertex_truth: "sampled"``; None when it cannot be measured, with
+        ``note``), ``seconds``.
     """
     if factor not in (2, 4):
         raise ValueError(f"factor {factor}: use 2 or 4")
     m = factor * n
-    out = {"n": int(n), "against_n": int(m), "sample": 0, "relative_l2": None,
+    out = {"n": int(n), "against_n": int(m), "sample": 0, "vertex_relative_l2": None,
+           "vertex_truth": "sampled",
            "what": "ground truth at n against the same pixel sum at a finer face size, "
                    "on a vertex sample"}
     if isinstance(envmap, np.ndarray):
@@ -80,6 +83,6 @@ def reference_error(scene, n, brdf, envmap, factor=2, sample=DEFAULT_SAMPLE, see
     fine = truth_on_sample(scene, m, brdf, envmap, idx)
     den = float(np.linalg.norm(fine))
     out["sample"] = int(idx.size)
-    out["relative_l2"] = float(np.linalg.norm(coarse - fine) / den) if den > 0 else 0.0
+    out["vertex_relative_l2"] = float(np.linalg.norm(coarse - fine) / den) if den > 0 else 0.0
     out["seconds"] = time.perf_counter() - t0
     return out

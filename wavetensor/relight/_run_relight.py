@@ -98,7 +98,10 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         The summary written to ``out/metrics.json``: settings, per-budget errors (relative L2,
         PSNR, SSIM) and median time per frame (``times_s``: every timed frame), the paths of
         the written views, and ``reference``: the ground truth's own error (n against 2n on
-        a vertex sample: ``n``, ``against_n``, ``sample``, ``relative_l2``).
+        a vertex sample: ``n``, ``against_n``, ``sample``, ``vertex_relative_l2``).  Keys
+        mean one thing in every command: ``relative_l2`` is the image error (over the
+        object's pixels), ``vertex_relative_l2`` the error over vertices, with
+        ``vertex_truth`` ``"full"`` (every vertex) or ``"sampled"``.
     """
     from tqdm import tqdm
 
@@ -241,7 +244,7 @@ def relight_adaptive(scene="knot", envmap="sky", target_error=0.02, *, n=32,
     if model is None:
         raise ValueError(f"no model reaches {target_error:g} at n <= {n} against the "
                          f"reference at n = {result.reference_n} (its own error "
-                         f"{(result.reference or {}).get('relative_l2')}): raise n or relax "
+                         f"{(result.reference or {}).get('vertex_relative_l2')}): raise n or relax "
                          f"target_error")
     ref = dict(result.reference or {})
     ref["verified_on"] = (f"chosen and fixed models: every one of the {scene.n_vertices} "

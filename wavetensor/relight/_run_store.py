@@ -90,11 +90,19 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     Returns
     -------
     dict
-        Settings, ``truth`` (``{"vertices": "all" | "sample", "count", "seconds"}``), and per
-        budget: ``relative_l2`` and ``max_abs_error`` on the truth vertices, median
-        ``time_per_frame_s`` with its parts (``transform_s``, ``contract_s``, ``read_s``,
-        ``bilinear_s``), ``nnz_M``, ``setup_s`` (the untimed warm-up contraction that builds
-        the route's cached structure), and the peak RSS of this process.
+        Settings, ``truth`` (``{"vertices": "full" | "sampled", "count", "seed", "seconds",
+        "note"}``), and per budget: ``vertex_relative_l2`` and ``vertex_max_abs_error``, the
+        errors of the per-vertex radiance on the truth vertices (``vertex_truth``: ``"full"``
+        or ``"sampled"``; there is no image, so no ``relative_l2``, which is always an image
+        error), median ``time_per_frame_s`` with its parts (``transform_s``, ``contract_s``,
+        ``read_s``, ``bilinear_s``), ``nnz_M``, ``setup_s`` (the untimed warm-up contraction
+        that builds the route's cached structure), and the peak RSS of this process.
+
+    Raises
+    ------
+    StoreDamageError
+        A chunk that does not match the digests of its marker (checked as each chunk is
+        read: damaged rows are never relit), edited settings, or no markers at all.
     """
     from tqdm import tqdm
 
@@ -138,10 +146,10 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     # ground truth on all vertices or a sample (the pixel sum per vertex costs 6 n^2 rays)
     t0 = time.perf_counter()
     if P <= truth_sample:
-        sample, kind = np.arange(P), "all"
+        sample, kind = np.arange(P), "full"
     else:
         sample = np.sort(np.random.default_rng(seed).choice(P, truth_sample, replace=False))
-        kind = "sample"
+        kind = "sampled"
     brdf = _store_brdf(s, brdf, resolve_brdf)
     Lflat = np.asarray(L, np.float64).reshape(N, -1)
     truth = np.zeros((len(sample), Lflat.shape[1]))
@@ -192,8 +200,9 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
                "read_s": med["read_s"], "bilinear_s": med["bilinear_s"],
                "nnz_M": med["nnz_M"], "orientation": med["orientation"],
                "stored_per_vertex": med["stored_per_vertex"],
-               "relative_l2": relative_l2(B0[sample], truth),
-               "max_abs_error": float(np.max(np.abs(B0[sample] - truth))) if len(sample) else 0.0}
+               "vertex_relative_l2": relative_l2(B0[sample], truth), "vertex_truth": kind,
+               "vertex_max_abs_error": float(np.max(np.abs(B0[sample] - truth)))
+               if len(sample) else 0.0}
         if out is not None:
             os.makedirs(out, exist_ok=True)
             tag = "" if len(models) == 1 else "_" + "-".join(triple)
@@ -208,9 +217,9 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         "models": [{"families": list(m[0]), "method": m[3]} for m in models],
         "v_budget": s["v_budget"], "t_budget": s["t_budget"], "dtype": s["dtype"],
         "stored_per_vertex": stored[triple], "chunk": st.chunk, "chunks": st.n_chunks,
-        "truth": {"vertices": kind, "count": int(len(sample)), "seed": seed if kind == "sample"
+        "truth": {"vertices": kind, "count": int(len(sample)), "seed": seed if kind == "sampled"
                   else None, "seconds": truth_s,
-                  "note": "pixel-domain ground truth on every vertex" if kind == "all" else
+                  "note": "pixel-domain ground truth on every vertex" if kind == "full" else
                   f"pixel-domain ground truth on {len(sample)} random vertices of {P} (the "
                   f"full pixel sum would cast {P * 3 * n * n:,} rays); errors are over them"},
         "results": results, "peak_rss_bytes": _peak_rss(),

@@ -769,8 +769,9 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
         ``store``, ``scene``, ``vertices``, ``chunks``, ``computed_chunks``,
         ``resumed_chunks`` (already done and verified), ``repaired_chunks`` (marked but
         damaged, recomputed; ``damaged`` says what was wrong with each),
-        ``settings_repaired`` (the settings document was restored), ``wall_s``, ``compute_s`` (sum over the computed
-        chunks), ``cluster_start_s`` (starting or joining the cluster, within ``run_s``),
+        ``settings_repaired`` (the settings document was restored), ``wall_s``,
+        ``compute_s`` (sum over the computed chunks), ``cluster_start_s`` (starting or
+        joining the cluster, within ``run_s``),
         ``rays``, ``rays_per_s`` (rays of this run per wall second after the start),
         ``store_bytes``, ``peak_rss_client_bytes``, ``peak_rss_worker_bytes`` (largest over
         the processes that ran chunks), ``workers``, ``scheduler`` and the store ``digest``.
