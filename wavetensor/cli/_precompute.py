@@ -28,7 +28,8 @@ def register(subparsers):
                     "chunks run on Dask (a local cluster, or an existing one with "
                     "--scheduler), and write each chunk's truncated wavelet rows to a zarr "
                     "store as it finishes.  A killed run resumes: rerun the same command.  "
-                    "A store made with other settings is refused.  Relight it with "
+                    "Rerunning it on a finished store verifies every chunk and recomputes the "
+                    "damaged ones.  A store made with other settings is refused.  Relight it with "
                     "'wavetensor relight --store DIR'.",
         epilog="example: wavetensor precompute --scene knot --size 316 --n 64 "
                "--families haar,db3,db3 --boundary interval --store knot316.zarr")
@@ -77,9 +78,16 @@ def run(args):
         print_json(doc)
         return 0
     rays = "" if not doc["rays_per_s"] else f", {doc['rays_per_s'] / 1e6:.2f} M rays/s"
+    repaired = "" if not doc["repaired_chunks"] else \
+        f", {doc['repaired_chunks']} of them damaged and recomputed"
     print(f"{doc['scene']}: {doc['vertices']} vertices, n = {doc['n']}, {doc['chunks']} chunks "
-          f"({doc['computed_chunks']} computed, {doc['resumed_chunks']} already done) on "
-          f"{doc['scheduler']} ({doc['workers']} workers) in {doc['wall_s']:.1f} s{rays}")
+          f"({doc['computed_chunks']} computed{repaired}, {doc['resumed_chunks']} already done "
+          f"and verified) on {doc['scheduler']} ({doc['workers']} workers) in "
+          f"{doc['wall_s']:.1f} s{rays}")
+    for d in doc["damaged"]:
+        print(f"repaired chunk {d['chunk']}: {d['problem']}")
+    if doc["settings_repaired"]:
+        print("repaired the settings document (it had been edited; restored from this command)")
     print(f"store {doc['store']}: {doc['store_bytes'] / 2**20:.1f} MiB, digest "
           f"{(doc['digest'] or 'incomplete')[:16]}")
     return 0
