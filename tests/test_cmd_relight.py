@@ -43,6 +43,7 @@ def test_relight_writes_views_and_metrics(tmp_path, capsys):
     assert [r["l_budget"] for r in doc["results"]] == [8, None]
     exact = doc["results"][1]
     assert exact["relative_l2"] < 1e-10 and exact["vertex_relative_l2"] < 1e-10
+    assert exact["vertex_truth"] == "full"        # relative_l2: the image; vertex_*: vertices
     assert doc["results"][0]["relative_l2"] > 1e-3
     for stem in ("ground_truth", "relit_l8", "relit_lall"):
         assert (out / f"{stem}.exr").is_file() and (out / f"{stem}.png").is_file()

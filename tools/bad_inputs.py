@@ -146,6 +146,76 @@ def _forged():
     return proc.returncode, rows
 
 
+def _store_cases(tmp):
+    """Tampered zarr stores (issue 20): each damage, what ``relight --store`` and
+    ``store verify`` say, and whether a ``precompute`` rerun repairs it to the identical
+    relit radiance.  Returns (all detected and repaired, table rows)."""
+    import shutil
+
+    from wavetensor.relight import precompute_store, relight_store
+
+    kw = dict(scene="knot", size=4, n=8, families=[["haar", "db3", "db3"]], v_budget=16,
+              t_budget=16, chunk=40, workers=0, progress=False)
+
+    def relit(path, out):
+        doc = relight_store(path, "sky", l_budget=[8], out=str(out), progress=False)
+        return np.load(out / doc["results"][0]["radiance"])
+
+    def chunk_file(path, factor, node, what, i):
+        return path / factor / node / what / "c" / str(i) / "0"
+
+    def swap(a, b):
+        os.rename(a, str(a) + ".x")
+        os.rename(b, a)
+        os.rename(str(a) + ".x", b)
+
+    def flip(path):
+        f = chunk_file(path, "V", "haar", "values", 1)
+        data = bytearray(f.read_bytes())
+        data[len(data) // 2] ^= 0x01
+        f.write_bytes(bytes(data))
+
+    def edit_n(path):
+        doc = json.loads((path / "zarr.json").read_text())
+        doc["attributes"]["wavetensor"]["settings"]["n"] = 16
+        (path / "zarr.json").write_text(json.dumps(doc))
+
+    cases = [
+        ("a deleted chunk file (T values, chunk 2)",
+         lambda p: os.remove(chunk_file(p, "T", "db3-interval", "values", 2))),
+        ("one flipped byte in a V chunk (chunk 1)", flip),
+        ("two swapped chunk files (V indices, chunks 0 and 1)",
+         lambda p: swap(*(chunk_file(p, "V", "haar", "indices", i) for i in (0, 1)))),
+        ("two swapped markers (chunks 1 and 2)",
+         lambda p: swap(*(p / "chunks_done" / f"{i:06d}.json" for i in (1, 2)))),
+        ("an edited settings.n (8 -> 16)", edit_n),
+        ("every marker deleted", lambda p: shutil.rmtree(p / "chunks_done")),
+    ]
+    pristine = tmp / "store-pristine"
+    precompute_store(str(pristine), **kw)
+    want = relit(pristine, tmp / "store-pristine-out")
+    ok, rows = True, []
+    for k, (label, damage) in enumerate(cases):
+        path = tmp / f"store-{k}"
+        shutil.copytree(pristine, path)
+        damage(path)
+        code_r, msg_r, _ = _run_cli(["relight", "--store", str(path), "--l-budget", "8",
+                                     "--no-progress", "--out", str(tmp / f"store-{k}-bad")])
+        code_v, msg_v, _ = _run_cli(["store", "verify", str(path)])
+        t0 = time.perf_counter()
+        doc = precompute_store(str(path), **kw)
+        equal = bool(np.array_equal(relit(path, tmp / f"store-{k}-out"), want))
+        sec = time.perf_counter() - t0
+        fixed = ("settings restored" if doc["settings_repaired"] else
+                 f"{doc['computed_chunks']} chunks recomputed ({doc['repaired_chunks']} "
+                 f"marked but damaged)")
+        ok &= code_r == 2 and code_v == 1 and equal and bool(msg_r)
+        rows.append(f"| {label} | {code_r}: {_cell(msg_r.split(': error: ', 1)[-1], 150)} | "
+                    f"{code_v}: {_cell(msg_v, 90)} | {fixed}; relit radiance "
+                    f"{'identical' if equal else 'DIFFERENT'} | {sec:.2f} |")
+    return ok, rows
+
+
 _TMP = []
 
 
@@ -197,6 +267,15 @@ def main(argv=None):
                 result, sec = _run_api(fn)
                 ok &= result != "accepted"
                 lines.append(f"| `{label}` | {_cell(result)} | {sec:.2f} |")
+            store_ok, store_rows = _store_cases(tmp)
+            ok &= store_ok
+            lines += ["", "## Tampered stores", "",
+                      "A tiny store (121 vertices, 4 chunks), damaged, then: `wavetensor relight "
+                      "--store` (exit code and error), `wavetensor store verify` (exit code and "
+                      "its last line), and a rerun of the same `precompute`, after which the "
+                      "relit radiance is compared with the undamaged store's bit for bit.", "",
+                      "| damage | relight --store | store verify | precompute rerun | seconds |",
+                      "| --- | --- | --- | --- | --- |", *store_rows]
         finally:
             if old is None:
                 os.environ.pop("WAVETENSOR_CACHE", None)
