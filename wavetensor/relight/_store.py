@@ -155,7 +155,7 @@ def _array_digest(name, s, e, a):
     ``"<name> rows <s>:<e> <dtype> <shape>\\n"`` then the C-order bytes of the rows."""
     a = np.ascontiguousarray(a)
     h = hashlib.sha256(f"{name} rows {s}:{e} {a.dtype.str} {a.shape}\n".encode())
-    h.update(a.tobytes())
+    h.update(a.reshape(-1).view(np.uint8))         # the bytes of a.tobytes(), not copied
     return h.hexdigest()
 
 
