@@ -21,6 +21,7 @@ def register(subparsers):
         epilog="example: wavetensor store verify knot316.zarr")
     parser.add_argument("action", choices=("verify",), help="what to do")
     parser.add_argument("store", metavar="DIR", help="the store folder")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_json_flag(parser)
     parser.set_defaults(func=run)
     return parser
@@ -29,7 +30,7 @@ def register(subparsers):
 def run(args):
     from wavetensor.relight import verify_store
 
-    doc = verify_store(args.store)
+    doc = verify_store(args.store, progress=not args.no_progress)
     if args.json:
         print_json(doc)
         return 0 if doc["ok"] else 1

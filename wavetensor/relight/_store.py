@@ -370,14 +370,18 @@ class Store:
         return _chunk_digest(i, s, e, {name: _array_digest(name, s, e, self._array_of(name)[s:e])
                                        for name in self._names()})
 
-    def problems(self):
+    def problems(self, progress=False):
         """``[(chunk, problem)]`` of every chunk that is missing its marker or does not match
-        it (all chunks are read)."""
+        it (all chunks are read; ``progress``: a bar on stderr)."""
+        from wavetensor.relight._precompute import _bar
+
         out = []
-        for i in range(self.n_chunks):
-            p = self.check_chunk(i)
-            if p is not None:
-                out.append((i, p))
+        with _bar(progress, total=self.n_chunks, unit="chunk", desc="verify store") as bar:
+            for i in range(self.n_chunks):
+                p = self.check_chunk(i)
+                if p is not None:
+                    out.append((i, p))
+                bar.update(1)
         return out
 
     def verify(self):
@@ -461,7 +465,7 @@ def _check_meta(path, meta):
     return meta
 
 
-def verify_store(path):
+def verify_store(path, progress=False):
     """Check a store: its settings against their digest, every chunk's arrays against the
     digests in its marker (every chunk is read).
 
@@ -470,6 +474,8 @@ def verify_store(path):
     Parameters
     ----------
     path : str or path-like
+    progress : bool
+        Progress bar (chunks) on stderr.
 
     Returns
     -------
@@ -487,7 +493,7 @@ def verify_store(path):
     path = os.fspath(path)
     try:
         st = Store(path)
-        found = [(i, list(st.chunk_range(i)), p) for i, p in st.problems()]
+        found = [(i, list(st.chunk_range(i)), p) for i, p in st.problems(progress)]
         n_chunks = st.n_chunks
     except StoreDamageError as exc:
         found, n_chunks = [(None, None, str(exc))], None
