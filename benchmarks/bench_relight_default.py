@@ -52,7 +52,7 @@ def main(argv=None):
         "relative_l2_old": [r["relative_l2"] for r in old["results"]],
         "new_beats_old_at_every_budget": all(
             a["relative_l2"] < b["relative_l2"] for a, b in zip(new["results"], old["results"])),
-        "reference_relative_l2": new["reference"]["vertex_relative_l2"],
+        "reference_vertex_relative_l2": new["reference"]["vertex_relative_l2"],
         "interval_tensor_vs_factored_vertex_l2": [
             abs(a["vertex_relative_l2"] - b["vertex_relative_l2"])
             for a, b in zip(docs["interval-tensor"]["results"], new["results"])],
