@@ -39,7 +39,6 @@ import io
 import json
 import math
 import os
-import stat
 import time
 import warnings
 import zipfile
@@ -60,6 +59,7 @@ from wavetensor._engine import (
 )
 from wavetensor._entry_check import check_entry
 from wavetensor._families import filter_hash
+from wavetensor._validation import check_path_arg, open_regular_file
 from wavetensor._version import __version__
 
 __all__ = ["SCHEMA_VERSION", "CacheWarning", "cache_dir", "shipped_dir", "entry_params",
@@ -109,7 +109,9 @@ def cache_dir() -> Path:
 
 
 def _user_dir(override=None) -> Path:
-    return Path(override).expanduser() if override is not None else cache_dir()
+    if override is None:
+        return cache_dir()
+    return Path(check_path_arg(override, "cache_dir")).expanduser()
 
 
 def shipped_dir() -> Path | None:
@@ -231,26 +233,10 @@ _ALLOWED_KINDS = "biufU"
 
 
 def _open_regular(path):
-    """Open ``path`` for reading if it is a regular file (never a FIFO, device or folder).
-
-    The open is non-blocking, so a FIFO at the path cannot hang the reader; ``/dev/zero``
-    and other devices are refused before a byte is read.  FileNotFoundError if absent.
-    """
-    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
-    fd = os.open(path, flags)
-    try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            raise CacheFileError("not a regular file (a FIFO, device or folder is never read)")
-        if st.st_size > MAX_FILE_BYTES:
-            raise CacheFileError(f"{st.st_size} bytes, above the {MAX_FILE_BYTES} byte limit "
-                                 f"of a cache file")
-        if hasattr(os, "set_blocking"):
-            os.set_blocking(fd, True)
-        return os.fdopen(fd, "rb")
-    except BaseException:
-        os.close(fd)
-        raise
+    """Open a cache file for reading if it is a regular file of at most
+    :data:`MAX_FILE_BYTES` (:func:`wavetensor._validation.open_regular_file`: never a FIFO,
+    device or folder; the open does not block).  FileNotFoundError if absent."""
+    return open_regular_file(path, MAX_FILE_BYTES, "cache file", CacheFileError, label="it")
 
 
 def _read_member(zf, info):
@@ -446,13 +432,39 @@ def _try_load(path, params, info, manifest_sha=None):
     return loaded[:3]
 
 
+#: Manifest problems already reported in this process: (path, inode, size, mtime) of each.
+_WARNED_MANIFESTS: set = set()
+
+
+def _manifest_listing(folder):
+    """A database's checked manifest rows (file name -> row), or None when the database
+    cannot be used at all.  A problem is reported once per manifest (and per version of
+    it) with a CacheWarning."""
+    from wavetensor._database import manifest_rows
+
+    rows, problem = manifest_rows(folder)
+    if problem is not None:
+        path = Path(folder) / MANIFEST
+        try:
+            st = os.stat(path)
+            key = (str(path), st.st_ino, st.st_size, st.st_mtime_ns)
+        except OSError:
+            key = (str(path),)
+        if key not in _WARNED_MANIFESTS:
+            _WARNED_MANIFESTS.add(key)
+            what = "those rows are not used" if rows else "the database is not used"
+            _warn(f"{problem}; {what}")
+    return rows if rows or problem is None else None
+
+
 def _manifest_sha(folder, name):
-    """The SHA-256 the folder's manifest lists for ``name``; "" when it lists none."""
-    manifest = _manifest(folder) or {}
-    for e in manifest.get("entries", []) if isinstance(manifest, dict) else []:
-        if isinstance(e, dict) and e.get("file") == name:
-            return str(e.get("sha256", ""))
-    return ""
+    """The SHA-256 the folder's manifest lists for ``name``; "" when it lists none, None
+    when the manifest is unusable (reported once)."""
+    rows = _manifest_listing(folder)
+    if rows is None:
+        return None
+    row = rows.get(name)
+    return row["sha256"] if row is not None else ""
 
 
 #: A temporary file of another entry older than this (seconds) is an orphan of a crash.
@@ -583,7 +595,10 @@ def build_table(families, grid, n, levels, layout, mode, tol, *, cache=True, cac
             cand = db / name
             if not cand.is_file():
                 continue
-            found = _try_load(cand, params, info, _manifest_sha(db, name))
+            sha = _manifest_sha(db, name)
+            if sha is None:              # the manifest is unusable: reported once, skipped
+                continue
+            found = _try_load(cand, params, info, sha)
             if found is not None:
                 where = "shipped" if ship is not None and db == ship else "database"
                 info.update(status="hit", path=str(cand), location=where)
@@ -651,14 +666,6 @@ def _combos(table, families, grid_kind, n, levels, layout, progress):
 # ---------------------------------------------------------------------------------------
 # Maintenance: list, verify, clear
 # ---------------------------------------------------------------------------------------
-def _manifest(folder):
-    try:
-        with open(Path(folder) / MANIFEST, encoding="utf-8") as fh:
-            return json.load(fh)
-    except (OSError, ValueError):
-        return None
-
-
 def _files(where, folder):
     if folder is None or not Path(folder).is_dir():
         return []
@@ -771,14 +778,14 @@ def verify(cache_dir=None, shipped=True, databases=None) -> list[dict]:
     """
     out = []
     listed = {}
+    from wavetensor._database import manifest_rows
+
     for where, db in _databases(shipped, databases):
-        manifest = _manifest(db)
-        entries = manifest.get("entries", []) if isinstance(manifest, dict) else []
-        listed[db] = {e.get("file"): e for e in entries if isinstance(e, dict)}
-        if manifest is None and db.is_dir():
+        listed[db], problem = manifest_rows(db)
+        if problem is not None and db.is_dir():
             out.append({"path": str(db / MANIFEST), "name": MANIFEST, "location": where,
-                        "folder": str(db), "status": "bad",
-                        "message": "manifest is missing or unreadable", "params": None})
+                        "folder": str(db), "status": "bad", "message": problem,
+                        "params": None})
     for where, path, folder in _locations(cache_dir, shipped, databases):
         status, message, params = "ok", "", None
         try:
@@ -810,8 +817,8 @@ def verify(cache_dir=None, shipped=True, databases=None) -> list[dict]:
                                "removes it)", "params": None})
     for where, db in _databases(shipped, databases):
         for fname, entry in listed.get(db, {}).items():
-            if fname and not (db / str(fname)).is_file():
-                out.append({"path": str(db / str(fname)), "name": fname, "location": where,
+            if not (db / fname).is_file():
+                out.append({"path": str(db / fname), "name": fname, "location": where,
                             "folder": str(db), "status": "bad",
                             "message": f"listed in {MANIFEST} but missing",
                             "params": entry.get("params")})

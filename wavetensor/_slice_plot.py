@@ -217,10 +217,13 @@ def check_output_path(out):
 def _screenshot(p, out):
     """Render to a temporary file beside ``out`` and rename it: never a half-written PNG."""
     path = check_output_path(out)
+    from wavetensor._atomic import file_mode
+
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
     os.close(fd)
     try:
         p.screenshot(tmp)
+        os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["check_grid", "check_levels", "check_layout", "check_finite", "check_input_file",
-           "log2_exact"]
+           "log2_exact", "open_regular_file", "read_regular_file", "check_path_arg"]
 
 LAYOUTS = ("nonstandard", "standard")
 
@@ -76,6 +76,22 @@ def check_finite(x, what="x"):
                          f"(e.g. numpy.nan_to_num) before transforming")
 
 
+def check_path_arg(path, what):
+    """``os.fspath(path)``, refusing an empty path (``""`` would mean the working directory)."""
+    import os
+
+    try:
+        text = os.fspath(path)
+    except TypeError:
+        raise TypeError(f"{what} must be a path (str or os.PathLike), got {path!r}") from None
+    if isinstance(text, bytes):
+        text = os.fsdecode(text)
+    if not text.strip():
+        raise ValueError(f"{what} = {text!r} is an empty path; give a folder or file name "
+                         f"(use '.' for the working directory)")
+    return text
+
+
 def check_input_file(path, extensions, kind, what):
     """An existing file with one of ``extensions``: returns (path, lower-case extension).
 
@@ -92,3 +108,99 @@ def check_input_file(path, extensions, kind, what):
     if not os.path.isfile(path):
         raise FileNotFoundError(f"{what} {path!r} does not exist")
     return path, ext
+
+
+# ---------------------------------------------------------------------------------------
+# Reading input files: regular files only, with a size limit
+# ---------------------------------------------------------------------------------------
+def _file_kind(mode):
+    import stat
+
+    for test, name in ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISDIR, "a folder"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a plain file"
+
+
+def open_regular_file(path, max_bytes, what="file", error=ValueError, label=None):
+    """Open ``path`` for binary reading only if it is a regular file of at most ``max_bytes``.
+
+    The one place the package opens a file it did not write (cache entries, database
+    manifests, spec files; maps and meshes may use it too).  The path is ``os.stat``-ed
+    first, so a FIFO, a device (``/dev/zero``, also through a symlink), a socket or a folder
+    is refused before it is opened; the open itself is non-blocking (a FIFO swapped in
+    meanwhile cannot hang the reader) and the opened descriptor is checked again with
+    ``fstat``.  The limit bounds what :func:`read_regular_file` reads, whatever the size
+    the file claims.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    max_bytes : int
+        Largest size accepted.
+    what : str
+        What the file is, for the messages ("spec", "database manifest").
+    error : type
+        Exception class raised for a file that is refused (a ``ValueError`` subclass).
+    label : str, optional
+        Subject of the messages (default ``"<what> '<path>'"``; ``"it"`` where the caller's
+        message names the file already).
+
+    Returns
+    -------
+    file object
+        Opened ``"rb"``, blocking again.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path`` does not exist.
+    error
+        Not a regular file, or larger than ``max_bytes``.
+    """
+    import os
+    import stat
+
+    name = os.fspath(path)
+    if name == "":
+        raise error(f"{what} path is empty; give the path of a file")
+    label = label or f"{what} {name!r}"
+
+    def check(st):
+        if not stat.S_ISREG(st.st_mode):
+            raise error(f"{label} is {_file_kind(st.st_mode)}, not a regular file (FIFOs, "
+                        f"devices and folders are never read); give a regular file")
+        if st.st_size > max_bytes:
+            raise error(f"{label} has {st.st_size} bytes, above the limit of {max_bytes} "
+                        f"bytes for a {what}")
+
+    check(os.stat(name))
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    fd = os.open(name, flags)
+    try:
+        check(os.fstat(fd))
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def read_regular_file(path, max_bytes, what="file", error=ValueError, label=None) -> bytes:
+    """The bytes of a regular file of at most ``max_bytes`` (see :func:`open_regular_file`).
+
+    At most ``max_bytes + 1`` bytes are read, so a file that grows while it is read (or
+    claims a smaller size than it has) is refused too, never read to exhaustion.
+    """
+    import os
+
+    with open_regular_file(path, max_bytes, what, error, label) as fh:
+        data = fh.read(max_bytes + 1)
+    if len(data) > max_bytes:
+        raise error(f"{label or f'{what} {os.fspath(path)!r}'} has more than {max_bytes} "
+                    f"bytes, the limit for a {what}")
+    return data

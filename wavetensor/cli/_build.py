@@ -5,7 +5,16 @@ from __future__ import annotations
 import sys
 import time
 
-from wavetensor.cli._common import CommandError, add_json_flag, positive_int, print_json
+from wavetensor._database import MAX_SPEC_ENTRIES
+from wavetensor._engine import DEFAULT_TOL
+from wavetensor.cli._common import (
+    CommandError,
+    add_json_flag,
+    path_arg,
+    positive_int,
+    print_json,
+    refuse_unless,
+)
 from wavetensor.cli._tensor_args import add_tensor_arguments, build
 
 NAME = "build"
@@ -18,38 +27,74 @@ def register(subparsers):
                     "1-D branches and block combinations) and store them in the tensor "
                     "cache, or load them from it.  With --spec FILE.toml, build every entry "
                     "the spec names into a database folder (--out) on Dask, skipping valid "
-                    "entries and updating its manifest.json.",
+                    "entries.  A spec build is resumable, not all-or-nothing: manifest.json "
+                    "is rewritten as entries land and when the build stops (failed or "
+                    "interrupted included), so the folder always lists what is built and a "
+                    "rerun builds only the rest; temporary files of killed builds are swept.",
         epilog="example: wavetensor build --families haar,db3,db3 --shape 32x32")
     add_tensor_arguments(parser, required=False)
     parser.add_argument("--materialise", action="store_true",
                         help="also materialise the sorted COO arrays and time that step")
-    parser.add_argument("--spec", default=None, metavar="FILE.toml",
+    parser.add_argument("--spec", type=path_arg, default=None, metavar="FILE.toml",
                         help="build every entry this spec names (see docs/cache.md)")
-    parser.add_argument("--out", default=None, metavar="DIR",
+    parser.add_argument("--out", type=path_arg, default=None, metavar="DIR",
                         help="--spec: database folder (default: the user cache)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="--spec: existing Dask scheduler (default: a local cluster)")
-    parser.add_argument("--workers", type=positive_int, default=2, metavar="N",
+    parser.add_argument("--workers", type=positive_int, default=None, metavar="N",
                         help="--spec: local-cluster workers (default 2)")
     parser.add_argument("--serial", action="store_true",
                         help="--spec: build in this process, without Dask")
     parser.add_argument("--dry-run", action="store_true",
-                        help="--spec: print the plan (sizes, times) and build nothing")
+                        help="--spec: print the count at once, then the plan (sizes, times); "
+                             "build nothing")
+    parser.add_argument("--max-entries", type=positive_int, default=None, metavar="N",
+                        help=f"--spec: refuse a spec naming more entries (default "
+                             f"{MAX_SPEC_ENTRIES:,}; counted before anything is expanded)")
     add_json_flag(parser)
     parser.set_defaults(func=run)
     return parser
+
+
+def _check_options(args):
+    spec = args.spec is not None
+    refuse_unless(spec, {"--out": args.out is not None,
+                               "--scheduler": args.scheduler is not None,
+                               "--workers": args.workers is not None, "--serial": args.serial,
+                               "--dry-run": args.dry_run,
+                               "--max-entries": args.max_entries is not None},
+                  "with --spec FILE.toml")
+    refuse_unless(not spec, {
+        "--families": args.families is not None, "--shape": args.shape is not None,
+        "--order": args.order is not None, "--levels": args.levels is not None,
+        "--layout": args.layout != "nonstandard", "--boundary": args.boundary != "periodic",
+        "--mode": args.mode != "discrete", "--tol": args.tol != DEFAULT_TOL,
+        "--no-cache": args.no_cache, "--database": args.database is not None,
+        "--materialise": args.materialise}, "without --spec (the spec names the tensors)")
+    if spec and args.serial and (args.workers is not None or args.scheduler is not None):
+        raise CommandError("--serial builds in this process: --workers and --scheduler do "
+                           "not apply with it")
+    if spec and args.out is not None and args.cache_dir is not None:
+        raise CommandError("--spec builds into --out DIR or into the user cache --cache-dir "
+                           "DIR, not both")
 
 
 def run_spec(args):
     from wavetensor._database import build_from_spec
 
     def report(done, total, row):
-        if not args.json:
+        if args.json:
+            return
+        if row is None:
+            print(f"spec names {total:,} entries" + ("; planning" if args.dry_run else ""),
+                  file=sys.stderr, flush=True)
+        else:
             print(f"[{done}/{total}] {row['bytes'] / 1024:8.1f} KiB  {row['file']}",
                   file=sys.stderr, flush=True)
     res = build_from_spec(args.spec, args.out, scheduler=args.scheduler,
-                          workers=0 if args.serial else args.workers, dry_run=args.dry_run,
-                          progress=report)
+                          workers=0 if args.serial else (args.workers or 2),
+                          dry_run=args.dry_run, progress=report, cache_dir=args.cache_dir,
+                          max_entries=args.max_entries or MAX_SPEC_ENTRIES)
     if args.json:
         print_json(res)
         return 0
@@ -67,6 +112,7 @@ def run_spec(args):
 
 
 def run(args):
+    _check_options(args)
     if args.spec is not None:
         return run_spec(args)
     if args.families is None or args.shape is None:

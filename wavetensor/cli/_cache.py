@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from wavetensor import _cache
-from wavetensor.cli._common import add_json_flag, print_json
+from wavetensor.cli._common import add_json_flag, path_arg, print_json
 from wavetensor.cli._tensor_args import add_database_argument
 
 NAME = "cache"
@@ -17,7 +17,7 @@ def register(subparsers):
                     "checksums (exit code 1 if any file is bad); 'clear' deletes the user "
                     "entries (never the shipped ones).")
     parser.add_argument("action", choices=("list", "verify", "clear"), help="what to do")
-    parser.add_argument("--cache-dir", default=None, metavar="DIR",
+    parser.add_argument("--cache-dir", type=path_arg, default=None, metavar="DIR",
                         help="user cache directory (default: $WAVETENSOR_CACHE or the "
                              "platform cache folder)")
     parser.add_argument("--no-shipped", action="store_true",

@@ -9,7 +9,7 @@ import sys
 from wavetensor._atomic import json_default
 
 __all__ = ["EXIT_OK", "EXIT_USAGE", "CommandError", "Parser", "UsageError", "add_json_flag",
-           "power_of_two", "positive_int", "print_json"]
+           "power_of_two", "positive_int", "print_json", "path_arg", "refuse_unless"]
 
 EXIT_OK = 0
 EXIT_USAGE = 2      # any error: bad arguments, a user error, or an internal failure
@@ -68,3 +68,20 @@ def positive_int(text):
     return v
 
 
+def path_arg(text):
+    """An argparse type for a file or folder name: refuses an empty one ("" is not "here")."""
+    if not str(text).strip():
+        raise argparse.ArgumentTypeError("an empty path; give a file or folder name (use '.' "
+                                         "for the working directory)")
+    return text
+
+
+def refuse_unless(condition, options, needs):
+    """CommandError if any of ``options`` (``{"--workers": value_given}``) is given while
+    ``condition`` is false: an option that does not apply is refused, never ignored."""
+    if condition:
+        return
+    given = [opt for opt, value in options.items() if value]
+    if given:
+        raise CommandError(f"{', '.join(given)} appl{'y' if len(given) > 1 else 'ies'} only "
+                           f"{needs}")

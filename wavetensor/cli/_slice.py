@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from wavetensor.cli._common import CommandError, add_json_flag, print_json
+from wavetensor.cli._common import CommandError, add_json_flag, path_arg, print_json
 from wavetensor.cli._tensor_args import add_tensor_arguments, build
 
 NAME = "slice"
@@ -35,7 +35,7 @@ def register(subparsers):
     parser.add_argument("--index", "-k", type=int, default=None, metavar="K",
                         help="index on that axis (default: the middle of the second-finest "
                              "level's block)")
-    parser.add_argument("--out", "-o", default="slice.png", metavar="PNG",
+    parser.add_argument("--out", "-o", type=path_arg, default="slice.png", metavar="PNG",
                         help="output image (default slice.png)")
     parser.add_argument("--3d", dest="three_d", action="store_true",
                         help="render the whole tensor's nonzeros as a 3-D point cloud")

@@ -9,7 +9,7 @@ import time
 from wavetensor._engine import DEFAULT_TOL
 from wavetensor._tensor import MODES
 from wavetensor._validation import LAYOUTS, check_grid
-from wavetensor.cli._common import CommandError
+from wavetensor.cli._common import CommandError, path_arg
 
 __all__ = ["parse_shape", "parse_families", "add_tensor_arguments", "families_arg", "build"]
 
@@ -60,7 +60,7 @@ def add_tensor_arguments(parser, default_order=None, required=True):
                         help="discrete (pixel-exact sums, default) or continuous integrals")
     parser.add_argument("--tol", type=float, default=DEFAULT_TOL, metavar="TOL",
                         help=f"relative pruning tolerance (default {DEFAULT_TOL:.3g})")
-    parser.add_argument("--cache-dir", default=None, metavar="DIR",
+    parser.add_argument("--cache-dir", type=path_arg, default=None, metavar="DIR",
                         help="user cache directory (default: $WAVETENSOR_CACHE or the "
                              "platform cache folder)")
     parser.add_argument("--no-cache", action="store_true",
@@ -70,7 +70,8 @@ def add_tensor_arguments(parser, default_order=None, required=True):
 
 def add_database_argument(parser):
     """The repeated ``--database DIR`` option (read-only databases searched first)."""
-    parser.add_argument("--database", action="append", default=None, metavar="DIR",
+    parser.add_argument("--database", action="append", type=path_arg, default=None,
+                        metavar="DIR",
                         help="read-only tensor database searched after the user cache "
                              "(repeatable; then $WAVETENSOR_DATABASES, then the shipped one)")
 
