@@ -63,6 +63,63 @@ def _cli_cases(tmp):
     ]
 
 
+def _core_file_cases(tmp):
+    """Issue 20, core side: manifests and specs that are not regular files or are malformed,
+    oversized spec expansions, empty paths, options that do not apply."""
+    spec = tmp / "two.toml"
+    spec.write_text('[[group]]\nfamilies = [["haar", "haar"], ["haar", "db2"]]\nshapes = [8]\n')
+    dbs = {}
+    for name, content in (("fifo-db", None), ("zero-db", "/dev/zero"),
+                          ("entries5-db", '{"entries": 5}'),
+                          ("badrows-db", '{"entries": [5, {"file": 7}]}')):
+        folder = tmp / name
+        folder.mkdir()
+        manifest = folder / "manifest.json"
+        if content is None:
+            if not hasattr(os, "mkfifo"):
+                continue
+            os.mkfifo(manifest)
+        elif content.startswith("/"):
+            if not os.path.exists(content):
+                continue
+            manifest.symlink_to(content)
+        else:
+            manifest.write_text(content)
+        dbs[name] = str(folder)
+    fifo_spec = tmp / "fifo.toml"
+    if hasattr(os, "mkfifo"):
+        os.mkfifo(fifo_spec)
+    big = tmp / "big.toml"
+    big.write_text('[[group]]\nmixes_of = ["haar", "db2", "db3", "db4", "db5", "db6", "db7", '
+                   '"db8", "coif1", "sym2"]\norders = [4]\nshapes = '
+                   + str([2 ** k for k in range(1, 16)] * 10) + "\n")
+    orders14 = tmp / "orders14.toml"
+    orders14.write_text('[[group]]\nmixes_of = ["haar", "db2"]\norders = [14]\nshapes = [8]\n')
+    cases = [["cache", "verify", "--no-shipped", "--database", d] for d in dbs.values()]
+    cases += [["build", "--spec", str(spec), "--out", d, "--serial"]
+              for k, d in dbs.items() if k in ("fifo-db", "zero-db")]
+    cases += [
+        ["build", "--spec", "/dev/zero", "--dry-run"],
+        ["build", "--spec", str(fifo_spec), "--dry-run"],
+        ["build", "--spec", str(big), "--dry-run"],
+        ["build", "--spec", str(orders14), "--dry-run"],
+        ["build", "--spec", str(spec), "--out", ""],
+        ["build", "--spec", ""],
+        ["build", "--spec", str(spec), "--cache-dir", ""],
+        ["build", "-f", "haar,haar", "-s", "8", "--cache-dir", ""],
+        ["build", "-f", "haar,haar", "-s", "8", "--database", ""],
+        ["cache", "verify", "--cache-dir", ""],
+        ["slice", "-f", "haar,haar,haar", "-s", "8", "-o", ""],
+        ["build", "-f", "haar,haar", "-s", "8", "--workers", "3"],
+        ["build", "-f", "haar,haar", "-s", "8", "--scheduler", "tcp://127.0.0.1:1"],
+        ["build", "-f", "haar,haar", "-s", "8", "--dry-run"],
+        ["build", "-f", "haar,haar", "-s", "8", "--out", str(tmp / "db")],
+        ["build", "--spec", str(spec), "-f", "haar,haar"],
+        ["build", "--spec", str(spec), "--serial", "--workers", "2"],
+    ]
+    return [c for c in cases if not (c[-1] == str(fifo_spec) and not fifo_spec.exists())]
+
+
 def _run_cli(argv):
     from wavetensor.cli import main
 
@@ -74,7 +131,9 @@ def _run_cli(argv):
         except BaseException as exc:  # noqa: BLE001 - a table row, not a crash of the tool
             code = f"raised {type(exc).__name__}"
     lines = [ln for ln in err.getvalue().splitlines() if ln and not ln.startswith(("usage:", " "))]
-    lines = lines or [f"(stdout) {ln}" for ln in out.getvalue().splitlines() if ln]
+    stdout = [ln for ln in out.getvalue().splitlines() if ln]
+    bad = [ln for ln in stdout if ln.startswith("bad ")]       # 'cache verify': the reason
+    lines = lines or [f"(stdout) {ln}" for ln in (bad[:1] or stdout)]
     return code, (lines[-1] if lines else ""), time.perf_counter() - t0
 
 
@@ -99,7 +158,17 @@ def _api_cases():
         a[0, 1, 2, 0] = value
         return a
 
+    from wavetensor._database import build_from_spec
+    from wavetensor._validation import read_regular_file
+
     return [
+        ("binding_tensor(('haar','haar'), 8, cache_dir='')",
+         lambda: wt.binding_tensor(("haar", "haar"), 8, cache_dir="")),
+        ("binding_tensor(('haar','haar'), 8, databases=[''])",
+         lambda: wt.binding_tensor(("haar", "haar"), 8, databases=[""])),
+        ("build_from_spec('', 'db')", lambda: build_from_spec("", "db")),
+        ("read_regular_file('/dev/zero', 2**20, 'spec')",
+         lambda: read_regular_file("/dev/zero", 2**20, "spec")),
         ("binding_tensor(('haar','db3'), 12)", lambda: wt.binding_tensor(("haar", "db3"), 12)),
         ("binding_tensor('haar', 8)", lambda: wt.binding_tensor("haar", 8)),
         ("binding_tensor(('haar',)*3, 8, tol=nan)",
@@ -183,7 +252,7 @@ def main(argv=None):
         try:
             lines += ["## Command line", "", "| command | exit | message | seconds |",
                       "| --- | --- | --- | --- |"]
-            for argv in _cli_cases(tmp):
+            for argv in _cli_cases(tmp) + _core_file_cases(tmp):
                 code, msg, sec = _run_cli(argv)
                 # listing a damaged cache succeeds; an unusable cache folder degrades to
                 # computing in memory, with a warning

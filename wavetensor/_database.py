@@ -136,7 +136,7 @@ def _load_manifest(folder):
 def _row_problem(e):
     """Why a manifest row is unusable, or None."""
     if not isinstance(e, dict):
-        return f"is a {type(e).__name__}, not an object"
+        return f"is not an object (got {type(e).__name__})"
     f = e.get("file")
     if not (isinstance(f, str) and f.endswith(".npz") and os.path.basename(f) == f
             and "/" not in f and "\\" not in f and not f.startswith(".")):
@@ -626,9 +626,15 @@ def build_database(entries, folder, *, scheduler=None, workers=2, dry_run=False,
     folder = Path(check_path_arg(folder, "out"))
     t0 = time.perf_counter()
     mpath = folder / MANIFEST
-    if os.path.lexists(mpath) and not mpath.is_file():
+    if os.path.lexists(mpath):
         # refuse before anything is built: a build must not replace a FIFO or a device
-        read_regular_file(mpath, MAX_MANIFEST_BYTES, "database manifest")
+        try:
+            _load_manifest(folder)
+        except ManifestError as exc:
+            if "not a regular file" in str(exc) or "above the limit" in str(exc):
+                raise ValueError(f"{str(exc).split('; give a regular file')[0]}; remove it "
+                                 f"(the build writes a new one) or build into another "
+                                 f"folder") from None
     plan = plan_database(entries, folder)
     todo = [r for r in plan if not r["present"]]
     result = {"folder": str(folder), "plan": plan, "built": 0,

@@ -86,8 +86,8 @@ def run_spec(args):
         if args.json:
             return
         if row is None:
-            print(f"spec names {total:,} entries" + ("; planning" if args.dry_run else ""),
-                  file=sys.stderr, flush=True)
+            if args.dry_run:
+                print(f"spec names {total:,} entries; planning", file=sys.stderr, flush=True)
         else:
             print(f"[{done}/{total}] {row['bytes'] / 1024:8.1f} KiB  {row['file']}",
                   file=sys.stderr, flush=True)
