@@ -642,9 +642,12 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
         Pixel-exact sums (docs/design.md §2.2) or exact integrals of the continuous
         periodized wavelets via connection coefficients (docs/design.md §2.3).
     tol : float
-        Relative pruning tolerance: 1-D branch entries with
-        ``|C| <= tol * S`` are dropped, S an a-priori bound on max|C|.  The
-        error this introduces is reported in ``T.stats``.
+        Pruning tolerance: 1-D branch entries with ``|c| <= tol * S`` are
+        dropped, S = ``scale_bound(...)`` an a-priori upper bound on max|C|
+        (1 in discrete mode), so an entry of a 1-D tensor above ``tol * S``
+        (of a 2-D one above ``tol * S**2``) is never dropped
+        (docs/engine.md, "The pruning bound").  The error this introduces is
+        reported in ``T.stats``.
     cache : bool
         Look the tensor's branches up in the tensor cache (user directory, then the
         shipped database) and store them there after a build (docs/design.md §5); ``False``

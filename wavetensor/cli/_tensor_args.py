@@ -59,7 +59,9 @@ def add_tensor_arguments(parser, default_order=None, required=True):
     parser.add_argument("--mode", choices=MODES, default="discrete",
                         help="discrete (pixel-exact sums, default) or continuous integrals")
     parser.add_argument("--tol", type=float, default=DEFAULT_TOL, metavar="TOL",
-                        help=f"relative pruning tolerance (default {DEFAULT_TOL:.3g})")
+                        help=f"pruning tolerance: 1-D branch entries with |c| <= TOL * S are "
+                             f"dropped, S >= max|C| (1 in discrete mode; docs/engine.md) "
+                             f"(default {DEFAULT_TOL:.3g})")
     parser.add_argument("--cache-dir", type=path_arg, default=None, metavar="DIR",
                         help="user cache directory (default: $WAVETENSOR_CACHE or the "
                              "platform cache folder)")
