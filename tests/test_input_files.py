@@ -311,8 +311,6 @@ def _budget(nbytes):
 
 
 def test_leftovers_of_killed_builds_are_swept_and_the_folder_is_locked(db, spec):
-    import filelock
-
     leftovers = [db / ".manifest.json.k1.tmp",
                  db / f".{read_manifest(db)['entries'][0]['file']}.k2.tmp"]
     for p in leftovers:
@@ -320,9 +318,14 @@ def test_leftovers_of_killed_builds_are_swept_and_the_folder_is_locked(db, spec)
     res = build_from_spec(spec, db, workers=0)
     assert sorted(res["swept"]) == sorted(map(str, leftovers))
     assert not any(p.exists() for p in leftovers)
-    with filelock.FileLock(str(db / _database.BUILD_LOCK), timeout=0):
+    assert not (db / _database.BUILD_LOCK).exists()              # removed after the build
+    with _database._build_lock(db):
         with pytest.raises(ValueError, match="another build is writing to"):
             build_from_spec(spec, db, workers=0)
+        assert (db / _database.BUILD_LOCK).exists()
+    assert not (db / _database.BUILD_LOCK).exists()
+    (db / _database.BUILD_LOCK).touch()                  # left by a killed build: reused
+    assert build_from_spec(spec, db, workers=0)["skipped"] == 2
 
 
 def test_user_cache_keeps_fresh_temporaries_of_other_writers(spec, isolated):
@@ -394,6 +397,11 @@ def test_tensor_options_with_spec_are_refused(extra, message, spec, isolated, ca
     assert not isolated.exists()
 
 
+def test_cache_clear_refuses_read_only_options(tmp_path, capsys):
+    assert main(["cache", "clear", "--cache-dir", str(tmp_path), "--database", "x"]) == 2
+    assert "--database applies only with 'list' or 'verify'" in capsys.readouterr().err
+
+
 def test_spec_build_into_cache_dir(spec, tmp_path, isolated):
     assert main(["build", "--spec", str(spec), "--cache-dir", str(tmp_path / "c"),
                  "--serial"]) == 0
@@ -422,9 +430,8 @@ def test_outputs_honour_the_umask(mask, fmode, dmode, spec, tmp_path, isolated):
     assert stat.S_IMODE((tmp_path / "a.json").stat().st_mode) == fmode
     assert stat.S_IMODE(staging.stat().st_mode) == dmode
     assert stat.S_IMODE((tmp_path / "db").stat().st_mode) == dmode
-    for p in (tmp_path / "db").glob("*.*"):
-        if p.name != _database.BUILD_LOCK:
-            assert stat.S_IMODE(p.stat().st_mode) == fmode, p.name
+    for p in (tmp_path / "db").iterdir():
+        assert stat.S_IMODE(p.stat().st_mode) == fmode, p.name
 
 
 # --------------------------------------------------------------------- pruning bound

@@ -116,6 +116,7 @@ def _core_file_cases(tmp):
         ["build", "-f", "haar,haar", "-s", "8", "--out", str(tmp / "db")],
         ["build", "--spec", str(spec), "-f", "haar,haar"],
         ["build", "--spec", str(spec), "--serial", "--workers", "2"],
+        ["cache", "clear", "--cache-dir", str(tmp / "junk-cache"), "--database", str(tmp)],
     ]
     return [c for c in cases if not (c[-1] == str(fifo_spec) and not fifo_spec.exists())]
 

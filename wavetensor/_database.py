@@ -550,21 +550,53 @@ def _sweep_leftovers(folder, user_cache):
     return removed
 
 
+def _busy(folder):
+    return ValueError(f"another build is writing to {str(folder)!r} (it holds {BUILD_LOCK}); "
+                      f"wait for it to finish or build into another folder")
+
+
 @contextlib.contextmanager
 def _build_lock(folder):
-    import filelock
-
-    lock = filelock.FileLock(str(folder / BUILD_LOCK), timeout=0)
+    """Hold ``folder/.build.lock`` (refusing, not waiting, when another build holds it); the
+    lock file is removed at the end, so a finished database holds no stray file."""
+    path = folder / BUILD_LOCK
     try:
-        lock.acquire()
-    except filelock.Timeout:
-        raise ValueError(f"another build is writing to {str(folder)!r} (it holds "
-                         f"{BUILD_LOCK}); wait for it to finish or build into another "
-                         f"folder") from None
+        import fcntl
+    except ImportError:                                   # Windows: filelock, file kept
+        import filelock
+
+        lock = filelock.FileLock(str(path), timeout=0)
+        try:
+            lock.acquire()
+        except filelock.Timeout:
+            raise _busy(folder) from None
+        try:
+            yield
+        finally:
+            lock.release()
+        return
+    for _ in range(3):
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise _busy(folder) from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:                 # not a file a finishing build has just unlinked
+            break
+        os.close(fd)
+    else:
+        raise _busy(folder)
     try:
         yield
     finally:
-        lock.release()
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+        os.close(fd)
 
 
 def _check_budgets(todo):

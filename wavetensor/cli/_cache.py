@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from wavetensor import _cache
-from wavetensor.cli._common import add_json_flag, path_arg, print_json
+from wavetensor.cli._common import add_json_flag, path_arg, print_json, refuse_unless
 from wavetensor.cli._tensor_args import add_database_argument
 
 NAME = "cache"
@@ -37,6 +37,9 @@ def _describe(params):
 
 
 def run(args):
+    refuse_unless(args.action != "clear", {"--no-shipped": args.no_shipped,
+                                           "--database": args.database is not None},
+                  "with 'list' or 'verify' ('clear' only deletes the user cache's entries)")
     user = _cache._user_dir(args.cache_dir)
     shipped = None if args.no_shipped else _cache.shipped_dir()
     from wavetensor._database import database_dirs
