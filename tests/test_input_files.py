@@ -278,8 +278,8 @@ def test_spec_build_failing_midway_lists_what_it_built_and_resumes(spec, tmp_pat
             raise ValueError("simulated failure")
         return real(params, compress)
     monkeypatch.setattr(_database, "build_entry_bytes", flaky)
-    with pytest.raises(ValueError, match=r"simulated failure \(1 of 2 entries not built; the "
-                                         r"1 built are listed in manifest.json: rerun"):
+    with pytest.raises(ValueError, match=r"simulated failure \(1 of 2 entries were built and "
+                                         r"are listed in manifest.json: rerun to resume\)"):
         build_from_spec(spec, folder, workers=0)
     listed = read_manifest(folder)["entries"]
     assert [e["file"] for e in listed] == [p.name for p in folder.glob("*.npz")]

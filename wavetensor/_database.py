@@ -113,11 +113,16 @@ class ManifestError(ValueError):
     JSON, not an object)."""
 
 
+class ManifestFileError(ManifestError):
+    """A ``manifest.json`` that is not a regular file, or above :data:`MAX_MANIFEST_BYTES`."""
+
+
 def _load_manifest(folder):
     """The manifest's JSON object; None when absent; ManifestError when unusable."""
     path = Path(folder) / MANIFEST
     try:
-        raw = read_regular_file(path, MAX_MANIFEST_BYTES, "database manifest", ManifestError)
+        raw = read_regular_file(path, MAX_MANIFEST_BYTES, "database manifest",
+                                ManifestFileError)
     except (FileNotFoundError, NotADirectoryError):
         return None
     except OSError as exc:
@@ -662,11 +667,12 @@ def build_database(entries, folder, *, scheduler=None, workers=2, dry_run=False,
         # refuse before anything is built: a build must not replace a FIFO or a device
         try:
             _load_manifest(folder)
-        except ManifestError as exc:
-            if "not a regular file" in str(exc) or "above the limit" in str(exc):
-                raise ValueError(f"{str(exc).split('; give a regular file')[0]}; remove it "
-                                 f"(the build writes a new one) or build into another "
-                                 f"folder") from None
+        except ManifestFileError as exc:
+            raise ValueError(f"{str(exc).removesuffix('; give a regular file')}; remove it "
+                             f"(the build writes a new one) or build into another "
+                             f"folder") from None
+        except ManifestError:
+            pass                       # malformed: rewritten below, with a warning
     plan = plan_database(entries, folder)
     todo = [r for r in plan if not r["present"]]
     result = {"folder": str(folder), "plan": plan, "built": 0,
@@ -709,9 +715,9 @@ def build_database(entries, folder, *, scheduler=None, workers=2, dry_run=False,
         except BaseException as exc:
             if dirty:
                 write_manifest(folder, list(rows.values()), generator)
-            if isinstance(exc, Exception):
-                note = (f"{len(todo) - result['built']} of {len(todo)} entries not built; the "
-                        f"{result['built']} built are listed in {MANIFEST}: rerun to resume")
+            if isinstance(exc, Exception) and result["built"]:
+                note = (f"{result['built']} of {len(todo)} entries were built and are listed "
+                        f"in {MANIFEST}: rerun to resume")
                 try:
                     wrapped = type(exc)(f"{exc} ({note})")
                 except Exception:  # noqa: BLE001 - an exception type that takes other args
