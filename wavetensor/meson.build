@@ -13,13 +13,20 @@ subdir('_ext')
 
 py.install_sources(
   ['relight/__init__.py', 'relight/_adaptive.py', 'relight/_brdf.py', 'relight/_defaults.py', 'relight/_envmap.py',
-   'relight/_inputs.py', 'relight/_metrics.py', 'relight/_outputs.py', 'relight/_pixel.py',
+   'relight/_files.py', 'relight/_inputs.py', 'relight/_metrics.py', 'relight/_outputs.py', 'relight/_pixel.py',
    'relight/_precompute.py', 'relight/_reference.py', 'relight/_relighter.py', 'relight/_split.py',
    'relight/_render.py',
    'relight/_run_bench.py', 'relight/_run_demo.py', 'relight/_run_relight.py',
    'relight/_run_store.py', 'relight/_scene.py', 'relight/_store.py', 'relight/_view.py',
    'relight/_visibility.py'],
   subdir: 'wavetensor/relight')
+
+# The real HDR maps shipped with the application, usable by name (CC0; licence beside them).
+py.install_sources(
+  ['relight/data/hdri/courtyard.exr', 'relight/data/hdri/forest.exr',
+   'relight/data/hdri/interior.exr', 'relight/data/hdri/studio.exr',
+   'relight/data/hdri/sunset.exr', 'relight/data/hdri/LICENSE.txt'],
+  subdir: 'wavetensor/relight/data/hdri')
 
 py.install_sources(
   ['cli/__init__.py', 'cli/__main__.py', 'cli/_common.py', 'cli/_scene_args.py', 'cli/_families.py',

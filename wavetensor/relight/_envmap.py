@@ -52,10 +52,12 @@ import contextlib
 import math
 import os
 import tempfile
+import warnings
 
 import numpy as np
 
-from wavetensor._validation import check_input_file, log2_exact
+from wavetensor._validation import log2_exact
+from wavetensor.relight._files import check_regular_file
 
 __all__ = [
     "FACE_NAMES",
@@ -79,6 +81,12 @@ __all__ = [
     "constant_envmap",
     "skimage_envmap",
     "load_envmap",
+    "envmap_source",
+    "shipped_map_path",
+    "SHIPPED_MAPS",
+    "CODEC_NOISE_BOUND",
+    "CodecNoiseWarning",
+    "clamp_codec_noise",
     "srgb_to_linear",
     "linear_to_srgb",
     "tonemap",
@@ -376,7 +384,7 @@ def read_image(path, linear=None):
         Whether the stored values are linear.  Default: float formats (EXR, HDR) are linear,
         integer formats (PNG, JPEG) are sRGB and are decoded.
     """
-    path, ext = check_input_file(path, _READ_EXT, "image", "environment map")
+    path, ext = check_regular_file(path, _READ_EXT, "image", "environment map")
     oiio = _oiio()
     inp = oiio.ImageInput.open(path)
     if inp is None:
@@ -714,6 +722,11 @@ def _faces_to_cube_area(faces, n):
 def read_envmap(path, n, layout=None, supersample=None, linear=None):
     """Read an environment map (.exr, .hdr, .png, .jpg) and resample it to a cube map.
 
+    Negative values small against the map's peak (a lossy codec's noise, see
+    :func:`clamp_codec_noise`) are clamped to 0 with one :class:`CodecNoiseWarning`; NaN,
+    infinite and larger negative values are refused (ValueError).  Only regular files are
+    opened (a FIFO or a device is refused before opening).
+
     Parameters
     ----------
     path : str or os.PathLike
@@ -732,12 +745,88 @@ def read_envmap(path, n, layout=None, supersample=None, linear=None):
     ndarray, shape (6, n, n, 3), float64 linear radiance
     """
     n = _check_n(n)
+    return _read_source(path, linear)(n, layout=layout, supersample=supersample)
+
+
+def _read_source(path, linear=None, name=None):
+    """Read an image file (or six face files) once, checked and with codec noise clamped;
+    returns ``at(n, layout=None, supersample=None)`` that resamples it to (6, n, n, 3)."""
+    what = repr(name if name is not None else os.fspath(path))
     if "{face}" in os.fspath(path):
-        return read_cube_faces(path, n, linear=linear)
+        faces = np.stack(_read_faces(path, linear))
+        faces = clamp_codec_noise(faces, what)
+
+        def at_faces(n, layout=None, supersample=None):
+            return _faces_to_cube_area(faces, _check_n(n))
+        return at_faces
     img = read_image(path, linear=linear)
-    _detect_layout(img.shape, what=f"{os.fspath(path)!r}")
-    check_radiance(img, f"{os.fspath(path)!r}")
-    return resample_envmap(img, n, layout=layout, supersample=supersample)
+    _detect_layout(img.shape, what=what)
+    img = clamp_codec_noise(img, what)
+
+    def at(n, layout=None, supersample=None):
+        return resample_envmap(img, n, layout=layout, supersample=supersample)
+    return at
+
+
+#: Negative values down to this fraction of the map's peak are a lossy codec's noise and are
+#: clamped to 0 (:func:`clamp_codec_noise`).
+CODEC_NOISE_BOUND = 1e-4
+
+
+class CodecNoiseWarning(UserWarning):
+    """An environment map's small negative values (codec noise) were clamped to 0."""
+
+
+def clamp_codec_noise(img, what="image"):
+    """Clamp a lossy codec's negative noise to 0; refuse NaN, infinities and real negatives.
+
+    Lossy EXR codecs (DWAA/DWAB, B44, PXR24) quantise blocks in a transformed domain, so pixels
+    whose true radiance is 0 or tiny come back slightly negative.  Such values are accepted
+    and set to 0 when ``|v| <= CODEC_NOISE_BOUND * peak`` (1e-4 of the largest value of the
+    map): that is a fifth of a half float's relative step at the peak (2^-11 = 4.9e-4, the
+    precision these codecs quantise to), far below anything the map can express beside its
+    brightest light, and 35 times the worst seen in the five shipped DWAB maps
+    (courtyard: -1.6e-4 against a peak of 54.8, 2.8e-6 of it; forest: -2.2e-3 against
+    1437).  The clamp changes the map's energy by less than ``1e-4 * peak`` per clamped
+    value.  One :class:`CodecNoiseWarning` says how many values were clamped and how large
+    the worst was.  Anything more negative is real negative radiance: ValueError.
+
+    Parameters
+    ----------
+    img : array_like
+        Linear radiance (any shape).
+    what : str
+        The map's name in the messages.
+
+    Returns
+    -------
+    ndarray, float64
+        ``img`` with the codec noise set to 0 (``img`` itself, as float64, when nothing is
+        negative).
+    """
+    img = np.asarray(img, dtype=np.float64)
+    finite = np.isfinite(img)
+    if not finite.all():
+        raise ValueError(f"envmap {what}: {int((~finite).sum())} values are NaN or "
+                         f"infinite; clip or repair the image (radiance must be finite)")
+    neg = img < 0
+    count = int(neg.sum())
+    if count == 0:
+        return img
+    lowest = float(img.min())
+    peak = float(img.max())
+    bound = CODEC_NOISE_BOUND * peak
+    if peak <= 0 or -lowest > bound:
+        beyond = count if peak <= 0 else int((img < -bound).sum())
+        raise ValueError(f"envmap {what}: {count} values are negative (min {lowest:.3g}), "
+                         f"{beyond} of them beyond the codec-noise bound of "
+                         f"{CODEC_NOISE_BOUND:g} x the peak ({peak:.3g}); radiance must "
+                         f"be >= 0")
+    warnings.warn(f"envmap {what}: clamped {count} negative values (codec noise) to 0; the "
+                  f"most negative was {lowest:.3g}, {-lowest / peak:.2g} of the peak "
+                  f"{peak:.4g} (at most {CODEC_NOISE_BOUND:g} x the peak is clamped)",
+                  CodecNoiseWarning, stacklevel=3)
+    return np.where(neg, 0.0, img)
 
 
 def check_radiance(img, what):
@@ -816,14 +905,19 @@ def read_cube_faces(pattern, n, linear=None):
     Returns
     -------
     ndarray, shape (6, n, n, 3)
+        Codec noise clamped as in :func:`read_envmap`.
     """
     n = _check_n(n)
+    return _read_source(pattern, linear)(n)
+
+
+def _read_faces(pattern, linear=None):
     faces = [read_image(p, linear=linear) for p in _face_paths(pattern)]
     shapes = {f.shape for f in faces}
     if len(shapes) != 1 or faces[0].shape[0] != faces[0].shape[1]:
         raise ValueError(f"the six faces of {os.fspath(pattern)!r} must be square images of one "
                          f"size, got {sorted(shapes)}")
-    return _faces_to_cube_area(np.stack(faces), n)
+    return faces
 
 
 def write_cube_faces(pattern, cube, tonemap_method="reinhard", exposure=0.0):
@@ -991,18 +1085,54 @@ def skimage_envmap(name, n, supersample=None):
 
 _BUILTINS = {"sky": sky_envmap, "sun": sun_envmap, "constant": constant_envmap}
 
+#: Real HDR maps shipped with the package (CC0, Poly Haven via Blender; lat-long 1024x512,
+#: DWAB-compressed OpenEXR; ``data/hdri/LICENSE.txt`` beside them): usable by name.
+SHIPPED_MAPS = ("courtyard", "forest", "interior", "studio", "sunset")
+_HDRI_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "hdri")
+
+
+def shipped_map_path(name):
+    """The file of a shipped map (:data:`SHIPPED_MAPS`), e.g. ``shipped_map_path("forest")``."""
+    if name not in SHIPPED_MAPS:
+        raise ValueError(f"{name!r} is not a shipped map; choose one of {', '.join(SHIPPED_MAPS)}")
+    path = os.path.join(_HDRI_DIR, f"{name}.exr")
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"shipped map {name!r} is missing from this installation "
+                                f"({path}); reinstall wavetensor")
+    return path
+
+
+def envmap_source(spec):
+    """A map read once, resampled at any face side: returns ``at(n) -> (6, n, n, 3)``.
+
+    Accepts what :func:`load_envmap` accepts.  A file (or a shipped map) is read, checked and
+    clamped (one :class:`CodecNoiseWarning` at most) when this is called, not at every
+    ``at(n)``: jobs that need the map at several face sizes read it once.
+    """
+    if isinstance(spec, str) and spec in _BUILTINS:
+        return _BUILTINS[spec]
+    if isinstance(spec, str) and spec.startswith("skimage:"):
+        name = spec.split(":", 1)[1]
+        return lambda n: skimage_envmap(name, n)
+    if isinstance(spec, str) and spec in SHIPPED_MAPS:
+        return _read_source(shipped_map_path(spec), name=spec)
+    return _read_source(spec)
+
 
 def load_envmap(spec, n):
     """A (6, n, n, 3) environment map from a name or a path.
 
-    ``"sky"``, ``"sun"``, ``"constant"``: procedural built-ins; ``"skimage:<name>"``: a
-    scikit-image picture as a panorama (:func:`skimage_envmap`); anything else: a file read
-    by :func:`read_envmap`.
+    ``"sky"``, ``"sun"``, ``"constant"``: procedural built-ins; ``"courtyard"``,
+    ``"forest"``, ``"interior"``, ``"studio"``, ``"sunset"``: the real HDR maps shipped with
+    the package (:data:`SHIPPED_MAPS`, CC0); ``"skimage:<name>"``: a scikit-image picture as
+    a panorama (:func:`skimage_envmap`); anything else: a file read by :func:`read_envmap`
+    (a lossy codec's small negative noise clamped to 0 with one :class:`CodecNoiseWarning`).
 
     Parameters
     ----------
     spec : str
-        A built-in name, ``"skimage:<name>"`` or an image path (lat-long 2:1 or cube cross 4:3).
+        A built-in or shipped name, ``"skimage:<name>"`` or an image path (lat-long 2:1 or
+        cube cross 4:3).
     n : int
         Face side of the cube map, a power of two.
 
@@ -1011,8 +1141,5 @@ def load_envmap(spec, n):
     ndarray, shape (6, n, n, 3)
         Linear radiance.
     """
-    if isinstance(spec, str) and spec in _BUILTINS:
-        return _BUILTINS[spec](n)
-    if isinstance(spec, str) and spec.startswith("skimage:"):
-        return skimage_envmap(spec.split(":", 1)[1], n)
-    return read_envmap(spec, n)
+    n = _check_n(n)
+    return envmap_source(spec)(n)
