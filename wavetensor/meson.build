@@ -31,7 +31,7 @@ py.install_sources(
 py.install_sources(
   ['cli/__init__.py', 'cli/__main__.py', 'cli/_common.py', 'cli/_scene_args.py', 'cli/_families.py',
    'cli/_build.py', 'cli/_tensor_args.py', 'cli/_cache.py', 'cli/_slice.py', 'cli/_relight.py',
-   'cli/_relight_report.py',
+   'cli/_relight_report.py', 'cli/_relight_checks.py',
    'cli/_demo.py', 'cli/_bench.py', 'cli/_precompute.py'],
   subdir: 'wavetensor/cli')
 

@@ -5,6 +5,7 @@ written) and prints its summary.
 """
 from __future__ import annotations
 
+from wavetensor.cli import _relight_checks as chk
 from wavetensor.cli._common import add_json_flag, positive_int, print_json
 from wavetensor.cli._scene_args import add_scene_arguments, budget_list, scene_kwargs
 
@@ -12,7 +13,9 @@ NAME = "bench"
 
 
 def register(subparsers):
-    parser = subparsers.add_parser(
+    from wavetensor.relight._inputs import MAP_NAMES
+
+    parser = chk.track_given(subparsers.add_parser(
         NAME, help="speed versus accuracy of the relighting methods (JSON + chart)",
         description="Time every relighting method (pixel domain at n, n/2, n/4; Haar triple "
                     "product of Ng et al.; D6 triple product through the binding tensor and "
@@ -21,27 +24,29 @@ def register(subparsers):
                     "per relit frame and against numbers stored per vertex, with the Pareto "
                     "fronts.  Writes relight.json and speed_accuracy.png.",
         epilog="example: wavetensor bench --out bench/ (benchmarks/bench_relight.py writes "
-               "benchmarks/results/relight.json and docs/figures/speed_accuracy.png)")
+               "benchmarks/results/relight.json and docs/figures/speed_accuracy.png)"))
     add_scene_arguments(parser)
     parser.add_argument("--budgets", type=budget_list, default=[32, 64, 128, 256],
                         metavar="K,K,...",
                         help="budgets, the same for V and T (per vertex) and L (default "
                              "32,64,128,256)")
-    parser.add_argument("--maps", default="sky,sun", metavar="MAP,MAP",
-                        help="built-in maps (default sky,sun)")
-    parser.add_argument("--frames", type=positive_int, default=5, metavar="F",
-                        help="frames timed per configuration (default %(default)s)")
-    parser.add_argument("--tensor-frames", type=positive_int, default=3, metavar="F",
-                        help="frames for the (slow) binding-tensor route (default %(default)s)")
+    parser.add_argument("--maps", type=chk.nonempty("map list"), default="sky,sun", metavar="MAP,MAP",
+                        help=f"maps by name: {', '.join(MAP_NAMES)} (default sky,sun)")
+    parser.add_argument("--frames", type=chk.frame_count, default=5, metavar="F",
+                        help="frames timed per configuration, 1 to 1000 (default %(default)s)")
+    parser.add_argument("--tensor-frames", type=chk.frame_count, default=3, metavar="F",
+                        help="frames for the (slow) binding-tensor route, 1 to 1000 (default "
+                             "%(default)s)")
     parser.add_argument("--tensor-max-budget", type=positive_int, default=128,
                         metavar="K", help="largest budget timed through the binding tensor "
                                           "(default %(default)s)")
-    parser.add_argument("--out", "-o", default="wavetensor-bench", metavar="DIR",
+    parser.add_argument("--out", "-o", type=chk.nonempty("output folder"), default="wavetensor-bench",
+                        metavar="DIR",
                         help="output folder for relight.json and speed_accuracy.png (default "
                              "%(default)s)")
-    parser.add_argument("--json-path", default=None, metavar="PATH",
+    parser.add_argument("--json-path", type=chk.nonempty("JSON path"), default=None, metavar="PATH",
                         help="where to write the JSON (default DIR/relight.json)")
-    parser.add_argument("--figure", default=None, metavar="PNG",
+    parser.add_argument("--figure", type=chk.nonempty("figure path"), default=None, metavar="PNG",
                         help="where to write the chart (default DIR/speed_accuracy.png)")
     add_json_flag(parser)
     parser.set_defaults(func=run)
@@ -51,6 +56,9 @@ def register(subparsers):
 def run(args):
     from wavetensor.relight import bench
 
+    chk.check_scene_options(args)
+    if args.json_path is not None and args.figure is not None:
+        chk.refuse_given(args, ["out"], "with both --json-path and --figure (nothing is written to it)")
     doc = bench(budgets=args.budgets, maps=args.maps, frames=args.frames,
                 tensor_frames=args.tensor_frames, tensor_max_budget=args.tensor_max_budget,
                 out=args.out, json_path=args.json_path, figure=args.figure,

@@ -7,12 +7,15 @@ from __future__ import annotations
 
 import os
 
+from wavetensor.cli import _relight_checks as chk
 from wavetensor.cli._common import add_json_flag, positive_int, print_json
 from wavetensor.cli._scene_args import add_scene_arguments, budget_list, scene_kwargs
 
 NAME = "demo"
+
+
 def register(subparsers):
-    parser = subparsers.add_parser(
+    parser = chk.track_given(subparsers.add_parser(
         NAME, help="the relighting demo: Haar vs D6 figures, metrics and speed chart",
         description="Reproduce the relighting comparison of Michiels et al. (Figures 8-10) on "
                     "built-in defaults: a 12,417-vertex self-shadowing scene, the smooth 'sky' "
@@ -22,7 +25,7 @@ def register(subparsers):
                     "contraction) at 16, 64 and 128 lighting coefficients; "
                     "lighting in Haar / Coif5 / Sym5 with the rest fixed.  Writes figures, "
                     "metrics.json and the speed-versus-accuracy chart to --out.",
-        epilog="example: wavetensor demo --out wavetensor-demo/")
+        epilog="example: wavetensor demo --out wavetensor-demo/"))
     add_scene_arguments(parser)
     parser.add_argument("--budgets", type=budget_list, default=[16, 64, 128], metavar="K,K,K",
                         help="lighting budgets, the columns of the figures (default 16,64,128)")
@@ -32,10 +35,11 @@ def register(subparsers):
                         help="transport coefficients kept per vertex (default %(default)s)")
     parser.add_argument("--mixed-budget", type=positive_int, default=64, metavar="K",
                         help="lighting budget of the mixed-bases figure (default %(default)s)")
-    parser.add_argument("--frames", type=positive_int, default=3, metavar="F",
-                        help="frames timed per configuration (the lighting turns 20 degrees "
-                             "per frame; the median is reported; default %(default)s)")
-    parser.add_argument("--out", "-o", default="wavetensor-demo", metavar="DIR",
+    parser.add_argument("--frames", type=chk.frame_count, default=3, metavar="F",
+                        help="frames timed per configuration, 1 to 1000 (the lighting turns 20 "
+                             "degrees per frame; the median is reported; default %(default)s)")
+    parser.add_argument("--out", "-o", type=chk.nonempty("output folder"), default="wavetensor-demo",
+                        metavar="DIR",
                         help="output folder (default %(default)s)")
     add_json_flag(parser)
     parser.set_defaults(func=run)
@@ -45,6 +49,7 @@ def register(subparsers):
 def run(args):
     from wavetensor.relight import demo
 
+    chk.check_scene_options(args)
     summary = demo(budgets=args.budgets, v_budget=args.v_budget, t_budget=args.t_budget,
                    mixed_budget=args.mixed_budget, frames=args.frames, out=args.out,
                    **scene_kwargs(args))

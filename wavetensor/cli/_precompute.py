@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 
+from wavetensor.cli import _relight_checks as chk
 from wavetensor.cli._common import add_json_flag, print_json
 from wavetensor.cli._scene_args import add_scene_arguments, budget, family_triple
 
@@ -21,7 +22,7 @@ def _dtype(text):
 def register(subparsers):
     from wavetensor.cli._common import positive_int
 
-    parser = subparsers.add_parser(
+    parser = chk.track_given(subparsers.add_parser(
         NAME, help="precompute a scene's truncated visibility and transport into a store "
                    "(zarr, resumable, on Dask)",
         description="Ray-cast visibility and evaluate transport for every vertex, in vertex "
@@ -31,9 +32,9 @@ def register(subparsers):
                     "A store made with other settings is refused.  Relight it with "
                     "'wavetensor relight --store DIR'.",
         epilog="example: wavetensor precompute --scene knot --size 316 --n 64 "
-               "--families haar,db3,db3 --boundary interval --store knot316.zarr")
+               "--families haar,db3,db3 --boundary interval --store knot316.zarr"))
     add_scene_arguments(parser)
-    parser.add_argument("--store", required=True, metavar="DIR",
+    parser.add_argument("--store", type=chk.nonempty("store folder"), required=True, metavar="DIR",
                         help="store folder (created, or resumed if it holds the same run)")
     parser.add_argument("--families", "-f", type=family_triple, action="append",
                         metavar="V,T,L",
@@ -67,6 +68,7 @@ def run(args):
 
     if args.image_size is not None:
         raise ValueError("--image-size: precompute renders no views (give it to relight)")
+    chk.check_scene_options(args)
     doc = precompute_store(
         args.store, args.scene, n=args.n, families=args.families or [("haar", "db3", "db3")],
         boundary=args.boundary, v_budget=args.v_budget, t_budget=args.t_budget,

@@ -5,6 +5,7 @@ Parses the options, calls :func:`wavetensor.relight.relight` (or
 """
 from __future__ import annotations
 
+from wavetensor.cli import _relight_checks as chk
 from wavetensor.cli._common import add_json_flag, positive_int, print_json
 from wavetensor.cli._relight_report import print_adaptive, print_relight, print_store
 from wavetensor.cli._scene_args import add_scene_arguments, angle_pair, budget, budget_list, family_triple
@@ -13,9 +14,9 @@ NAME = "relight"
 
 
 def register(subparsers):
-    from wavetensor.relight._inputs import ROUTES
+    from wavetensor.relight._inputs import MAP_NAMES, ROUTES
 
-    parser = subparsers.add_parser(
+    parser = chk.track_given(subparsers.add_parser(
         NAME, help="relight a mesh under an environment map (wavelet triple products)",
         description="Relight a mesh under an environment map: per-vertex visibility (Embree "
                     "ray casting) and transport (BRDF x cosine x solid angle) on a 6xNxN cube "
@@ -24,12 +25,13 @@ def register(subparsers):
                     "metrics.json (relative L2, PSNR, SSIM against the pixel-domain ground "
                     "truth; time per frame).",
         epilog="example: wavetensor relight --envmap sky --families haar,db3,db3 "
-               "--l-budget 16,64,128 --out relit/")
+               "--l-budget 16,64,128 --out relit/"))
     add_scene_arguments(parser)
-    parser.add_argument("--envmap", default="sky", metavar="MAP",
-                        help="'sky' (smooth), 'sun' (sharp), 'constant', 'skimage:<name>' or "
-                             "an image file (.exr .hdr .png .jpg; lat-long 2:1 or cube cross "
-                             "4:3) (default %(default)s)")
+    parser.add_argument("--envmap", type=chk.nonempty("map name"), default="sky", metavar="MAP",
+                        help=f"'sky' (smooth), 'sun' (sharp), 'constant', a shipped real HDR "
+                             f"map ({', '.join(MAP_NAMES[3:])}; CC0), 'skimage:<name>' or an "
+                             f"image file (.exr .hdr .png .jpg; lat-long 2:1 or cube cross 4:3) "
+                             f"(default %(default)s)")
     parser.add_argument("--families", "-f", type=family_triple, default=None,
                         metavar="V,T,L",
                         help="bases of visibility, transport and lighting (default "
@@ -56,19 +58,20 @@ def register(subparsers):
                              "tensor-free), haar (Ng et al. closed form); auto: haar for "
                              "haar,haar,haar, else tensor; on interval faces split for Haar "
                              "visibility, else basis (same numbers)")
-    parser.add_argument("--frames", type=positive_int, default=3, metavar="F",
-                        help="frames timed per lighting budget after one untimed warm-up "
-                             "(the median is reported; default 3)")
+    parser.add_argument("--frames", type=chk.frame_count, default=3, metavar="F",
+                        help="frames timed per lighting budget after one untimed warm-up, 1 "
+                             "to 1000 (the median is reported; default 3)")
     parser.add_argument("--camera", type=angle_pair, default=None, metavar="ELEV,AZIM",
                         help="view from (elevation, azimuth) degrees around the scene")
-    parser.add_argument("--rotate-env", type=float, default=0.0, metavar="DEG",
+    parser.add_argument("--rotate-env", type=chk.finite_float, default=0.0, metavar="DEG",
                         help="turn the map about the up axis (degrees)")
-    parser.add_argument("--exposure", type=float, default=0.0, metavar="STOPS",
+    parser.add_argument("--exposure", type=chk.finite_float, default=0.0, metavar="STOPS",
                         help="exposure of the PNG views in stops (EXR stays linear)")
     parser.add_argument("--subdivide", type=int, default=0, metavar="K",
                         help="split every triangle into 4, K times, before precomputing "
                              "(for meshes whose edges are long compared with the shadows)")
-    parser.add_argument("--out", "-o", default="wavetensor-relight", metavar="DIR",
+    parser.add_argument("--out", "-o", type=chk.nonempty("output folder"), default="wavetensor-relight",
+                        metavar="DIR",
                         help="output folder (default %(default)s)")
     parser.add_argument("--target-error", type=float, default=None, metavar="E",
                         help="scene-adaptive mode: choose the cube-map resolution (up to --n), "
@@ -76,7 +79,7 @@ def register(subparsers):
                              "the relit vertex radiance at the least time per frame, verify it "
                              "on the whole scene and compare it with the fixed model given by "
                              "the other options (writes adaptive.json)")
-    parser.add_argument("--store", default=None, metavar="DIR",
+    parser.add_argument("--store", type=chk.nonempty("store folder"), default=None, metavar="DIR",
                         help="relight a store from 'wavetensor precompute' (streaming its "
                              "vertex chunks; the scene, n and budgets are the store's); the "
                              "ground truth is evaluated on --truth-sample vertices")
@@ -95,6 +98,7 @@ def register(subparsers):
 def run(args):
     from wavetensor.relight import relight, relight_adaptive
 
+    chk.check_relight_modes(args)
     if args.store is not None:
         return _run_store(args) or 0
     kwargs = {"envmap": args.envmap, "families": args.families or ("haar", "db3", "db3"),
@@ -123,9 +127,6 @@ def run(args):
 def _run_store(args):
     from wavetensor.relight import relight_store
 
-    if args.target_error is not None:
-        raise ValueError("--target-error searches models on a scene; it does not apply to "
-                         "--store (drop one of them)")
     doc = relight_store(args.store, args.envmap, families=args.families,
                         l_budget=args.l_budget, method=args.method, frames=args.frames,
                         truth_sample=args.truth_sample, keep_rows=args.keep_rows,

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import argparse
 
-from wavetensor.cli._common import positive_int, power_of_two
+from wavetensor.cli._common import power_of_two
+from wavetensor.cli._relight_checks import finite_float, knot_size, nonempty
 
 __all__ = ["MAX_N", "add_scene_arguments", "angle_pair", "budget", "budget_list", "family_triple",
            "image_size", "scene_kwargs"]
@@ -79,19 +80,19 @@ def add_scene_arguments(parser, default_scene="knot", default_brdf="glossy"):
     """Scene, BRDF, resolution and progress options."""
     from wavetensor.relight._inputs import BRDFS
 
-    parser.add_argument("--scene", default=default_scene, metavar="SCENE",
+    parser.add_argument("--scene", type=nonempty("scene"), default=default_scene, metavar="SCENE",
                         help="'knot' (built-in procedural torus knot over a ground plane), a "
                              "PyVista bundled mesh (airplane, ant, nut, sphere, globe) or a "
                              "mesh file (.obj .ply .stl .off .glb) (default %(default)s)")
-    parser.add_argument("--size", type=positive_int, default=64, metavar="S",
-                        help="resolution of the 'knot' scene (64: 12,417 vertices; default "
-                             "%(default)s)")
+    parser.add_argument("--size", type=knot_size, default=64, metavar="S",
+                        help="resolution of the 'knot' scene, 2 to 2048 (64: 12,417 vertices; "
+                             "default %(default)s)")
     parser.add_argument("--up", choices=("y", "z", "x"), default="y",
-                        help="up axis of a mesh file (default y)")
+                        help="up axis of a mesh file or PyVista mesh (default y)")
     parser.add_argument("--brdf", choices=BRDFS, default=default_brdf,
                         help="lambert, glossy (Phong lobe + diffuse) or blinn (default "
                              "%(default)s)")
-    parser.add_argument("--exponent", type=float, default=32.0, metavar="S",
+    parser.add_argument("--exponent", type=finite_float, default=32.0, metavar="S",
                         help="glossy lobe exponent (default %(default)s)")
     parser.add_argument("--n", type=cube_side, default=32, metavar="N",
                         help="cube-map face side, a power of two (default %(default)s)")

@@ -15,3 +15,8 @@ IMAGE_SIZE = (480, 360)
 #: the interval 0.083/0.017/0.015, Haar 0.111/0.024/0.020; docs/interval.md).  Haar is the
 #: same basis either way.
 DEFAULT_BOUNDARY = "interval"
+#: Most frames a job times per configuration (relight, demo, bench): a bound, so that a typing
+#: slip (``--frames 99999999999999999999``) is refused instead of running for ever.
+MAX_FRAMES = 1000
+#: Largest resolution of the built-in knot scene (2048: about 12.6 million vertices).
+MAX_KNOT_SIZE = 2048

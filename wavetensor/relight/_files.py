@@ -61,6 +61,7 @@ def check_regular_file(path, extensions, kind, what):
     except OSError as exc:
         raise OSError(f"{what} {path!r} cannot be read: {exc.strerror or exc}") from None
     if not stat.S_ISREG(st.st_mode):
+        article = "an" if kind[:1] in ("a", "e", "i", "o", "u") else "a"
         raise ValueError(f"{what} {path!r} is {file_type_name(st.st_mode)}, not a regular "
-                         f"file; refused before opening it (give a {kind} file)")
+                         f"file; refused before opening it (give {article} {kind} file)")
     return path, ext

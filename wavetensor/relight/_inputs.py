@@ -11,14 +11,18 @@ import os
 
 from wavetensor._config import get_memory_budget
 
-__all__ = ["BRDFS", "ROUTES", "resolve_scene", "resolve_brdf", "resolve_envmap", "check_envmap",
-           "route_for",
+__all__ = ["BRDFS", "ROUTES", "MAP_NAMES", "resolve_scene", "resolve_brdf", "resolve_envmap",
+           "envmap_loader", "check_envmap", "check_out", "check_frames", "route_for",
            "check_row_memory", "budget_label"]
 
 BRDFS = ("lambert", "glossy", "blinn")
 ROUTES = ("auto", "tensor", "basis", "haar", "split")
 #: Built-in environment maps (beside ``skimage:<name>`` and image files).
 BUILTIN_MAPS = ("sky", "sun", "constant")
+#: The real HDR maps shipped with the package (``wavetensor/relight/data/hdri``, CC0).
+SHIPPED_MAPS = ("courtyard", "forest", "interior", "studio", "sunset")
+#: Every map accepted by name.
+MAP_NAMES = BUILTIN_MAPS + SHIPPED_MAPS
 #: Bytes per stored sparse coefficient: float64 value + int32 index.
 BYTES_PER_COEFFICIENT = 12
 
@@ -52,21 +56,64 @@ def resolve_envmap(spec, n):
     """A (6, n, n, 3) cube map from an array or a map name / image path."""
     import numpy as np
 
-    from wavetensor.relight._envmap import load_envmap
-
     if isinstance(spec, np.ndarray):
         return check_envmap(spec, n)
+    return envmap_loader(spec)(n)
+
+
+def _map_hint():
+    return (f"use a built-in ({', '.join(BUILTIN_MAPS)}), a shipped map "
+            f"({', '.join(SHIPPED_MAPS)}), 'skimage:<name>' or an image file")
+
+
+def envmap_loader(spec):
+    """``at(n) -> (6, n, n, 3)``: the map ``spec`` (a name or an image path) read once.
+
+    A file (or a shipped map) is read, checked and its codec noise clamped now, with at
+    most one :class:`~wavetensor.relight._envmap.CodecNoiseWarning`; ``at(n)`` resamples
+    it (a job needing the map at n and at 2n, for the reference error, reads it once).
+    Errors are ValueErrors that name the map.
+    """
+    from wavetensor.relight._envmap import envmap_source
+
     spec = str(spec)
-    builtin_hint = "use 'sky', 'sun', 'constant', 'skimage:<name>' or an image file"
-    if (spec not in BUILTIN_MAPS and not spec.startswith("skimage:")
+    if not spec.strip():
+        raise ValueError(f"envmap {spec!r}: the name is empty; {_map_hint()}")
+    if (spec not in MAP_NAMES and not spec.startswith("skimage:")
             and not os.path.splitext(spec)[1] and not os.path.exists(spec)):
-        raise ValueError(f"envmap {spec!r}: no such built-in ({builtin_hint}) and no such file")
+        raise ValueError(f"envmap {spec!r}: no such map ({_map_hint()}) and no such file")
     try:
-        return check_envmap(load_envmap(spec, n), n, spec)
+        at = envmap_source(spec)
     except FileNotFoundError:
         if os.path.splitext(spec)[1] or os.sep in spec:
             raise ValueError(f"envmap {spec!r}: the file does not exist") from None
-        raise ValueError(f"envmap {spec!r}: no such built-in ({builtin_hint})") from None
+        raise ValueError(f"envmap {spec!r}: no such map ({_map_hint()})") from None
+
+    def checked(n):
+        return check_envmap(at(n), n, spec)
+    return checked
+
+
+def check_frames(frames, what="frames"):
+    """A number of timed frames between 1 and :data:`~wavetensor.relight._defaults.MAX_FRAMES`."""
+    from wavetensor.relight._defaults import MAX_FRAMES
+
+    if isinstance(frames, bool) or not isinstance(frames, int) and not hasattr(frames, "__index__"):
+        raise TypeError(f"{what} = {frames!r}: give a whole number of frames")
+    frames = int(frames)
+    if not 1 <= frames <= MAX_FRAMES:
+        raise ValueError(f"{what} = {frames}: time between 1 and {MAX_FRAMES} frames")
+    return frames
+
+
+def check_out(out, what="out"):
+    """``out`` as a string, refusing an empty folder name (which would write into the
+    working directory)."""
+    text = os.fspath(out)
+    if not str(text).strip():
+        raise ValueError(f"{what} = {out!r}: give an output folder name (an empty name would "
+                         f"write into the working directory)")
+    return text
 
 
 def check_envmap(L, n, what="envmap"):

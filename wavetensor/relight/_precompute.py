@@ -74,7 +74,8 @@ def lighting_pixels(L, family, budget, n, weights=None, levels=None):
 
     Coefficients are ranked by their norm over the channels (what the relighter does) or, with
     ``weights`` (N,), by that norm times the weight (e.g. the transport-weighted ranking of
-    :func:`transport_importance`).
+    :func:`transport_importance`); either way rounded to 2^-40 of the largest and ties kept by
+    the lower index (:func:`~wavetensor.relight._relighter.keep_largest`).
     """
     fam, boundary = basis_spec(family)
     c = forward(np.moveaxis(np.asarray(L, np.float64), -1, 0), fam, shape=(6, n, n),
@@ -83,7 +84,7 @@ def lighting_pixels(L, family, budget, n, weights=None, levels=None):
         lt = truncate_global(c, budget)
     else:
         score = np.linalg.norm(c, axis=1) * np.asarray(weights, np.float64)
-        keep = np.argsort(-score, kind="stable")[:budget]
+        keep = keep_largest(score, budget) if budget is not None else slice(None)
         lt = np.zeros_like(c)
         lt[keep] = c[keep]
     return np.moveaxis(inverse(lt.T, fam, shape=(6, n, n), levels=levels, boundary=boundary),
@@ -168,6 +169,9 @@ def truncate_fixed(coeffs, budget):
     -----
     The same selection as ``truncate_rows`` (``wavetensor/relight/_relighter.py``, which
     returns the rows as CSR, zeros dropped): :func:`fixed_to_csr` of the result equals it.
+    Magnitudes are compared rounded to 2^-40 of the row's largest and ties kept by the lower
+    index (:func:`~wavetensor.relight._relighter.keep_largest`), so two computations of the
+    same rows that differ in the last bits keep the same indices.
     """
     coeffs = np.asarray(coeffs, dtype=np.float64)
     P, N = coeffs.shape
@@ -179,7 +183,7 @@ def truncate_fixed(coeffs, budget):
         return np.ascontiguousarray(keep), coeffs.copy()
     if budget < 1:
         raise ValueError(f"budget = {budget}: keep at least one coefficient (None keeps all)")
-    # the deterministic rule of truncate_rows: magnitude, then the lower index
+    # the deterministic rule of truncate_rows: rounded magnitude, then the lower index
     mask = keep_largest(np.abs(coeffs), budget)
     keep = np.nonzero(mask)[1].reshape(P, budget)     # row-major: increasing within rows
     return keep.astype(np.int32), np.take_along_axis(coeffs, keep, axis=1)

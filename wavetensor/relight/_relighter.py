@@ -61,6 +61,7 @@ from wavetensor._validation import check_finite, check_grid
 from wavetensor.relight._defaults import CHUNK_ELEMENTS
 
 __all__ = ["WaveletRelighter", "ChannelMatrix", "truncate_rows", "truncate_global", "keep_largest",
+           "tie_key", "TIE_PRECISION",
            "stack_channels", "stack_csr", "bilinear_channels", "DEFAULT_FAMILIES", "METHODS"]
 
 #: (visibility, transport, lighting): Haar for the piecewise-constant visibility, D6 otherwise.
@@ -85,14 +86,35 @@ def _check_budget(budget, N, what):
     return min(budget, N)
 
 
+#: Truncation ranks magnitudes rounded to this precision relative to the row's largest
+#: (:func:`keep_largest`): 2^-40 = 9.1e-13, some thousand times the round-off of a transform
+#: of a few hundred thousand pixels and far below any difference that matters.
+TIE_PRECISION = 2.0 ** -40
+
+
+def tie_key(mag):
+    """The magnitudes :func:`keep_largest` ranks: ``rint(mag / max * 2^40)`` per row (last
+    axis), integers held exactly in float64; a zero row is all zeros."""
+    mag = np.asarray(mag, dtype=np.float64)
+    peak = mag.max(axis=-1, keepdims=True) if mag.size else np.zeros(mag.shape[:-1] + (1,))
+    scale = np.divide(1.0 / TIE_PRECISION, peak, out=np.zeros_like(peak), where=peak > 0)
+    return np.rint(mag * scale)
+
+
 def keep_largest(mag, budget):
     """Boolean mask of the ``budget`` largest entries of each row of ``mag`` (last axis).
 
-    The rule is deterministic: larger magnitude first, and among equal magnitudes the
-    lower index first (what a stable sort by decreasing magnitude keeps), so ties such as
-    the equal Haar coefficients of binary visibility are broken the same way by every
-    implementation.  O(N) per row: the budget-th largest value is found by partition,
-    every larger entry is kept, and the ties at that value are taken in index order.
+    The rule is deterministic and does not depend on round-off: the magnitudes are first
+    rounded to :data:`TIE_PRECISION` (2^-40) relative to the row's largest (:func:`tie_key`),
+    then kept by (rounded magnitude descending, index ascending), what a stable sort by
+    decreasing rounded magnitude keeps.  So coefficients that are mathematically equal, such
+    as the equal Haar coefficients of binary visibility, tie however they were computed
+    (two transforms that differ in the last bits keep the same index set), and ties are
+    broken by the lower index by every implementation.  Magnitudes below 2^-41 of the row's
+    largest round to 0 and rank by index.  (Two values within round-off of a rounding
+    boundary, odds about 2^-12 per tie, can still round apart.)  O(N) per row: the
+    budget-th largest key is found by partition, every larger entry is kept, and the ties at
+    that key are taken in index order.
 
     Parameters
     ----------
@@ -110,9 +132,10 @@ def keep_largest(mag, budget):
     N = mag.shape[-1]
     if budget >= N:
         return np.ones(mag.shape, dtype=bool)
-    thr = -np.partition(-mag, budget - 1, axis=-1)[..., budget - 1:budget]
-    greater = mag > thr
-    equal = mag == thr
+    key = tie_key(mag)
+    thr = -np.partition(-key, budget - 1, axis=-1)[..., budget - 1:budget]
+    greater = key > thr
+    equal = key == thr
     need = budget - greater.sum(axis=-1, keepdims=True)
     return greater | (equal & (np.cumsum(equal, axis=-1) <= need))
 
@@ -120,7 +143,8 @@ def keep_largest(mag, budget):
 def truncate_rows(coeffs, budget):
     """Keep the ``budget`` largest-magnitude entries of every row; return a CSR array.
 
-    Ties are broken by index (the lower index is kept), see :func:`keep_largest`.
+    Magnitudes are compared rounded to 2^-40 of the row's largest, ties kept by the lower
+    index (see :func:`keep_largest`).
 
     Parameters
     ----------
@@ -148,7 +172,8 @@ def truncate_rows(coeffs, budget):
 def truncate_global(coeffs, budget):
     """Keep the ``budget`` coefficients of largest norm over the channels.
 
-    Ties are broken by index (the lower index is kept), see :func:`keep_largest`.
+    Norms are compared rounded to 2^-40 of the largest, ties kept by the lower index (see
+    :func:`keep_largest`).
 
     Parameters
     ----------

@@ -28,7 +28,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from wavetensor.relight._defaults import FRAME_ROTATION_DEG, VERTEX_CHUNK
-from wavetensor.relight._inputs import resolve_brdf, resolve_scene
+from wavetensor.relight._inputs import (
+    MAP_NAMES,
+    check_frames,
+    check_out,
+    envmap_loader,
+    resolve_brdf,
+    resolve_scene,
+)
 from wavetensor.relight._outputs import write_json
 from wavetensor.relight._reference import reference_error
 from wavetensor.relight._relighter import keep_largest
@@ -80,11 +87,13 @@ def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5
     budgets : sequence of int
         Budgets, the same for V and T (per vertex) and L.
     maps : sequence of str or str
-        Built-in maps (``sky``, ``sun``), or one comma-separated string.
+        Built-in maps (``sky``, ``sun``, ``constant``) or shipped ones (``courtyard``,
+        ``forest``, ``interior``, ``studio``, ``sunset``), or one comma-separated string.
     frames : int
-        Frames timed per configuration (medians reported).
+        Frames timed per configuration (medians reported), 1 to
+        :data:`~wavetensor.relight._defaults.MAX_FRAMES`.
     tensor_frames : int
-        Frames for the binding-tensor route.
+        Frames for the binding-tensor route (same bound).
     tensor_max_budget : int
         Largest budget timed through the binding tensor.
     brdf : str or BRDF
@@ -110,7 +119,6 @@ def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5
         Settings, precompute timing, one record per (map, method, budget), the Pareto fronts
         and the D6-versus-Haar comparison; ``doc["json"]`` is the path written.
     """
-    from wavetensor.relight._envmap import load_envmap
     from wavetensor.relight._precompute import (
         Imager,
         basis_spec,
@@ -128,9 +136,15 @@ def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5
     budgets = sorted(set(budgets))
     maps = [m.strip() for m in maps.split(",") if m.strip()] if isinstance(maps, str) \
         else list(maps)
-    bad = [m for m in maps if m not in MAPS]
+    bad = [m for m in maps if m not in MAP_NAMES]
     if bad or not maps:
-        raise ValueError(f"maps {maps!r}: choose from {', '.join(MAPS)}")
+        raise ValueError(f"maps {maps!r}: choose from {', '.join(MAP_NAMES)}")
+    frames = check_frames(frames)
+    tensor_frames = check_frames(tensor_frames, "tensor_frames")
+    check_out(out)
+    for what, p in (("json_path", json_path), ("figure", figure)):
+        if p is not None:
+            check_out(p, what)
     if n < 8:
         raise ValueError(f"n {n}: the benchmark needs n >= 8 (it also runs n/4)")
     N = 6 * n * n
@@ -139,7 +153,8 @@ def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5
                            f"6x{n}x{n} cube map")
     scene = resolve_scene(scene, size, up)
     brdf = resolve_brdf(brdf, exponent)
-    lights = {m: load_envmap(m, n) for m in maps}
+    sources = {m: envmap_loader(m) for m in maps}        # each map read once
+    lights = {m: sources[m](n) for m in maps}
     # inputs checked: now the output folders (every file in them is written atomically)
     os.makedirs(out, exist_ok=True)
     json_path = json_path or os.path.join(out, "relight.json")
@@ -226,7 +241,7 @@ def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5
         "pareto": fronts,
         "d6_vs_haar": comparison,
         # The ground truth's own error (n against 2n on a vertex sample, docs/design.md §6).
-        "reference": {mp: reference_error(scene, n, brdf, mp) for mp in maps},
+        "reference": {mp: reference_error(scene, n, brdf, sources[mp]) for mp in maps},
         "figure": fig_path,
         "wall_s": time.perf_counter() - t_start,
     }

@@ -18,7 +18,7 @@ import sys
 import time
 
 from wavetensor.relight._defaults import FRAME_ROTATION_DEG, VERTEX_CHUNK
-from wavetensor.relight._inputs import resolve_brdf, resolve_scene
+from wavetensor.relight._inputs import check_frames, check_out, resolve_brdf, resolve_scene
 from wavetensor.relight._outputs import staged_folder, write_json, write_view
 from wavetensor.relight._reference import reference_error
 
@@ -54,7 +54,8 @@ def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=12
     mixed_budget : int
         Lighting budget of the mixed-bases figure.
     frames : int
-        Frames timed per configuration (the lighting turns 20 degrees per frame; medians).
+        Frames timed per configuration (the lighting turns 20 degrees per frame; medians),
+        1 to :data:`~wavetensor.relight._defaults.MAX_FRAMES`.
     brdf : str or BRDF
         ``lambert``, ``glossy`` or ``blinn`` (lobe ``exponent``), or a BRDF object.
     exponent : float
@@ -100,6 +101,8 @@ def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=12
     if n < 8:
         raise ValueError(f"n {n}: the demo needs n >= 8 (the reduced-resolution "
                            f"comparators use n/4)")
+    frames = check_frames(frames)
+    check_out(out)
     N = 6 * n * n
     for name, b in (("v_budget", v_budget), ("t_budget", t_budget),
                     ("mixed_budget", mixed_budget)):

@@ -14,9 +14,12 @@ import time
 from wavetensor.relight._defaults import DEFAULT_BOUNDARY
 from wavetensor.relight._inputs import (
     budget_label,
+    check_envmap,
+    check_frames,
+    check_out,
     check_row_memory,
+    envmap_loader,
     resolve_brdf,
-    resolve_envmap,
     resolve_scene,
     route_for,
 )
@@ -26,6 +29,17 @@ from wavetensor.relight._view import check_mesh_detail, rotated_envmap, set_came
 __all__ = ["relight", "relight_adaptive"]
 
 DEFAULT_FAMILIES = ("haar", "db3", "db3")
+
+
+def _light(envmap):
+    """``at(n)``: the map at any face side, a file read once (an array: at its own size)."""
+    import numpy as np
+
+    if isinstance(envmap, np.ndarray):
+        def at(m):
+            return check_envmap(envmap, m)
+        return at
+    return envmap_loader(envmap)
 
 
 
@@ -100,6 +114,7 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         the written views, and ``reference``: the ground truth's own error (n against 2n on
         a vertex sample: ``n``, ``against_n``, ``sample``, ``relative_l2``).
     """
+    import numpy as np
     from tqdm import tqdm
 
     from wavetensor.relight._precompute import Imager, basis_key, image_record, precompute
@@ -117,12 +132,12 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     brdf = resolve_brdf(brdf, exponent)
     N = 6 * n * n
     check_row_memory(scene.n_vertices, N, v_budget, t_budget)
-    L = rotated_envmap(resolve_envmap(envmap, n), float(rotate_env))
+    frames = check_frames(frames)
+    check_out(out)
+    light = _light(envmap)
+    L = rotated_envmap(light(n), float(rotate_env))
     if not math.isfinite(float(exposure)):
         raise ValueError(f"exposure = {exposure!r}: give a finite number of stops")
-    frames = int(frames)
-    if frames < 1:
-        raise ValueError(f"frames {frames}: time at least one frame")
     final = out
     with staged_folder(final) as out:
         kv, kt = basis_key(spec(fv)), basis_key(spec(ft))
@@ -164,7 +179,9 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
             "ground_truth_frame_s": pre.timing["pixel_frame_s"],
             "image_size": [imager.width, imager.height],
             "views": views, "results": results,
-            "reference": (reference_error(scene, n, brdf, envmap, sample=reference_sample)
+            "reference": (reference_error(scene, n, brdf,
+                                          envmap if isinstance(envmap, np.ndarray) else light,
+                                          sample=reference_sample)
                           if reference_sample else None),
             "mesh": mesh, "rotate_env": float(rotate_env), "exposure": float(exposure),
             "camera": {"position": scene.camera.position.tolist(),
@@ -217,11 +234,10 @@ def relight_adaptive(scene="knot", envmap="sky", target_error=0.02, *, n=32,
     if not 0 < target_error < 1:
         raise ValueError(f"target_error {target_error}: give a relative error in (0, 1), "
                          f"e.g. 0.02")
+    check_out(out)
     scene = resolve_scene(scene, size, up)
     brdf = resolve_brdf(brdf, exponent)
-
-    def light(m):
-        return resolve_envmap(envmap, m)
+    light = _light(envmap)
     J = n.bit_length() - 1
     from wavetensor._families import canonical
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wavetensor.relight._defaults import IMAGE_SIZE
+from wavetensor.relight._defaults import IMAGE_SIZE, MAX_KNOT_SIZE
 from wavetensor.relight._files import check_regular_file
 
 __all__ = ["Camera", "Scene", "PYVISTA_MESHES", "load_scene", "procedural_scene",
@@ -357,8 +357,10 @@ def procedural_scene(size=64):
     Scene
         Normalised to a unit bounding box; vertices of the ground have normal +Y.
     """
-    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 2:
-        raise ValueError(f"size must be an integer >= 2, got {size!r}")
+    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or \
+            not 2 <= size <= MAX_KNOT_SIZE:
+        raise ValueError(f"size must be an integer between 2 and {MAX_KNOT_SIZE} (about "
+                         f"{3 * MAX_KNOT_SIZE ** 2 / 1e6:.1f} million vertices), got {size!r}")
     size = int(size)
     kv, kn, kf = _torus_knot(4 * size, max(6, size // 2))
     kv[:, 1] -= kv[:, 1].min()
@@ -402,6 +404,9 @@ def load_scene(spec="knot", size=64, up="y"):
     """
     if isinstance(spec, Scene):
         return spec
+    if isinstance(spec, str) and not spec.strip():
+        raise ValueError("scene '': the name is empty; give 'knot', a PyVista bundled mesh "
+                         f"({', '.join(PYVISTA_MESHES)}) or a mesh file")
     if spec in ("knot", "procedural"):
         return procedural_scene(size)
     if isinstance(spec, str) and spec in PYVISTA_MESHES:
