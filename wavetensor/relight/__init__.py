@@ -25,6 +25,7 @@ True
 """
 from wavetensor.relight._brdf import Glossy, Lambert, make_brdf, transport
 from wavetensor.relight._envmap import (
+                                        CodecNoiseWarning,
                                         cube_directions,
                                         cube_solid_angles,
                                         cube_to_cross,
@@ -54,6 +55,7 @@ from wavetensor.relight._visibility import visibility
 __all__ = [
     "Camera",
     "CoarseMeshWarning",
+    "CodecNoiseWarning",
     "Glossy",
     "Imager",
     "Lambert",

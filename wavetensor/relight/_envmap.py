@@ -908,6 +908,7 @@ def read_cube_faces(pattern, n, linear=None):
         Codec noise clamped as in :func:`read_envmap`.
     """
     n = _check_n(n)
+    _face_paths(pattern)                     # a pattern with '{face}', or ValueError
     return _read_source(pattern, linear)(n)
 
 

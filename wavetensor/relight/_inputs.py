@@ -95,7 +95,7 @@ def envmap_loader(spec):
 
 
 def check_frames(frames, what="frames"):
-    """A number of timed frames between 1 and :data:`~wavetensor.relight._defaults.MAX_FRAMES`."""
+    """A number of timed frames between 1 and 1000 (``MAX_FRAMES``)."""
     from wavetensor.relight._defaults import MAX_FRAMES
 
     if isinstance(frames, bool) or not isinstance(frames, int) and not hasattr(frames, "__index__"):

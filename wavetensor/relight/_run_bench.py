@@ -91,7 +91,7 @@ def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5
         ``forest``, ``interior``, ``studio``, ``sunset``), or one comma-separated string.
     frames : int
         Frames timed per configuration (medians reported), 1 to
-        :data:`~wavetensor.relight._defaults.MAX_FRAMES`.
+        1000 (``MAX_FRAMES``).
     tensor_frames : int
         Frames for the binding-tensor route (same bound).
     tensor_max_budget : int

@@ -55,7 +55,7 @@ def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=12
         Lighting budget of the mixed-bases figure.
     frames : int
         Frames timed per configuration (the lighting turns 20 degrees per frame; medians),
-        1 to :data:`~wavetensor.relight._defaults.MAX_FRAMES`.
+        1 to 1000 (``MAX_FRAMES``).
     brdf : str or BRDF
         ``lambert``, ``glossy`` or ``blinn`` (lobe ``exponent``), or a BRDF object.
     exponent : float

@@ -58,7 +58,9 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         PyVista bundled mesh name or a mesh file (``up`` is its up axis).
     envmap : ndarray or str
         A (6, n, n, 3) cube map, a built-in name (``sky``, ``sun``, ``constant``,
-        ``skimage:<name>``) or an image file.
+        ``skimage:<name>``), a shipped map (``courtyard``, ``forest``, ``interior``,
+        ``studio``, ``sunset``) or an image file (read once, its codec noise clamped with
+        one ``CodecNoiseWarning``).
     n : int
         Cube-map face side, a power of two.
     families : tuple of str
@@ -95,7 +97,7 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     frames : int
         Frames timed per budget, as the demo times them: one untimed warm-up frame before the
         first budget (one-off setup: bases, tables, first-touch memory), then the median of
-        ``frames`` frames.
+        ``frames`` frames (1 to 1000, ``MAX_FRAMES``).
     camera : None, Camera or (float, float)
         The view: the scene's own camera, a Camera, or (elevation, azimuth) in degrees.
     rotate_env : float
@@ -122,6 +124,8 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     from wavetensor.relight._relighter import WaveletRelighter
 
     t_start = time.perf_counter()
+    frames = check_frames(frames)
+    check_out(out)
     families = tuple(families)
     l_budget = list(l_budget)
     route = route_for(families, method, boundary)
@@ -132,8 +136,6 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     brdf = resolve_brdf(brdf, exponent)
     N = 6 * n * n
     check_row_memory(scene.n_vertices, N, v_budget, t_budget)
-    frames = check_frames(frames)
-    check_out(out)
     light = _light(envmap)
     L = rotated_envmap(light(n), float(rotate_env))
     if not math.isfinite(float(exposure)):
