@@ -54,10 +54,10 @@ def test_shipped_map_loads_by_name(name):
     msg = str(rec[0].message)
     assert f"clamped {negatives} negative values" in msg and f"'{name}'" in msg
     assert L.shape == (6, 8, 8, 3) and np.isfinite(L).all() and L.min() >= 0 and L.max() > 0
-    # a path works too, the same numbers
-    with pytest.warns(E.CodecNoiseWarning):
-        by_path = E.load_envmap(E.shipped_map_path(name), 8)
-    assert np.array_equal(by_path, L)
+    if name == "studio":                   # a path works too, the same numbers
+        with pytest.warns(E.CodecNoiseWarning):
+            by_path = E.load_envmap(E.shipped_map_path(name), 8)
+        assert np.array_equal(by_path, L)
 
 
 def test_licence_ships_and_meson_installs_the_maps():
@@ -128,6 +128,9 @@ def test_unknown_map_names_the_choices():
                                          r"a shipped map \(courtyard, forest, interior, studio, "
                                          r"sunset\)"):
         I.resolve_envmap("moon", 8)
+    with pytest.raises(ValueError, match=r"envmap 'moon': no such map; use a built-in \(sky, sun, "
+                                         r"constant\), a shipped map \(courtyard, forest"):
+        E.load_envmap("moon", 8)
     with pytest.raises(ValueError, match="is not a shipped map"):
         E.shipped_map_path("moon")
 

@@ -63,6 +63,59 @@ def _cli_cases(tmp):
     ]
 
 
+def _relight_cli_cases(tmp):
+    """Issue 20, the relighting side: unbounded counts, empty paths, options that do not apply
+    in the mode chosen, and maps or meshes that are not regular files (each exits 2 before
+    any work)."""
+    tiny = ["--size", "4", "--n", "8", "--no-progress"]
+    pipes = []
+    if hasattr(os, "mkfifo"):
+        for name in ("pipe.exr", "pipe.obj"):
+            os.mkfifo(tmp / name)
+        pipes = [["relight", *tiny, "--envmap", str(tmp / "pipe.exr")],
+                 ["relight", "--scene", str(tmp / "pipe.obj")]]
+    return pipes + [
+        ["relight", "--frames", "99999999999999999999"],
+        ["demo", "--frames", "0"],
+        ["bench", "--tensor-frames", "100000"],
+        ["relight", "--size", "1000000"],
+        ["relight", "--rotate-env", "nan"],
+        ["relight", "--out", ""],
+        ["demo", "--out", ""],
+        ["bench", "--json-path", ""],
+        ["relight", "--envmap", ""],
+        ["relight", "--scene", ""],
+        ["precompute", "--store", ""],
+        ["relight", "--keep-rows"],
+        ["relight", "--store", str(tmp / "s.zarr"), "--n", "16"],
+        ["relight", "--target-error", "0.02", "--frames", "5"],
+        ["relight", "--scene", "ant", "--size", "8"],
+        ["demo", "--up", "z"],
+        ["precompute", "--store", str(tmp / "s.zarr"), "--brdf", "lambert", "--exponent", "8"],
+        ["bench", "--out", "o", "--json-path", "a.json", "--figure", "b.png"],
+        ["relight", *tiny, "--envmap", "moon"],
+    ]
+
+
+def _relight_api_cases(tmp):
+    """Issue 20: radiance a codec cannot explain, read from EXR files (codec noise, |v| <=
+    1e-4 x the peak, is clamped with a CodecNoiseWarning instead)."""
+    from wavetensor.relight import load_envmap, write_image
+
+    def exr(name, value):
+        img = np.full((16, 32, 3), 0.5)
+        img[2, 3] = 100.0
+        img[5, 7, 1] = value
+        return write_image(str(tmp / name), img)
+
+    return [
+        ("load_envmap(EXR with -0.02 against a peak of 100, 8)",
+         lambda: load_envmap(exr("neg.exr", -0.02), 8)),
+        ("load_envmap(EXR with a NaN, 8)", lambda: load_envmap(exr("nan.exr", np.nan), 8)),
+        ("load_envmap('moon', 8)", lambda: load_envmap("moon", 8)),
+    ]
+
+
 def _run_cli(argv):
     from wavetensor.cli import main
 
@@ -183,7 +236,7 @@ def main(argv=None):
         try:
             lines += ["## Command line", "", "| command | exit | message | seconds |",
                       "| --- | --- | --- | --- |"]
-            for argv in _cli_cases(tmp):
+            for argv in _cli_cases(tmp) + _relight_cli_cases(tmp):
                 code, msg, sec = _run_cli(argv)
                 # listing a damaged cache succeeds; an unusable cache folder degrades to
                 # computing in memory, with a warning
@@ -193,7 +246,7 @@ def main(argv=None):
                              f"{_cell(msg)} | {sec:.2f} |")
             lines += ["", "## Library and relighting inputs", "",
                       "| call | result | seconds |", "| --- | --- | --- |"]
-            for label, fn in _api_cases():
+            for label, fn in _api_cases() + _relight_api_cases(tmp):
                 result, sec = _run_api(fn)
                 ok &= result != "accepted"
                 lines.append(f"| `{label}` | {_cell(result)} | {sec:.2f} |")

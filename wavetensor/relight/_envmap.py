@@ -1117,6 +1117,10 @@ def envmap_source(spec):
         return lambda n: skimage_envmap(name, n)
     if isinstance(spec, str) and spec in SHIPPED_MAPS:
         return _read_source(shipped_map_path(spec), name=spec)
+    if isinstance(spec, str) and "{face}" not in spec and not os.path.splitext(spec)[1]:
+        raise ValueError(f"envmap {spec!r}: no such map; use a built-in "
+                         f"({', '.join(_BUILTINS)}), a shipped map ({', '.join(SHIPPED_MAPS)}), "
+                         f"'skimage:<name>' or an image file ({' '.join(_READ_EXT)})")
     return _read_source(spec)
 
 
