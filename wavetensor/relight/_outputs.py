@@ -47,6 +47,8 @@ def _owner_record():
 
 
 def _pid_alive(pid):
+    if os.name == "nt":
+        return True             # os.kill(pid, 0) would signal the process there: never sweep
     try:
         os.kill(int(pid), 0)
     except ProcessLookupError:
