@@ -74,6 +74,8 @@ def _relight_cli_cases(tmp):
             os.mkfifo(tmp / name)
         pipes = [["relight", *tiny, "--envmap", str(tmp / "pipe.exr")],
                  ["relight", "--scene", str(tmp / "pipe.obj")]]
+    (tmp / "folder.exr").mkdir()
+    pipes.append(["relight", *tiny, "--envmap", str(tmp / "folder.exr")])
     return pipes + [
         ["relight", "--frames", "99999999999999999999"],
         ["demo", "--frames", "0"],
@@ -86,7 +88,10 @@ def _relight_cli_cases(tmp):
         ["relight", "--envmap", ""],
         ["relight", "--scene", ""],
         ["precompute", "--store", ""],
+        ["relight", "--store", ""],
+        ["bench", "--figure", ""],
         ["relight", "--keep-rows"],
+        ["relight", "--truth-sample", "64"],
         ["relight", "--store", str(tmp / "s.zarr"), "--n", "16"],
         ["relight", "--target-error", "0.02", "--frames", "5"],
         ["relight", "--scene", "ant", "--size", "8"],
