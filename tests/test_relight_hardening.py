@@ -207,6 +207,8 @@ def test_fifo_refused_on_the_command_line(special, capsys):
     (["bench", "--frames", "5000"], "argument --frames: frames 5000: give 1 to 1000"),
     (["bench", "--tensor-frames", "99999999999"], "argument --tensor-frames: frames"),
     (["relight", "--size", "100000"], "argument --size: knot size 100000: give 2 to 2048"),
+    (["relight", "--subdivide", "99999999999"],
+     "argument --subdivide: subdivide levels 99999999999: give 0 to 12"),
     (["precompute", "--store", "s", "--size", "1"], "argument --size: knot size 1: give 2 to"),
     (["relight", "--rotate-env", "nan"], "argument --rotate-env: 'nan': give a finite number"),
     (["relight", "--exposure", "inf"], "argument --exposure: 'inf': give a finite number"),
@@ -272,6 +274,12 @@ def test_library_bounds(tmp_path):
         relight(frames=2.5)
     with pytest.raises(ValueError, match="between 2 and 2048"):
         I.resolve_scene("knot", size=4096)
+    from wavetensor.relight._view import subdivide_scene
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=r"subdivide = 99999999999: \d+ faces would become "
+                                         r"\d+ x 4\^99999999999, over 50,000,000"):
+        subdivide_scene(I.resolve_scene("knot", size=4), 99999999999)
+    assert time.perf_counter() - t0 < 30           # no 4**levels computed
     assert os.listdir(tmp_path) == []
 
 

@@ -81,6 +81,7 @@ def _relight_cli_cases(tmp):
         ["demo", "--frames", "0"],
         ["bench", "--tensor-frames", "100000"],
         ["relight", "--size", "1000000"],
+        ["relight", "--subdivide", "99999999999"],
         ["relight", "--rotate-env", "nan"],
         ["relight", "--out", ""],
         ["demo", "--out", ""],

@@ -67,8 +67,8 @@ def register(subparsers):
                         help="turn the map about the up axis (degrees)")
     parser.add_argument("--exposure", type=chk.finite_float, default=0.0, metavar="STOPS",
                         help="exposure of the PNG views in stops (EXR stays linear)")
-    parser.add_argument("--subdivide", type=int, default=0, metavar="K",
-                        help="split every triangle into 4, K times, before precomputing "
+    parser.add_argument("--subdivide", type=chk.subdivide_levels, default=0, metavar="K",
+                        help="split every triangle into 4, K times (0 to 12), before precomputing "
                              "(for meshes whose edges are long compared with the shadows)")
     parser.add_argument("--out", "-o", type=chk.nonempty("output folder"), default="wavetensor-relight",
                         metavar="DIR",

@@ -11,7 +11,7 @@ import math
 
 from wavetensor.cli._common import CommandError
 
-__all__ = ["frame_count", "knot_size", "finite_float", "nonempty", "track_given", "given",
+__all__ = ["frame_count", "knot_size", "subdivide_levels", "finite_float", "nonempty", "track_given", "given",
            "refuse_given", "check_scene_options"]
 
 
@@ -37,6 +37,13 @@ def knot_size(text):
     from wavetensor.relight._defaults import MAX_KNOT_SIZE
 
     return _bounded_int(text, 2, MAX_KNOT_SIZE, "knot size")
+
+
+def subdivide_levels(text):
+    """Levels of triangle subdivision: 0 to MAX_SUBDIVIDE."""
+    from wavetensor.relight._defaults import MAX_SUBDIVIDE
+
+    return _bounded_int(text, 0, MAX_SUBDIVIDE, "subdivide levels")
 
 
 def finite_float(text):

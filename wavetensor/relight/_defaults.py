@@ -20,3 +20,6 @@ DEFAULT_BOUNDARY = "interval"
 MAX_FRAMES = 1000
 #: Largest resolution of the built-in knot scene (2048: about 12.6 million vertices).
 MAX_KNOT_SIZE = 2048
+#: Most levels of 4:1 triangle subdivision (``subdivide``, ``--subdivide``): 4^12 = 16.8 million
+#: triangles per input triangle, beyond any mesh the 50-million-face limit lets through.
+MAX_SUBDIVIDE = 12

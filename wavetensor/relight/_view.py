@@ -12,6 +12,8 @@ import warnings
 
 import numpy as np
 
+from wavetensor.relight._defaults import MAX_SUBDIVIDE
+
 __all__ = ["CoarseMeshWarning", "check_mesh_detail", "subdivide_scene", "set_camera",
            "rotated_envmap", "SHADOW_PIXELS"]
 
@@ -75,7 +77,8 @@ def subdivide_scene(scene, levels):
     scene : Scene
         The scene.
     levels : int
-        Subdivision levels (0: the scene itself); each multiplies the faces by 4.
+        Subdivision levels (0: the scene itself); each multiplies the faces by 4 (at most
+        ``MAX_SUBDIVIDE`` = 12 levels and 50 million faces).
 
     Returns
     -------
@@ -87,9 +90,10 @@ def subdivide_scene(scene, levels):
         raise ValueError(f"subdivide = {levels!r}: give a number of levels >= 0")
     if levels == 0:
         return scene
-    if len(scene.faces) * 4 ** int(levels) > 50_000_000:
+    if levels > MAX_SUBDIVIDE or len(scene.faces) * 4 ** int(levels) > 50_000_000:
         raise ValueError(f"subdivide = {levels}: {len(scene.faces)} faces would become "
-                         f"{len(scene.faces) * 4 ** int(levels):,}; use fewer levels")
+                         f"{len(scene.faces)} x 4^{int(levels)}, over 50,000,000; use fewer "
+                         f"levels")
     import trimesh
 
     v, f = scene.vertices, scene.faces
