@@ -56,6 +56,7 @@ import warnings
 
 import numpy as np
 
+from wavetensor._atomic import file_mode
 from wavetensor._validation import log2_exact
 from wavetensor.relight._files import check_regular_file
 
@@ -455,6 +456,7 @@ def write_image(path, rgb, tonemap_method="reinhard", exposure=0.0):
     folder, name = os.path.split(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=ext, dir=folder)
     os.close(fd)
+    os.chmod(tmp, file_mode())      # the umask's permissions, not mkstemp's 0600
     try:
         out = oiio.ImageOutput.create(tmp)
         if out is None:

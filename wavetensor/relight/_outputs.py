@@ -8,10 +8,9 @@ import re
 import shutil
 import socket
 import stat
-import tempfile
 import time
 
-from wavetensor._atomic import write_json
+from wavetensor._atomic import make_temp_dir, write_json
 
 __all__ = ["write_view", "write_json", "staged_folder", "sweep_partials"]
 
@@ -134,7 +133,7 @@ def staged_folder(out):
     parent = os.path.dirname(final)
     os.makedirs(parent, exist_ok=True)
     sweep_partials(final)
-    tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(final)}.", suffix=".partial", dir=parent)
+    tmp = make_temp_dir(parent, prefix=f".{os.path.basename(final)}.", suffix=".partial")
     owner = os.path.join(tmp, OWNER_FILE)
     try:
         with open(owner, "w", encoding="utf-8") as fh:
