@@ -11,12 +11,18 @@ of 1,000 cube maps (6 x 32 x 32), interval against periodized (both C kernels), 
 Writes benchmarks/results/interval.json, docs/figures/interval_compression.png and
 docs/figures/interval_functions.png (the functions at the left edge, periodized and interval).
 
+It also rewrites the generated tables of docs/interval.md from that JSON.
+
 Usage: python benchmarks/bench_interval.py
+       python benchmarks/bench_interval.py --accuracy-only --json PATH   # no timings, no docs
+       (the cross-kernel check: the same accuracy numbers under every OPENBLAS_CORETYPE)
 """
 from __future__ import annotations
 
+import argparse
 import os
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -26,6 +32,9 @@ from wavetensor._atomic import write_json
 from wavetensor._interval import interval_steps
 from wavetensor.relight._envmap import sky_envmap, sun_envmap
 from wavetensor.relight._relighter import truncate_global
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _docblocks import load_line, replace_block  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FAMILIES = ["haar", "db2", "db3", "db4", "sym5", "sym10", "coif1", "coif2", "coif5", "db10"]
@@ -167,25 +176,82 @@ def basis_figure(path, n=64):
     fig.savefig(path)
 
 
-def main():
+def _g(x):
+    return f"{x:.1e}" if x < 0.01 else f"{x:.3f}"
+
+
+def docs_tables(doc):
+    """The tables of docs/interval.md, rendered from the JSON."""
+    names = {"db3": "db3 (D6)"}
+    rows = ["| family | orthogonality defect (n = 1024) | nonzeros per row | build at n = 1024 "
+            "| 12-term error of a smooth ramp, periodized → interval |", "|---|---|---|---|---|"]
+    for fam, r in doc["construction"].items():
+        s = doc["smooth_1d_12_terms"][fam]
+        rows.append(f"| {names.get(fam, fam)} | {r['defect_1024']:.1e} | "
+                    f"{r['nnz_per_row_1024']:.1f} | {r['build_s_1024']:.2f} s | "
+                    f"{s['periodic']:.1e} → {s['interval']:.1e} |")
+    construction = "\n".join(rows)
+    light = doc["lighting_relative_l2"]
+    cols = [("haar", "Haar"), ("db3:periodic", "D6 periodized"), ("db3:interval", "D6 interval"),
+            ("sym5:interval", "Sym5 interval"), ("coif5:interval", "Coif5 interval")]
+    rows = ["| map | " + " | ".join(c for _, c in cols) + " |", "|---" * (len(cols) + 1) + "|"]
+    for mp, label in (("sky", "sky (smooth)"), ("sun", "sun (sharp)")):
+        cells = [" / ".join(_g(light[mp][key][b]) for b in ("16", "64", "128", "256"))
+                 for key, _ in cols]
+        rows.append(f"| {label} | " + " | ".join(cells) + " |")
+    lighting_table = "\n".join(rows)
+    sp = doc.get("speed_1000_cube_maps")
+    speed_text = ""
+    if sp:
+        lo = min(r["ratio_interval_over_periodic"] for r in sp.values())
+        hi = max(r["ratio_interval_over_periodic"] for r in sp.values())
+        each = ", ".join(f"{f} {r['interval_s']:.2f} vs {r['periodic_s']:.2f} s"
+                         for f, r in sp.items())
+        speed_text = (f"Speed (1,000 cube maps of 6×32×32, medians of 5, both C kernels; "
+                      f"{load_line(doc)}): the interval transform takes {lo:.1f}–{hi:.1f}× the "
+                      f"periodized one ({each}).")
+    return construction, lighting_table, speed_text
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--accuracy-only", action="store_true",
+                    help="only the accuracy numbers (no timings, figures or docs)")
+    ap.add_argument("--json", help="write the JSON here instead of benchmarks/results/")
+    args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    doc = {"construction": construction(), "smooth_1d_12_terms": smooth_1d(),
-           "lighting_relative_l2": lighting(), "speed_1000_cube_maps": speed()}
+    doc = {"machine": {"cpu_count": os.cpu_count(), "loadavg_start": list(os.getloadavg()),
+                       "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE")}}
+    if args.accuracy_only:
+        doc.update({"defects_64": {f: max(float(np.abs(s.dense() @ s.dense().T
+                                                        - np.eye(s.m)).max())
+                                          for s in interval_steps(f, 64, 6))
+                                   for f in FAMILIES},
+                    "smooth_1d_12_terms": smooth_1d(), "lighting_relative_l2": lighting()})
+    else:
+        doc.update({"construction": construction(), "smooth_1d_12_terms": smooth_1d(),
+                    "lighting_relative_l2": lighting(), "speed_1000_cube_maps": speed()})
     doc["wall_s"] = time.perf_counter() - t0
-    res = os.path.join(ROOT, "benchmarks", "results", "interval.json")
+    doc["machine"]["loadavg_end"] = list(os.getloadavg())
+    res = args.json or os.path.join(ROOT, "benchmarks", "results", "interval.json")
     write_json(res, doc)
+    if args.accuracy_only:
+        print(f"wrote {res} ({doc['wall_s']:.0f} s)")
+        return
     fig = os.path.join(ROOT, "docs", "figures", "interval_compression.png")
     chart(doc["lighting_relative_l2"], fig)
     basis_figure(os.path.join(ROOT, "docs", "figures", "interval_functions.png"))
+    construction_table, lighting_table, speed_text = docs_tables(doc)
+    md = os.path.join(ROOT, "docs", "interval.md")
+    replace_block(md, "interval-construction", construction_table)
+    replace_block(md, "interval-lighting", lighting_table)
+    replace_block(md, "interval-speed", speed_text)
     for fam, r in doc["construction"].items():
         s = doc["smooth_1d_12_terms"][fam]
         print(f"{fam:<7} defect {r['defect_1024']:.1e}  nnz/row {r['nnz_per_row_1024']:5.1f}  "
               f"build {r['build_s_1024']:5.2f} s  12-term error periodic {s['periodic']:.2e} "
               f"interval {s['interval']:.2e}")
-    for fam, r in doc["speed_1000_cube_maps"].items():
-        print(f"speed {fam}: periodic {r['periodic_s']:.3f} s, interval {r['interval_s']:.3f} s "
-              f"({r['ratio_interval_over_periodic']:.2f}x)")
-    print(f"wrote {res} and {fig} ({doc['wall_s']:.0f} s)")
+    print(f"wrote {res}, {fig} and the tables of {md} ({doc['wall_s']:.0f} s)")
 
 
 if __name__ == "__main__":
