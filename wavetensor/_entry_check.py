@@ -29,7 +29,14 @@ from functools import lru_cache
 
 import numpy as np
 
-from wavetensor._blocks import INTERVAL_TAG, blocks_1d, blocks_2d_nonstandard, item_family, prototype
+from wavetensor._blocks import (
+    INTERVAL_TAG,
+    blocks_1d,
+    blocks_2d_nonstandard,
+    item_family,
+    item_rows,
+    prototype,
+)
 
 __all__ = ["check_entry"]
 
@@ -191,7 +198,7 @@ def _is_perm(p, d):
                                               np.broadcast_to(np.arange(d), p.shape))
 
 
-def _check_combos(arrays, params, fams, K, periodic):
+def _check_combos(arrays, params, fams, K):
     d = len(params["families"])
     if int(arrays["combos/d"]) != d:
         _fail(f"combos/d = {int(arrays['combos/d'])}, the entry has {d} factors")
@@ -211,9 +218,11 @@ def _check_combos(arrays, params, fams, K, periodic):
         _fail("combos/cbranch references a branch the table lacks")
     if not _is_perm(c["rperm"], d) or (not one_d and not _is_perm(c["cperm"], d)):
         _fail("combos/rperm or combos/cperm holds a row that is not a permutation")
-    if not periodic:
-        return
-    famidx = [fams.index(f) if f in fams else -1 for f in params["families"]]
+    # the items the blocks require are the engine's item families ("db3:interval" on the
+    # interval, Haar stays "haar"): the same block, start and multiplier tables either way
+    boundary = params.get("boundary", "periodic")
+    spec = [item_family(f, boundary) for f in params["families"]]
+    famidx = [fams.index(f) if f in fams else -1 for f in spec]
     blocks, row, col, rstart, mult, cstart = _expected_combos(params, famidx)
     if c["blocks"].shape != blocks.shape or not np.array_equal(c["blocks"], blocks):
         _fail("combos/blocks is not the list of the layout's block tuples")
@@ -354,6 +363,112 @@ def _check_values_discrete(arrays, fams, K, n, rng):
               f"coefficients of its key")
 
 
+@lru_cache(maxsize=1024)
+def _item_mats(spec, kind, level, n):
+    """The sampled functions of an item (CSR (n, n >> level), row = sample, column =
+    translation) with their absolute values and their support pattern (ones)."""
+    M = item_rows(spec, kind, level, n)
+    absolute = abs(M)
+    pattern = M.copy()
+    pattern.data = np.ones_like(pattern.data)
+    return M, absolute.tocsr(), pattern.tocsr()
+
+
+def _gamma(k):
+    """Higham's gamma_k = k eps / (1 - k eps): the relative error bound of k float operations."""
+    return k * EPS / (1.0 - k * EPS)
+
+
+def _check_values_explicit(arrays, fams, K, n, rng, sel):
+    """The randomised identity for explicit (interval) branches ``sel`` (anchor -1).
+
+    An explicit branch stores every kept entry ``v_t = Σ_x Π_q W_q[t_q, x]`` with all its
+    translations (``W_q[t, x]`` = ``item_rows(item_q)[x, t]``, the sampled basis functions of
+    item q).  For random vectors a_q (one per factor, fresh entropy on every load) the
+    exact identity
+
+        Σ_t v_t Π_q a_q[t_q] = Σ_x Π_q G_q(x),   G_q = W_q^T a_q (a synthesised signal)
+
+    holds over *all* translation tuples; the stored entries leave out those with
+    |v_t| <= drop (each shares a sample x of all its supports), which move the left side by
+    at most ``drop · Σ_x Π_q (S_q^T |a_q|)(x)`` (S_q: the support pattern of W_q).  Round-off:
+    every stored value is a sum of at most n products of d samples (relative error
+    gamma_{n+d} of Σ_x Π_q |W_q[t_q, x]|), the left side a sum of N_b products of d + 1
+    numbers, each G_q(x) a sum of at most n products; so the two sides differ by at most
+    ``gamma_K · (Σ_t |v_t Π_q a_q[t_q]| + Σ_x Π_q (|W_q|^T |a_q|)(x))`` with
+    K = (d + 2) n + N_b + 2 d, taken twice.  A value scaled, negated, removed, duplicated,
+    moved to other translations or handed to another branch changes the left side by
+    ``|δ v · Π_q a_q[t_q]|`` for random a_q, far above that bound unless |δ v| is itself
+    below the pruning threshold (or the weights vanish, probability ~0).
+    """
+    vals, trans, off = arrays["branch/vals"], arrays["branch/trans"], arrays["branch/offsets"]
+    drop = float(arrays["table/drop"])
+    d = K.shape[1]
+    step = max(1, _BATCH_ELEMENTS // (n * d))
+    for lo in range(0, sel.size, step):
+        bs = sel[lo:lo + step]
+        nsel = bs.size
+        G = np.empty((nsel, d, n))
+        Gabs = np.empty((nsel, d, n))
+        Gsup = np.empty((nsel, d, n))
+        # random weights: factor q of branch bs[j] owns aflat[aoff[j, q] : + n >> level]
+        lens = (np.int64(n) >> K[bs, :, 2].astype(np.int64))
+        aoff = np.concatenate([[0], np.cumsum(lens.ravel())[:-1]]).reshape(nsel, d)
+        aflat = rng.standard_normal(int(lens.sum()))
+        groups = {}
+        for j in range(nsel):
+            for q in range(d):
+                f, k, lev = (int(v) for v in K[bs[j], q])
+                groups.setdefault((fams[f], k, lev), []).append((j, q))
+        for (spec, k, lev), uses in groups.items():
+            M, Mabs, Msup = _item_mats(spec, k, lev, n)
+            m = n >> lev
+            js = np.array([u[0] for u in uses])
+            qs = np.array([u[1] for u in uses])
+            A = aflat[aoff[js, qs][None, :] + np.arange(m)[:, None]]      # (m, uses)
+            G[js, qs] = (M @ A).T
+            absA = np.abs(A)
+            Gabs[js, qs] = (Mabs @ absA).T
+            Gsup[js, qs] = (Msup @ absA).T
+        rhs = G.prod(axis=1).sum(axis=1)
+        rhs_abs = Gabs.prod(axis=1).sum(axis=1)
+        overlap = Gsup.prod(axis=1).sum(axis=1)
+        e_lo, e_hi = int(off[bs[0]]), int(off[bs[-1] + 1])
+        counts = np.diff(off)[bs]
+        # the selected branches need not be contiguous: gather their entries
+        if e_hi - e_lo == int(counts.sum()):
+            rows = np.arange(e_lo, e_hi)
+        else:
+            rows = np.concatenate([np.arange(off[b], off[b + 1]) for b in bs])
+        owner = np.repeat(np.arange(nsel), counts)
+        w = np.ones(rows.size)
+        for q in range(d):
+            w *= aflat[aoff[owner, q] + trans[rows, q]]
+        terms = vals[rows] * w
+        lhs = np.bincount(owner, weights=terms, minlength=nsel)
+        terms_abs = np.bincount(owner, weights=np.abs(terms), minlength=nsel)
+        kk = (d + 2) * n + counts + 2 * d
+        bound = drop * overlap + 2.0 * _gamma(kk) * (terms_abs + rhs_abs)
+        bad = np.flatnonzero(~(np.abs(lhs - rhs) <= bound))
+        if bad.size:
+            j = int(bad[0])
+            _fail(f"branch {int(bs[j])}: its values fail the randomised consistency check "
+                  f"(|{lhs[j]:.6g} - {rhs[j]:.6g}| > {bound[j]:.2g}); they are not the "
+                  f"binding coefficients of its key")
+
+
+def _subset(arrays, sel):
+    """The branch arrays of the branches ``sel`` only (for the sliding check)."""
+    off = arrays["branch/offsets"]
+    rows = np.concatenate([np.arange(off[b], off[b + 1]) for b in sel]) if sel.size else \
+        np.zeros(0, np.int64)
+    counts = np.diff(off)[sel]
+    return {"branch/vals": arrays["branch/vals"][rows], "branch/trans": arrays["branch/trans"][rows],
+            "branch/offsets": np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+            "branch/anchors": arrays["branch/anchors"][sel], "table/drop": arrays["table/drop"],
+            "table/factor": arrays["table/factor"]}
+
+
 def _check_values(arrays, fams, K, n, mode, rng):
     """Freivalds' identity per branch with fresh random weights (see the module docstring).
 
@@ -424,7 +539,12 @@ def check_entry(arrays, params, drop_expected=None, values=True, seed=None):
     None
     """
     _check_types(arrays)
-    periodic = params.get("boundary", "periodic") == "periodic"
+    boundary = params.get("boundary", "periodic")
+    if boundary not in ("periodic", "interval"):
+        _fail(f"meta/params names the boundary {boundary!r}, not 'periodic' or 'interval'")
+    if boundary == "interval" and params["mode"] != "discrete":
+        _fail("meta/params names a continuous interval entry: interval bases have discrete "
+              "binding coefficients only")
     fams, K = _check_table(arrays, params, drop_expected)
     _check_levels(arrays, params)
     has = [k for k in arrays if k.startswith("combos/")]
@@ -433,12 +553,18 @@ def check_entry(arrays, params, drop_expected=None, values=True, seed=None):
                    if f"combos/{k}" not in arrays]
         if missing or "levels/block_starts" not in arrays:
             _fail(f"{(missing or ['levels/block_starts'])[0]} is missing")
-        _check_combos(arrays, params, fams, K, periodic)
-    if values and periodic and K.shape[0]:
+        _check_combos(arrays, params, fams, K)
+    if values and K.shape[0]:
         rng = np.random.default_rng(secrets.randbits(64) if seed is None else seed)
         n = int(params["shape"][-1])
+        explicit = arrays["branch/anchors"] < 0        # interval branches (checked above)
+        if explicit.any():
+            _check_values_explicit(arrays, fams, K, n, rng, np.flatnonzero(explicit))
+            sel = np.flatnonzero(~explicit)
+            if not sel.size:
+                return
+            arrays, K = _subset(arrays, sel), K[sel]
         if params["mode"] == "discrete":
             _check_values_discrete(arrays, fams, K, n, rng)
         else:
             _check_values(arrays, fams, K, n, params["mode"], rng)
-
