@@ -768,7 +768,7 @@ class _Memo:
             return None
         self._items.move_to_end(key)
         out = BindingTensor(T.families, T.grid, T.layout, T.levels, T.mode, T.tol, T._table,
-                            T._combos, T._block_starts)
+                            T._combos, T._block_starts, boundary=T.boundary)
         out._nnz = T._nnz
         info = dict(T.cache_info)
         info.update(status="hit", computed=0, problems=[])
@@ -780,7 +780,8 @@ class _Memo:
         info = T.cache_info or {}
         if info.get("status") not in ("hit", "miss", "updated") or T._table.pending:
             return
-        params = _cache.entry_params(fams, grid, layout, levels, mode, tol)
+        # the file the tensor was found as (an interval entry has its own name)
+        params = _cache.entry_params(fams, grid, layout, levels, mode, tol, boundary=T.boundary)
         name = _cache.entry_name(params)
         paths = [_cache._user_dir(cache_dir) / name]
         ship = _cache.shipped_dir()
