@@ -2,9 +2,12 @@
 
 The checksum only detects accidental damage; a writer of the cache folder can recompute it
 (issue 12).  Every variant here passes the checksum, so only the structural and numerical
-checks of :mod:`wavetensor._entry_check` stand between it and the C kernels.  All variants run
-in one child process (``python tests/test_cache_forged.py WORKDIR``): a segfault or SIGFPE
-in a kernel then fails these tests instead of killing pytest.  For each variant the child
+checks of :mod:`wavetensor._entry_check` stand between it and the C kernels.  Periodic entries
+and interval entries (``boundary="interval"``: explicit branches, issue 20) get the same
+variants: 1-D and 2-D, mixed families (haar,db3,db3 and db2,db3,db3) and a cube map.  The
+variants run in child processes (``python tests/test_cache_forged.py WORKDIR [SET ...]``): a
+segfault or SIGFPE in a kernel then fails these tests instead of killing pytest, is counted,
+and the next child carries on after the variant that crashed.  For each variant the child
 checks, in order: ``cache verify`` flags the file; ``binding_tensor`` warns (CacheWarning
 naming the file), rebuilds and returns exactly the fresh tensor; the next call is a clean hit.
 """
@@ -25,6 +28,11 @@ import pytest
 ONE_D = (("haar", "db2", "db3"), (16,), {})
 TWO_D = (("haar", "db2", "db3"), (8, 8), {})
 CONT = (("db2", "db3", "haar"), (16,), {"mode": "continuous"})
+# Interval entries (every branch explicit: anchor -1, all translations tabulated).
+I_ONE_D = (("haar", "db3", "db3"), (16,), {"boundary": "interval"})
+I_ONE_D_MIX = (("db2", "db3", "db3"), (16,), {"boundary": "interval"})
+I_TWO_D = (("haar", "db3", "db3"), (8, 8), {"boundary": "interval"})
+I_CUBE = (("db2", "db3", "db3"), (6, 8, 8), {"boundary": "interval"})
 
 
 def _set(key, index, value):
@@ -75,6 +83,56 @@ def _swap_perm(a):
     p = a["combos/rperm"].copy()
     p[0] = p[0][::-1]
     a["combos/rperm"] = p
+
+
+def _largest_branch(a):
+    return int(np.argmax(np.diff(a["branch/offsets"])))
+
+
+def _empty_branch(a):
+    """Remove every entry of the largest branch (its offsets then enclose nothing)."""
+    off = a["branch/offsets"].copy()
+    b = _largest_branch(a)
+    lo, hi = int(off[b]), int(off[b + 1])
+    keep = np.r_[0:lo, hi:a["branch/vals"].size]
+    a["branch/trans"] = a["branch/trans"][keep]
+    a["branch/vals"] = a["branch/vals"][keep]
+    off[b + 1:] -= hi - lo
+    a["branch/offsets"] = off
+
+
+def _negate_branch(a):
+    off = a["branch/offsets"]
+    b = _largest_branch(a)
+    vals = a["branch/vals"].copy()
+    vals[off[b]:off[b + 1]] *= -1.0
+    a["branch/vals"] = vals
+
+
+def _shift_trans(a):
+    """Move the largest branch's entries one translation along a non-anchor factor, modulo
+    the factor's translation count: every index stays in range and no tuple repeats."""
+    off, b = a["branch/offsets"], _largest_branch(a)
+    count = int(a["table/n"]) >> a["branch/scales"][b].astype(np.int64)
+    anchor = int(a["branch/anchors"][b])
+    if anchor >= 0:
+        count[anchor] = 0                   # a sliding branch's anchor stays at 0
+    q = int(np.argmax(count))
+    trans = a["branch/trans"].copy()
+    trans[off[b]:off[b + 1], q] = (trans[off[b]:off[b + 1], q] + 1) % count[q]
+    a["branch/trans"] = trans
+
+
+def _swap_values(a):
+    """Swap the largest branch's largest value with the first one clearly unlike it
+    (translations kept: the values sit at each other's positions)."""
+    off, b = a["branch/offsets"], _largest_branch(a)
+    vals = a["branch/vals"].copy()
+    seg = vals[off[b]:off[b + 1]]
+    i = int(np.argmax(np.abs(seg)))
+    j = int(np.flatnonzero(np.abs(seg - seg[i]) > 0.5 * abs(seg[i]))[0])
+    seg[[i, j]] = seg[[j, i]]
+    a["branch/vals"] = vals
 
 
 def _shuffle_blocks(a):
@@ -141,7 +199,79 @@ FORGED = {
     "vals5_times2_continuous": (CONT, _mul("branch/vals", 5, 2.0)),
     "factor_changed_continuous": (CONT, _func("table/factor", lambda v: np.array(float(v) * 2))),
     "two_changes": (ONE_D, _many(_set("combos/rperm", (0, 0), 99), _mul("branch/vals", 1, 3.0))),
+    # issue 20: the variants that got through on interval entries, for both bases
+    "mult_1e9": (ONE_D, _set("combos/mult", (0, 0), 10**9)),
+    "rstart_minus1": (ONE_D, _set("combos/rstart", (3, 1), -1)),
+    "mult_1e9_2d": (TWO_D, _set("combos/mult", (3, 0), 10**9)),
+    "rstart_1e9_2d": (TWO_D, _set("combos/rstart", (1, 2), 10**9)),
+    "cstart_plus1_2d": (TWO_D, _func("combos/cstart", lambda v: v + 1)),
+    "cbranch_other_branch_2d": (TWO_D, _func("combos/cbranch",
+                                             lambda v: (v + 1) % (v.max() + 1))),
+    "cperm_wrong_permutation_2d": (TWO_D, _func("combos/cperm", lambda v: v[:, ::-1].copy())),
+    "vals_all_times2": (ONE_D, _mul("branch/vals", slice(None), 2.0)),
+    "vals_all_negated": (ONE_D, _mul("branch/vals", slice(None), -1.0)),
+    "branch_negated": (ONE_D, _negate_branch),
+    "branch_emptied": (ONE_D, _empty_branch),
+    "branch_emptied_2d": (TWO_D, _empty_branch),
+    "trans_shifted": (ONE_D, _shift_trans),
+    "trans_shifted_2d": (TWO_D, _shift_trans),
+    "values_swapped": (ONE_D, _swap_values),
 }
+
+#: Variants that only make sense for an entry with column branches (2-D, cube map).
+_TWO_D_ONLY = {name for name, (entry, _) in FORGED.items() if entry is TWO_D}
+
+#: Interval analogues where the periodic change would leave an interval entry unchanged.
+_INTERVAL_REPLACE = {
+    # interval branches are already anchored at -1: claim a sliding anchor instead
+    "anchor_minus1": ("anchor_0", _set("branch/anchors", 0, 0)),
+}
+
+
+def _tag(entry):
+    fams, shape, _ = entry
+    return f"interval-{'x'.join(map(str, shape))}-{'_'.join(fams)}"
+
+
+def _interval_variants(entries, names=None):
+    """``(name, entry, change)`` for the periodic variants on each of the interval ``entries``.
+
+    ``names`` restricts the variants; 2-D-only variants go to the 2-D and cube entries only;
+    continuous ones (no continuous interval tensors exist) run on a discrete entry.
+    """
+    out = []
+    for entry in entries:
+        for name, (_, change) in FORGED.items():
+            if names is not None and name not in names:
+                continue
+            if name in _TWO_D_ONLY and len(entry[1]) == 1:
+                continue
+            name, change = _INTERVAL_REPLACE.get(name, (name, change))
+            out.append((f"{_tag(entry)}/{name}", entry, change))
+    return out
+
+
+def _interval_analogues():
+    """Every periodic variant once, on the interval analogue of its entry (1-D haar,db3,db3;
+    2-D haar,db3,db3 for the 2-D ones; the continuous ones on the discrete 1-D entry)."""
+    out = []
+    for name, (entry, change) in FORGED.items():
+        target = I_TWO_D if entry is TWO_D else I_ONE_D
+        name, change = _INTERVAL_REPLACE.get(name, (name, change))
+        out.append((f"{_tag(target)}/{name}", target, change))
+    return out
+
+
+#: The issue-20 variants (and the value identity's targets) on the mixed 1-D entry.
+_CORE = ["vals5_times2", "vals_times_1.001", "vals_last_negated", "vals_all_times2",
+         "vals_all_negated", "branch_negated", "branch_emptied", "branch_emptied_2d",
+         "trans_shifted", "trans_shifted_2d", "trans_moved", "values_swapped", "duplicate_entry",
+         "rstart_1e9", "rstart_1e9_2d", "mult_1e9", "mult_1e9_2d", "cstart_1e9_2d",
+         "cbranch_other_branch_2d", "rbranch_other_branch", "rperm_wrong_permutation",
+         "cperm_wrong_permutation_2d", "anchor_minus1"]
+#: ... and on the cube map (a few: each cube case costs about as much as four 1-D ones).
+_CORE_CUBE = ["vals5_times2", "vals_all_negated", "branch_emptied_2d", "trans_shifted_2d",
+              "rstart_1e9_2d", "mult_1e9_2d", "cstart_1e9_2d", "cbranch_other_branch_2d"]
 
 #: name -> raw crafted file at the entry path (checksum not recomputable: not even parseable).
 CRAFTED = ["header_shape_2pow50", "header_dtype_object", "header_garbled", "header_fortran",
@@ -258,43 +388,126 @@ def _run_case(name, entry, forge, workdir):
     return result
 
 
-def _child(workdir):
+#: Variant sets, each a list of ``(name, entry, change)``; ``change`` is a function of the
+#: arrays (checksum recomputed) or the name of a crafted file.
+SETS = {
+    "periodic": [(name, entry, change) for name, (entry, change) in FORGED.items()]
+    + [(name, ONE_D, name) for name in CRAFTED],
+    # every periodic variant on the interval analogue of its entry, and the issue-20
+    # variants on the mixed 1-D entry and the cube map
+    "interval": _interval_analogues() + _interval_variants([I_ONE_D_MIX], set(_CORE))
+    + _interval_variants([I_CUBE], set(_CORE_CUBE)),
+    # exhaustive: every variant on every interval entry, and the crafted files
+    "interval-all": _interval_variants([I_ONE_D, I_ONE_D_MIX, I_TWO_D, I_CUBE])
+    + [(f"interval-16-haar_db3_db3/{name}", I_ONE_D, name) for name in CRAFTED],
+}
+#: What ``python tests/test_cache_forged.py WORKDIR`` runs (tools/bad_inputs.py uses it).
+DEFAULT_SETS = ("periodic", "interval")
+
+
+def _boundary(entry):
+    return entry[2].get("boundary", "periodic")
+
+
+def _child(workdir, set_name, start):
     workdir = Path(workdir)
     from wavetensor import _cache
 
     _cache.shipped_dir = lambda: None
-    results = []
-    for name, (entry, change) in FORGED.items():
-        results.append(_run_case(name, entry, lambda p, c=change: _rewrite(p, c), workdir))
-        print(json.dumps(results[-1]), flush=True)
-    for name in CRAFTED:
-        results.append(_run_case(name, ONE_D, lambda p, n=name: _craft(n, p), workdir))
-        print(json.dumps(results[-1]), flush=True)
+    for name, entry, change in SETS[set_name][start:]:
+        print("#start " + name, flush=True)
+        if isinstance(change, str):
+            forge = lambda p, n=change: _craft(n, p)       # noqa: E731
+        else:
+            forge = lambda p, c=change: _rewrite(p, c)     # noqa: E731
+        row = _run_case(name.replace("/", "_"), entry, forge, workdir)
+        row.update(name=name, boundary=_boundary(entry), signal=0)
+        print(json.dumps(row), flush=True)
+
+
+def run_sets(workdir, sets=DEFAULT_SETS, timeout=900):
+    """Run the variant sets in child processes; a list of result rows, one per variant.
+
+    A child killed by a signal (or exiting abnormally) is recorded for the variant it was
+    running (``signal`` = its exit code, everything else failed) and a new child resumes
+    after it, so every variant gets a row and crashes are counted, not just the first.
+    """
+    rows = []
+    for set_name in sets:
+        total, start = len(SETS[set_name]), 0
+        while start < total:
+            proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--child",
+                                   str(workdir), set_name, str(start)],
+                                  capture_output=True, text=True, timeout=timeout)
+            current = None
+            for line in proc.stdout.splitlines():
+                if line.startswith("#start "):
+                    current = line[len("#start "):]
+                elif line.startswith("{"):
+                    rows.append(json.loads(line))
+                    current = None
+                    start += 1
+            if proc.returncode == 0:
+                break
+            name, entry, _ = SETS[set_name][start]
+            if current is not None and current != name:   # pragma: no cover - defensive
+                raise RuntimeError(f"child crashed in {current}, expected {name}")
+            rows.append({"name": name, "boundary": _boundary(entry), "signal": proc.returncode,
+                         "verify": "crashed", "verify_message": proc.stderr[-500:],
+                         "warned": False, "warning": f"child exited with {proc.returncode}",
+                         "status": "crashed", "correct": False, "rebuilt": False})
+            start += 1
+    return rows
+
+
+def summary(rows):
+    """Counts per boundary: variants, silently used (no report or a wrong result), signals,
+    and reported-rebuilt-never-used (the expected outcome)."""
+    out = {}
+    for r in rows:
+        c = out.setdefault(r["boundary"], {"variants": 0, "silently_used": 0, "signals": 0,
+                                           "reported": 0})
+        c["variants"] += 1
+        if r["signal"]:
+            c["signals"] += 1
+        elif not (r["verify"] == "bad" and r["warned"] and r["correct"]
+                  and r["status"] in ("miss", "memory")):
+            c["silently_used"] += 1
+        elif r["rebuilt"]:
+            c["reported"] += 1
+    return out
+
+
+def _outcomes(tmp_path_factory, sets):
+    rows = run_sets(tmp_path_factory.mktemp("forged"), sets)
+    return {r["name"]: r for r in rows}
 
 
 @pytest.fixture(scope="module")
 def outcomes(tmp_path_factory):
-    work = tmp_path_factory.mktemp("forged")
-    proc = subprocess.run([sys.executable, os.path.abspath(__file__), str(work)],
-                          capture_output=True, text=True, timeout=600)
-    rows = {}
-    for line in proc.stdout.splitlines():
-        if line.startswith("{"):
-            row = json.loads(line)
-            rows[row["name"]] = row
-    return proc.returncode, rows, proc.stderr[-3000:]
+    return _outcomes(tmp_path_factory, ("periodic",))
+
+
+@pytest.fixture(scope="module")
+def interval_outcomes(tmp_path_factory):
+    return _outcomes(tmp_path_factory, ("interval",))
+
+
+@pytest.fixture(scope="module")
+def interval_all_outcomes(tmp_path_factory):
+    return _outcomes(tmp_path_factory, ("interval-all",))
 
 
 def test_enough_variants():
     assert len(FORGED) >= 30 and len(CRAFTED) >= 8
+    assert len(SETS["interval"]) >= len(FORGED) + 20
+    assert len(SETS["interval-all"]) >= 3 * len(FORGED)
 
 
-@pytest.mark.parametrize("name", list(FORGED) + CRAFTED)
-def test_forged_entry_is_rejected_and_rebuilt(outcomes, name):
-    code, rows, stderr = outcomes
-    assert code == 0, f"the child process died (exit {code}; a negative code is a signal)" \
-                      f"{' during ' + name if name not in rows else ''}:\n{stderr}"
+def _assert_rejected(rows, name):
     row = rows[name]
+    assert not row["signal"], f"the child died during {name} (exit {row['signal']}; a " \
+                              f"negative code is a signal):\n{row['verify_message']}"
     assert row["verify"] == "bad", row
     assert row["warned"], row
     assert row["status"] in ("miss", "memory"), row
@@ -302,5 +515,81 @@ def test_forged_entry_is_rejected_and_rebuilt(outcomes, name):
     assert row["rebuilt"], row
 
 
+@pytest.mark.parametrize("name", [name for name, _, _ in SETS["periodic"]])
+def test_forged_entry_is_rejected_and_rebuilt(outcomes, name):
+    _assert_rejected(outcomes, name)
+
+
+@pytest.mark.parametrize("name", [name for name, _, _ in SETS["interval"]])
+def test_forged_interval_entry_is_rejected_and_rebuilt(interval_outcomes, name):
+    """Interval entries get every check periodic ones have (issue 20)."""
+    _assert_rejected(interval_outcomes, name)
+
+
+@pytest.mark.slow
+def test_every_forged_interval_variant_is_rejected(interval_all_outcomes):
+    """Every variant on every interval entry (1-D, 2-D, cube, mixed families): 0 signals,
+    0 silently used."""
+    counts = summary(interval_all_outcomes.values())["interval"]
+    bad = {name: r for name, r in interval_all_outcomes.items()
+           if r["signal"] or not (r["verify"] == "bad" and r["warned"] and r["correct"]
+                                  and r["status"] in ("miss", "memory") and r["rebuilt"])}
+    assert counts["signals"] == 0 and counts["silently_used"] == 0 and not bad, (counts, bad)
+    assert counts["reported"] == counts["variants"] == len(SETS["interval-all"])
+
+
+def test_fresh_interval_entry_is_a_clean_hit(tmp_path, monkeypatch):
+    """A genuine interval entry passes every check: a hit with no warning, from the file
+    (not the in-process memo) and from the memo, which keeps the boundary."""
+    import wavetensor as wt
+    from wavetensor import _cache, _tensor
+
+    monkeypatch.setattr(_cache, "shipped_dir", lambda: None)
+    for fams, shape, kw in (I_ONE_D, I_ONE_D_MIX, I_TWO_D, I_CUBE):
+        T = wt.binding_tensor(fams, shape, cache_dir=tmp_path, **kw)
+        assert T.cache_info["status"] == "miss"
+        for reset in (True, False):
+            if reset:
+                _tensor._MEMO.clear()
+                _cache._VERIFIED.clear()
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")
+                U = wt.binding_tensor(fams, shape, cache_dir=tmp_path, **kw)
+            assert U.cache_info["status"] == "hit" and U.boundary == "interval"
+            assert getattr(U, "from_memory", False) is not reset
+            assert _same(U, T)
+
+
+def test_interval_value_check_is_exact_to_round_off(tmp_path, monkeypatch):
+    """The interval identity holds for a genuine entry with a margin (its bound is float
+    round-off plus the pruning threshold, docs/cache.md) and fails for a change of one value
+    by 1e-8 relative to the entry's largest value: far above round-off, far below any
+    tolerance a user would notice."""
+    import wavetensor as wt
+    from wavetensor import _cache
+    from wavetensor._entry_check import check_entry
+
+    monkeypatch.setattr(_cache, "shipped_dir", lambda: None)
+    fams, shape, kw = I_CUBE
+    T = wt.binding_tensor(fams, shape, cache_dir=tmp_path, **kw)
+    arrays = {k: np.array(v) for k, v in _cache._read_arrays(T.cache_info["path"]).items()}
+    params = json.loads(str(arrays["meta/params"]))
+    for seed in range(5):
+        check_entry(arrays, params, seed=seed)
+    vals = arrays["branch/vals"]
+    e = int(np.argmax(np.abs(vals)))
+    forged = dict(arrays, **{"branch/vals": vals.copy()})
+    forged["branch/vals"][e] += 1e-8 * abs(vals[e])
+    with pytest.raises(ValueError, match="randomised consistency check"):
+        check_entry(forged, params, seed=0)
+
+
 if __name__ == "__main__":
-    _child(sys.argv[1])
+    if sys.argv[1] == "--child":
+        _child(sys.argv[2], sys.argv[3], int(sys.argv[4]))
+    else:
+        result = run_sets(sys.argv[1], tuple(sys.argv[2:]) or DEFAULT_SETS)
+        for r in result:
+            print(json.dumps(r), flush=True)
+        print("# " + json.dumps(summary(result)), flush=True)
+        sys.exit(1 if any(r["signal"] for r in result) else 0)
