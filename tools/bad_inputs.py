@@ -146,6 +146,23 @@ def _forged():
     return proc.returncode, rows
 
 
+def _forged_counts(rows):
+    """Per boundary: variants, silently used (not reported, or a wrong result), signals (a
+    crashed child), and reported (flagged, warned, rebuilt, never used)."""
+    out = {}
+    for r in rows:
+        c = out.setdefault(r.get("boundary", "periodic"),
+                           {"variants": 0, "silently used": 0, "signals": 0, "reported": 0})
+        c["variants"] += 1
+        if r.get("signal"):
+            c["signals"] += 1
+        elif not (r["verify"] == "bad" and r["warned"] and r["correct"]):
+            c["silently used"] += 1
+        elif r["rebuilt"]:
+            c["reported"] += 1
+    return out
+
+
 _TMP = []
 
 
@@ -206,10 +223,16 @@ def main(argv=None):
     ok &= code == 0
     lines += ["", "## Forged and crafted cache entries", "",
               f"{len(rows)} variants (`tests/test_cache_forged.py`; checksum recomputed for the "
-              f"forged ones), run in a child process (exit code {code}). Columns: what "
+              f"forged ones), run in child processes (exit code {code}). Columns: what "
               f"`cache verify` says, the load's status after the CacheWarning, whether the "
-              f"result equals a fresh build, and the warning.", "",
-              "| variant | verify | status | correct | warning |",
+              f"result equals a fresh build, and the warning. Periodic and interval entries "
+              f"(`interval-…/` variants) get the same variants.", "",
+              ]
+    for boundary, c in _forged_counts(rows).items():
+        lines.append(f"* {boundary} entries: {c['variants']} variants, {c['silently used']} "
+                     f"silently used, {c['signals']} signals, {c['reported']} reported, "
+                     f"rebuilt and never used")
+    lines += ["", "| variant | verify | status | correct | warning |",
               "| --- | --- | --- | --- | --- |"]
     for r in rows:
         good = (r["verify"] == "bad" and r["warned"] and r["correct"] and r["rebuilt"])

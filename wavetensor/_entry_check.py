@@ -415,16 +415,15 @@ def _check_values_explicit(arrays, fams, K, n, rng, sel):
         lens = (np.int64(n) >> K[bs, :, 2].astype(np.int64))
         aoff = np.concatenate([[0], np.cumsum(lens.ravel())[:-1]]).reshape(nsel, d)
         aflat = rng.standard_normal(int(lens.sum()))
-        groups = {}
-        for j in range(nsel):
-            for q in range(d):
-                f, k, lev = (int(v) for v in K[bs[j], q])
-                groups.setdefault((fams[f], k, lev), []).append((j, q))
-        for (spec, k, lev), uses in groups.items():
-            M, Mabs, Msup = _item_mats(spec, k, lev, n)
+        # the (branch, factor) uses of each item, grouped without a Python loop over uses
+        items, inverse = np.unique(K[bs].reshape(-1, 3), axis=0, return_inverse=True)
+        order = np.argsort(inverse.ravel(), kind="stable")
+        bounds = np.searchsorted(inverse.ravel()[order], np.arange(items.shape[0] + 1))
+        for u, (f, k, lev) in enumerate(items.tolist()):
+            use = order[bounds[u]:bounds[u + 1]]
+            js, qs = use // d, use % d
+            M, Mabs, Msup = _item_mats(fams[f], k, lev, n)
             m = n >> lev
-            js = np.array([u[0] for u in uses])
-            qs = np.array([u[1] for u in uses])
             A = aflat[aoff[js, qs][None, :] + np.arange(m)[:, None]]      # (m, uses)
             G[js, qs] = (M @ A).T
             absA = np.abs(A)
