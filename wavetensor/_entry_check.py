@@ -13,12 +13,15 @@ checked here, in Python, against what its own parameters imply (docs/cache.md):
   ``tol * scale_bound`` of the parameters;
 * the block combinations (when stored): exactly the block tuples of the layout, in order,
   each referencing existing branches through a permutation that maps every factor to the
-  item its block requires, with the starts and multipliers of that block;
+  item its block requires, with the starts and multipliers of that block (interval entries
+  too: their items are the tagged item families, their blocks the same);
 * the values: a randomised identity (Freivalds' trick) per branch in discrete mode --
   ``Σ_e v_e Π_q a_q[t_eq] = Σ_x g_A(x) Π_q (a_q ⊛ g_q)(x)`` for fresh random vectors
   ``a_q`` -- which any changed, duplicated or moved value fails unless the change is below
   the pruning threshold; in continuous mode the same identity with the connection stencil
-  (above :data:`CONTINUOUS_WORK` a random subset of the branches).
+  (above :data:`CONTINUOUS_WORK` a random subset of the branches); for the explicit
+  (interval) branches ``Σ_t v_t Π_q a_q[t_q] = Σ_x Π_q (W_q^T a_q)(x)`` with a random
+  vector on every factor (:func:`_check_values_explicit`).
 
 Every check raises ``ValueError`` naming the array and what is wrong.
 """
