@@ -419,11 +419,14 @@ def _check_values_explicit(arrays, fams, K, n, rng, sel):
         aoff = np.concatenate([[0], np.cumsum(lens.ravel())[:-1]]).reshape(nsel, d)
         aflat = rng.standard_normal(int(lens.sum()))
         # the (branch, factor) uses of each item, grouped without a Python loop over uses
-        items, inverse = np.unique(K[bs].reshape(-1, 3), axis=0, return_inverse=True)
-        order = np.argsort(inverse.ravel(), kind="stable")
-        bounds = np.searchsorted(inverse.ravel()[order], np.arange(items.shape[0] + 1))
-        for u, (f, k, lev) in enumerate(items.tolist()):
+        Kb = K[bs].reshape(-1, 3).astype(np.int64)
+        code = (Kb[:, 0] * 2 + Kb[:, 1]) * 64 + Kb[:, 2]          # levels <= 30 (checked)
+        order = np.argsort(code, kind="stable")
+        starts = np.flatnonzero(np.r_[True, np.diff(code[order]) != 0])
+        bounds = np.r_[starts, order.size]
+        for u in range(starts.size):
             use = order[bounds[u]:bounds[u + 1]]
+            f, k, lev = (int(v) for v in Kb[use[0]])
             js, qs = use // d, use % d
             M, Mabs, Msup = _item_mats(fams[f], k, lev, n)
             m = n >> lev
