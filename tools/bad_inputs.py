@@ -63,6 +63,64 @@ def _cli_cases(tmp):
     ]
 
 
+def _core_file_cases(tmp):
+    """Issue 20, core side: manifests and specs that are not regular files or are malformed,
+    oversized spec expansions, empty paths, options that do not apply."""
+    spec = tmp / "two.toml"
+    spec.write_text('[[group]]\nfamilies = [["haar", "haar"], ["haar", "db2"]]\nshapes = [8]\n')
+    dbs = {}
+    for name, content in (("fifo-db", None), ("zero-db", "/dev/zero"),
+                          ("entries5-db", '{"entries": 5}'),
+                          ("badrows-db", '{"entries": [5, {"file": 7}]}')):
+        folder = tmp / name
+        folder.mkdir()
+        manifest = folder / "manifest.json"
+        if content is None:
+            if not hasattr(os, "mkfifo"):
+                continue
+            os.mkfifo(manifest)
+        elif content.startswith("/"):
+            if not os.path.exists(content):
+                continue
+            manifest.symlink_to(content)
+        else:
+            manifest.write_text(content)
+        dbs[name] = str(folder)
+    fifo_spec = tmp / "fifo.toml"
+    if hasattr(os, "mkfifo"):
+        os.mkfifo(fifo_spec)
+    big = tmp / "big.toml"
+    big.write_text('[[group]]\nmixes_of = ["haar", "db2", "db3", "db4", "db5", "db6", "db7", '
+                   '"db8", "coif1", "sym2"]\norders = [4]\nshapes = '
+                   + str([2 ** k for k in range(1, 16)] * 10) + "\n")
+    orders14 = tmp / "orders14.toml"
+    orders14.write_text('[[group]]\nmixes_of = ["haar", "db2"]\norders = [14]\nshapes = [8]\n')
+    cases = [["cache", "verify", "--no-shipped", "--database", d] for d in dbs.values()]
+    cases += [["build", "--spec", str(spec), "--out", d, "--serial"]
+              for k, d in dbs.items() if k in ("fifo-db", "zero-db")]
+    cases += [
+        ["build", "--spec", "/dev/zero", "--dry-run"],
+        ["build", "--spec", str(fifo_spec), "--dry-run"],
+        ["build", "--spec", str(big), "--dry-run"],
+        ["build", "--spec", str(orders14), "--dry-run"],
+        ["build", "--spec", str(spec), "--out", ""],
+        ["build", "--spec", ""],
+        ["build", "--spec", str(spec), "--cache-dir", ""],
+        ["build", "-f", "haar,haar", "-s", "8", "--cache-dir", ""],
+        ["build", "-f", "haar,haar", "-s", "8", "--database", ""],
+        ["cache", "verify", "--cache-dir", ""],
+        ["slice", "-f", "haar,haar,haar", "-s", "8", "-o", ""],
+        ["build", "-f", "haar,haar", "-s", "8", "--workers", "3"],
+        ["build", "-f", "haar,haar", "-s", "8", "--scheduler", "tcp://127.0.0.1:1"],
+        ["build", "-f", "haar,haar", "-s", "8", "--dry-run"],
+        ["build", "-f", "haar,haar", "-s", "8", "--out", str(tmp / "db")],
+        ["build", "--spec", str(spec), "-f", "haar,haar"],
+        ["build", "--spec", str(spec), "--serial", "--workers", "2"],
+        ["cache", "clear", "--cache-dir", str(tmp / "junk-cache"), "--database", str(tmp)],
+    ]
+    return [c for c in cases if not (c[-1] == str(fifo_spec) and not fifo_spec.exists())]
+
+
 def _run_cli(argv):
     from wavetensor.cli import main
 
@@ -74,7 +132,9 @@ def _run_cli(argv):
         except BaseException as exc:  # noqa: BLE001 - a table row, not a crash of the tool
             code = f"raised {type(exc).__name__}"
     lines = [ln for ln in err.getvalue().splitlines() if ln and not ln.startswith(("usage:", " "))]
-    lines = lines or [f"(stdout) {ln}" for ln in out.getvalue().splitlines() if ln]
+    stdout = [ln for ln in out.getvalue().splitlines() if ln]
+    bad = [ln for ln in stdout if ln.startswith("bad ")]       # 'cache verify': the reason
+    lines = lines or [f"(stdout) {ln}" for ln in (bad[:1] or stdout)]
     return code, (lines[-1] if lines else ""), time.perf_counter() - t0
 
 
@@ -99,7 +159,17 @@ def _api_cases():
         a[0, 1, 2, 0] = value
         return a
 
+    from wavetensor._database import build_from_spec
+    from wavetensor._validation import read_regular_file
+
     return [
+        ("binding_tensor(('haar','haar'), 8, cache_dir='')",
+         lambda: wt.binding_tensor(("haar", "haar"), 8, cache_dir="")),
+        ("binding_tensor(('haar','haar'), 8, databases=[''])",
+         lambda: wt.binding_tensor(("haar", "haar"), 8, databases=[""])),
+        ("build_from_spec('', 'db')", lambda: build_from_spec("", "db")),
+        ("read_regular_file('/dev/zero', 2**20, 'spec')",
+         lambda: read_regular_file("/dev/zero", 2**20, "spec")),
         ("binding_tensor(('haar','db3'), 12)", lambda: wt.binding_tensor(("haar", "db3"), 12)),
         ("binding_tensor('haar', 8)", lambda: wt.binding_tensor("haar", 8)),
         ("binding_tensor(('haar',)*3, 8, tol=nan)",
@@ -163,6 +233,76 @@ def _forged_counts(rows):
     return out
 
 
+def _store_cases(tmp):
+    """Tampered zarr stores (issue 20): each damage, what ``relight --store`` and
+    ``store verify`` say, and whether a ``precompute`` rerun repairs it to the identical
+    relit radiance.  Returns (all detected and repaired, table rows)."""
+    import shutil
+
+    from wavetensor.relight import precompute_store, relight_store
+
+    kw = dict(scene="knot", size=4, n=8, families=[["haar", "db3", "db3"]], v_budget=16,
+              t_budget=16, chunk=40, workers=0, progress=False)
+
+    def relit(path, out):
+        doc = relight_store(path, "sky", l_budget=[8], out=str(out), progress=False)
+        return np.load(out / doc["results"][0]["radiance"])
+
+    def chunk_file(path, factor, node, what, i):
+        return path / factor / node / what / "c" / str(i) / "0"
+
+    def swap(a, b):
+        os.rename(a, str(a) + ".x")
+        os.rename(b, a)
+        os.rename(str(a) + ".x", b)
+
+    def flip(path):
+        f = chunk_file(path, "V", "haar", "values", 1)
+        data = bytearray(f.read_bytes())
+        data[len(data) // 2] ^= 0x01
+        f.write_bytes(bytes(data))
+
+    def edit_n(path):
+        doc = json.loads((path / "zarr.json").read_text())
+        doc["attributes"]["wavetensor"]["settings"]["n"] = 16
+        (path / "zarr.json").write_text(json.dumps(doc))
+
+    cases = [
+        ("a deleted chunk file (T values, chunk 2)",
+         lambda p: os.remove(chunk_file(p, "T", "db3-interval", "values", 2))),
+        ("one flipped byte in a V chunk (chunk 1)", flip),
+        ("two swapped chunk files (V indices, chunks 0 and 1)",
+         lambda p: swap(*(chunk_file(p, "V", "haar", "indices", i) for i in (0, 1)))),
+        ("two swapped markers (chunks 1 and 2)",
+         lambda p: swap(*(p / "chunks_done" / f"{i:06d}.json" for i in (1, 2)))),
+        ("an edited settings.n (8 -> 16)", edit_n),
+        ("every marker deleted", lambda p: shutil.rmtree(p / "chunks_done")),
+    ]
+    pristine = tmp / "store-pristine"
+    precompute_store(str(pristine), **kw)
+    want = relit(pristine, tmp / "store-pristine-out")
+    ok, rows = True, []
+    for k, (label, damage) in enumerate(cases):
+        path = tmp / f"store-{k}"
+        shutil.copytree(pristine, path)
+        damage(path)
+        code_r, msg_r, _ = _run_cli(["relight", "--store", str(path), "--l-budget", "8",
+                                     "--no-progress", "--out", str(tmp / f"store-{k}-bad")])
+        code_v, msg_v, _ = _run_cli(["store", "verify", str(path)])
+        t0 = time.perf_counter()
+        doc = precompute_store(str(path), **kw)
+        equal = bool(np.array_equal(relit(path, tmp / f"store-{k}-out"), want))
+        sec = time.perf_counter() - t0
+        fixed = ("settings restored" if doc["settings_repaired"] else
+                 f"{doc['computed_chunks']} chunks recomputed ({doc['repaired_chunks']} "
+                 f"marked but damaged)")
+        ok &= code_r == 2 and code_v == 1 and equal and bool(msg_r)
+        rows.append(f"| {label} | {code_r}: {_cell(msg_r.split(': error: ', 1)[-1], 150)} | "
+                    f"{code_v}: {_cell(msg_v, 90)} | {fixed}; relit radiance "
+                    f"{'identical' if equal else 'DIFFERENT'} | {sec:.2f} |")
+    return ok, rows
+
+
 _TMP = []
 
 
@@ -200,7 +340,7 @@ def main(argv=None):
         try:
             lines += ["## Command line", "", "| command | exit | message | seconds |",
                       "| --- | --- | --- | --- |"]
-            for argv in _cli_cases(tmp):
+            for argv in _cli_cases(tmp) + _core_file_cases(tmp):
                 code, msg, sec = _run_cli(argv)
                 # listing a damaged cache succeeds; an unusable cache folder degrades to
                 # computing in memory, with a warning
@@ -214,6 +354,15 @@ def main(argv=None):
                 result, sec = _run_api(fn)
                 ok &= result != "accepted"
                 lines.append(f"| `{label}` | {_cell(result)} | {sec:.2f} |")
+            store_ok, store_rows = _store_cases(tmp)
+            ok &= store_ok
+            lines += ["", "## Tampered stores", "",
+                      "A tiny store (121 vertices, 4 chunks), damaged, then: `wavetensor relight "
+                      "--store` (exit code and error), `wavetensor store verify` (exit code and "
+                      "its last line), and a rerun of the same `precompute`, after which the "
+                      "relit radiance is compared with the undamaged store's bit for bit.", "",
+                      "| damage | relight --store | store verify | precompute rerun | seconds |",
+                      "| --- | --- | --- | --- | --- |", *store_rows]
         finally:
             if old is None:
                 os.environ.pop("WAVETENSOR_CACHE", None)
