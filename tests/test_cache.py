@@ -124,8 +124,10 @@ def test_file_format(cache):
         assert str(npz["meta/filter_hash"]) == wt._families.filter_hash(T.families)
         params = json.loads(str(npz["meta/params"]))
         arrays = {k: npz[k] for k in npz.files}
+    basis = wt._interval.basis_fingerprint(T.families, "periodic", 16)
     assert params == {"mode": "discrete", "layout": "1d", "families": list(T.families),
-                      "shape": [16], "levels": 4, "dtype": "float64", "tol": DEFAULT_TOL}
+                      "shape": [16], "levels": 4, "dtype": "float64", "tol": DEFAULT_TOL,
+                      "basis": basis}
     assert str(arrays["meta/checksum"]) == _cache.checksum(arrays)
     assert path.name == _cache.entry_name(params)
     assert path.name.startswith("discrete-1d-haar_db2_db3-16-L4-")
