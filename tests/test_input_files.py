@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import signal
 import stat
 from pathlib import Path
@@ -84,7 +85,7 @@ def _replace_manifest(folder, how):
     m.unlink()
     if how == "fifo":
         os.mkfifo(m)
-        return "is a FIFO, not a regular file"
+        return "is a named pipe (FIFO), not a regular file"
     if how == "zero":
         m.symlink_to("/dev/zero")
         return "is a character device, not a regular file"
@@ -103,7 +104,7 @@ def test_read_regular_file_refuses_what_is_not_a_regular_file(tmp_path):
     os.mkfifo(fifo)
     (tmp_path / "z").symlink_to("/dev/zero")
     with deadline():
-        with pytest.raises(ValueError, match=r"spec '.*f' is a FIFO, not a regular file"):
+        with pytest.raises(ValueError, match=r"spec '.*f' is a named pipe \(FIFO\), not a regular file"):
             read_regular_file(fifo, 100, "spec")
         with pytest.raises(ValueError, match="is a character device"):
             read_regular_file(tmp_path / "z", 100, "spec")
@@ -125,7 +126,7 @@ def test_read_regular_file_refuses_what_is_not_a_regular_file(tmp_path):
 def test_lookup_skips_a_database_whose_manifest_is_not_a_regular_file(db, how, tmp_path):
     message = _replace_manifest(db, how)
     p = load_spec(db.parent / "spec.toml")[1]
-    with deadline(), pytest.warns(CacheWarning, match=message) as rec:
+    with deadline(), pytest.warns(CacheWarning, match=re.escape(message)) as rec:
         T = wt.binding_tensor(p["families"], tuple(p["shape"]), databases=[db])
         U = wt.binding_tensor(p["families"], tuple(p["shape"]), databases=[db],
                               cache_dir=tmp_path / "other")
@@ -163,7 +164,7 @@ def test_malformed_manifest_is_reported_once_not_a_type_error(db, text, message,
     rows, problem = manifest_rows(db)
     assert rows == {} and message in problem
     p = load_spec(db.parent / "spec.toml")[0]
-    with pytest.warns(CacheWarning, match=message) as rec:
+    with pytest.warns(CacheWarning, match=re.escape(message)) as rec:
         T = wt.binding_tensor(p["families"], tuple(p["shape"]), databases=[db])
     assert len(rec) == 1 and T.cache_info["location"] == "user"
     assert main(["cache", "verify", "--database", str(db)]) == 1
@@ -211,7 +212,7 @@ def test_spec_that_is_not_a_regular_file_is_refused(tmp_path, capsys):
         assert "spec '/dev/zero' is a character device, not a regular file" in \
             capsys.readouterr().err
         assert main(["build", "--spec", str(fifo), "--dry-run"]) == 2
-        assert "is a FIFO, not a regular file" in capsys.readouterr().err
+        assert "is a named pipe (FIFO), not a regular file" in capsys.readouterr().err
     big = tmp_path / "big.toml"
     big.write_bytes(b"#" * (MAX_SPEC_BYTES + 1))
     with pytest.raises(ValueError, match=f"above the limit of {MAX_SPEC_BYTES} bytes"):

@@ -151,7 +151,7 @@ def test_relight_by_name_warns_once(tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     assert len(rec) == 1
     doc = json.loads(capsys.readouterr().out)
-    assert doc["envmap"] == "courtyard" and doc["reference"]["relative_l2"] is not None
+    assert doc["envmap"] == "courtyard" and doc["reference"]["vertex_relative_l2"] is not None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -178,7 +178,7 @@ def test_fifo_device_and_folder_refused_before_opening(special, tmp_path):
         E.load_envmap(special["fifo_exr"], 4)
     with pytest.raises(ValueError, match="is a character device, not a regular file"):
         E.load_envmap(special["dev_exr"], 4)
-    with pytest.raises(ValueError, match="is a directory, not a regular file"):
+    with pytest.raises(ValueError, match="is a folder, not a regular file"):
         I.resolve_envmap(special["dir_exr"], 4)
     with pytest.raises(ValueError, match=r"mesh file .* is a named pipe \(FIFO\)"):
         load_scene(special["fifo_obj"])

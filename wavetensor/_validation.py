@@ -93,20 +93,46 @@ def check_path_arg(path, what):
 
 
 def check_input_file(path, extensions, kind, what):
-    """An existing file with one of ``extensions``: returns (path, lower-case extension).
+    """An existing regular file with one of ``extensions``: returns (path, lower-case extension).
 
-    ``kind`` names the file type in the error ("image", "mesh"), ``what`` the file itself
-    ("environment map", "mesh file").
+    Parameters
+    ----------
+    path : str or os.PathLike
+    extensions : tuple of str
+        Accepted extensions, lower case with the dot.
+    kind : str
+        The file type in the error ("image", "mesh").
+    what : str
+        The file itself ("environment map", "mesh file").
+
+    Raises
+    ------
+    ValueError
+        An empty path, an unsupported extension, or a path that is not a regular file (a
+        FIFO, a device, a socket, a directory), checked before the file is opened.
+    FileNotFoundError
+        Nothing at ``path``.
     """
     import os
+    import stat
 
     path = os.fspath(path)
+    if not path.strip():
+        raise ValueError(f"{what}: the path is empty; give a {kind} file")
     ext = os.path.splitext(path)[1].lower()
     if ext not in extensions:
         raise ValueError(f"{path!r}: unsupported {kind} type {ext or '(none)'}; "
                          f"use one of {', '.join(extensions)}")
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"{what} {path!r} does not exist")
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{what} {path!r} does not exist") from None
+    except OSError as exc:
+        raise OSError(f"{what} {path!r} cannot be read: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(st.st_mode):
+        article = "an" if kind[:1] in ("a", "e", "i", "o", "u") else "a"
+        raise ValueError(f"{what} {path!r} is {_file_kind(st.st_mode)}, not a regular "
+                         f"file; refused before opening it (give {article} {kind} file)")
     return path, ext
 
 
@@ -116,7 +142,7 @@ def check_input_file(path, extensions, kind, what):
 def _file_kind(mode):
     import stat
 
-    for test, name in ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+    for test, name in ((stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISCHR, "a character device"),
                        (stat.S_ISBLK, "a block device"), (stat.S_ISDIR, "a folder"),
                        (stat.S_ISSOCK, "a socket")):
         if test(mode):

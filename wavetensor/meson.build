@@ -14,7 +14,7 @@ subdir('_ext')
 
 py.install_sources(
   ['relight/__init__.py', 'relight/_adaptive.py', 'relight/_brdf.py', 'relight/_defaults.py', 'relight/_envmap.py',
-   'relight/_files.py', 'relight/_inputs.py', 'relight/_metrics.py', 'relight/_outputs.py', 'relight/_pixel.py',
+   'relight/_inputs.py', 'relight/_metrics.py', 'relight/_outputs.py', 'relight/_pixel.py',
    'relight/_precompute.py', 'relight/_reference.py', 'relight/_relighter.py', 'relight/_split.py',
    'relight/_render.py',
    'relight/_run_bench.py', 'relight/_run_demo.py', 'relight/_run_relight.py',

@@ -57,8 +57,7 @@ import warnings
 import numpy as np
 
 from wavetensor._atomic import file_mode
-from wavetensor._validation import log2_exact
-from wavetensor.relight._files import check_regular_file
+from wavetensor._validation import check_input_file, log2_exact
 
 __all__ = [
     "FACE_NAMES",
@@ -385,7 +384,7 @@ def read_image(path, linear=None):
         Whether the stored values are linear.  Default: float formats (EXR, HDR) are linear,
         integer formats (PNG, JPEG) are sRGB and are decoded.
     """
-    path, ext = check_regular_file(path, _READ_EXT, "image", "environment map")
+    path, ext = check_input_file(path, _READ_EXT, "image", "environment map")
     oiio = _oiio()
     inp = oiio.ImageInput.open(path)
     if inp is None:

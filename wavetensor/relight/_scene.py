@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wavetensor._validation import check_input_file
 from wavetensor.relight._defaults import IMAGE_SIZE, MAX_KNOT_SIZE
-from wavetensor.relight._files import check_regular_file
 
 __all__ = ["Camera", "Scene", "PYVISTA_MESHES", "load_scene", "procedural_scene",
            "default_camera"]
@@ -273,7 +273,7 @@ class Scene:
     def from_file(cls, path, normalize=True, up="y"):
         """Load a mesh file through trimesh (.obj, .ply, .stl, .off, .glb/.gltf); only a regular
         file is opened (a FIFO or a device is refused before opening)."""
-        path, ext = check_regular_file(path, _MESH_EXT, "mesh", "mesh file")
+        path, ext = check_input_file(path, _MESH_EXT, "mesh", "mesh file")
         import trimesh
         try:
             mesh = trimesh.load_mesh(path)
