@@ -21,6 +21,14 @@ py.install_sources(
    'relight/_visibility.py'],
   subdir: 'wavetensor/relight')
 
+# Baselines beside the triple products (issue 22): double product, spherical harmonics,
+# the stored-product pixel comparator.
+py.install_sources(
+  ['relight/baselines/__init__.py', 'relight/baselines/_double.py',
+   'relight/baselines/_pixel.py', 'relight/baselines/_products.py',
+   'relight/baselines/_run.py', 'relight/baselines/_sh.py'],
+  subdir: 'wavetensor/relight/baselines')
+
 py.install_sources(
   ['cli/__init__.py', 'cli/__main__.py', 'cli/_common.py', 'cli/_scene_args.py', 'cli/_families.py',
    'cli/_build.py', 'cli/_tensor_args.py', 'cli/_cache.py', 'cli/_slice.py', 'cli/_relight.py',

@@ -55,7 +55,13 @@ def register(subparsers):
                         help="contraction: tensor (binding tensor), basis (factored, "
                              "tensor-free), haar (Ng et al. closed form); auto: haar for "
                              "haar,haar,haar, else tensor; on interval faces split for Haar "
-                             "visibility, else basis (same numbers)")
+                             "visibility, else basis (same numbers). Baselines, fixed view "
+                             "only: double (V*T per vertex in the lighting's basis, "
+                             "--t-budget; Ng et al. 2003), sh (spherical harmonics, "
+                             "--sh-degree; Sloan et al. 2002)")
+    parser.add_argument("--sh-degree", type=budget_list, default=None, metavar="D[,D...]",
+                        help="with --method sh: SH degrees, (D+1)^2 coefficients, one image "
+                             "each (default: nearest each --l-budget)")
     parser.add_argument("--frames", type=positive_int, default=3, metavar="F",
                         help="frames timed per lighting budget after one untimed warm-up "
                              "(the median is reported; default 3)")
@@ -112,7 +118,7 @@ def run(args):
         return 0
     doc = relight(method=args.method, image_size=args.image_size, frames=args.frames,
                   camera=args.camera, rotate_env=args.rotate_env, exposure=args.exposure,
-                  subdivide=args.subdivide, **scene_kw, **kwargs)
+                  subdivide=args.subdivide, sh_degree=args.sh_degree, **scene_kw, **kwargs)
     if args.json:
         print_json(doc)
     else:

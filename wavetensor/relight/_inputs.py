@@ -16,7 +16,7 @@ __all__ = ["BRDFS", "ROUTES", "resolve_scene", "resolve_brdf", "resolve_envmap",
            "check_row_memory", "budget_label"]
 
 BRDFS = ("lambert", "glossy", "blinn")
-ROUTES = ("auto", "tensor", "basis", "haar", "split")
+ROUTES = ("auto", "tensor", "basis", "haar", "split", "double", "sh")
 #: Built-in environment maps (beside ``skimage:<name>`` and image files).
 BUILTIN_MAPS = ("sky", "sun", "constant")
 #: Bytes per stored sparse coefficient: float64 value + int32 index.
@@ -102,6 +102,8 @@ def route_for(families, route, boundary="periodic"):
     if route not in ROUTES:
         raise ValueError(f"method {route!r}: choose from {', '.join(ROUTES)}")
     all_haar = tuple(families) == ("haar", "haar", "haar")
+    if route in ("double", "sh"):          # the baselines (wavetensor.relight.baselines)
+        return route
     if route != "auto":
         if route == "haar" and not all_haar:
             raise ValueError(f"method 'haar' (Ng et al.'s closed form) needs families "

@@ -34,7 +34,7 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
             t_budget=128, l_budget=(16, 64, 128), boundary=DEFAULT_BOUNDARY, method="auto",
             brdf="glossy", exponent=32.0, size=64, up="y", image_size=None,
             out="wavetensor-relight", progress=True, reference_sample=192, frames=3,
-            camera=None, rotate_env=0.0, exposure=0.0, subdivide=0):
+            camera=None, rotate_env=0.0, exposure=0.0, subdivide=0, sh_degree=None):
     """Relight ``scene`` under ``envmap`` with wavelet triple products; write views and metrics.
 
     Parameters
@@ -57,11 +57,15 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         Wavelets on each cube face.  Default ``"interval"`` (boundary-adapted, no wrap at
         the face edges), which smooth maps need (see :data:`DEFAULT_BOUNDARY`); Haar is the
         same either way.
-    method : {"auto", "tensor", "basis", "haar", "split"}
+    method : {"auto", "tensor", "basis", "haar", "split", "double", "sh"}
         Contraction route (see :class:`~wavetensor.relight.WaveletRelighter`; ``"auto"``:
         ``"haar"`` for three Haar bases, ``"split"`` for Haar visibility on interval faces,
         ``"tensor"`` on periodized faces, ``"basis"`` otherwise: interval tensors exist but
-        are denser; every route gives the same numbers).
+        are denser; every route gives the same numbers).  The baselines (fixed view only,
+        :mod:`wavetensor.relight.baselines`): ``"double"``, the double product of Ng et al.
+        2003 (V·T per vertex in the lighting's basis ``families[2]`` on ``boundary`` faces,
+        truncated to ``t_budget``; ``v_budget`` does not apply), and ``"sh"``, real spherical
+        harmonics of degree ``sh_degree`` (Sloan et al. 2002).
     brdf : str or BRDF
         ``lambert``, ``glossy`` or ``blinn`` (with lobe ``exponent``), or a BRDF object.
     exponent : float
@@ -91,6 +95,9 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     subdivide : int
         Levels of 4:1 triangle subdivision before precomputation (trimesh); a
         ``CoarseMeshWarning`` says when the edges are long compared with the shadow detail.
+    sh_degree : int or sequence of int, optional
+        With ``method="sh"``: the degrees D ((D + 1)^2 coefficients), one image each
+        (default: the D whose count is nearest each lighting budget).
 
     Returns
     -------
@@ -106,6 +113,18 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     from wavetensor.relight._reference import reference_error
     from wavetensor.relight._relighter import WaveletRelighter
 
+    if method in ("double", "sh"):
+        from wavetensor.relight.baselines._run import relight_baseline
+
+        return relight_baseline(scene, envmap, method=method, n=n, families=tuple(families),
+                                v_budget=v_budget, t_budget=t_budget, l_budget=l_budget,
+                                boundary=boundary, sh_degree=sh_degree, brdf=brdf,
+                                exponent=exponent, size=size, up=up, image_size=image_size,
+                                out=out, progress=progress, reference_sample=reference_sample,
+                                frames=frames, camera=camera, rotate_env=rotate_env,
+                                exposure=exposure, subdivide=subdivide)
+    if sh_degree is not None:
+        raise ValueError(f"sh_degree={sh_degree!r} applies to method='sh' only")
     t_start = time.perf_counter()
     families = tuple(families)
     l_budget = list(l_budget)
