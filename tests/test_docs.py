@@ -77,7 +77,7 @@ def _public_callables():
     import inspect
 
     out = []
-    for module in ("wavetensor", "wavetensor.relight"):
+    for module in ("wavetensor", "wavetensor.relight", "wavetensor.relight.baselines"):
         try:
             mod = importlib.import_module(module)
         except ImportError:           # the app extras are missing: the core is still checked

@@ -14,7 +14,7 @@ TARGET = os.path.join(HERE, "..", "docs", "api.md")
 
 
 #: The public modules documented, in order: the core and the relighting application.
-MODULES = ("wavetensor", "wavetensor.relight")
+MODULES = ("wavetensor", "wavetensor.relight", "wavetensor.relight.baselines")
 
 
 def render() -> str:

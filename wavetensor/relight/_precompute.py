@@ -510,6 +510,9 @@ _STYLE = {
     "pixel": ("#444444", "s"), "haar": ("#d62728", "o"), "d6": ("#1f77b4", "^"),
     "d6_basis": ("#17becf", "v"), "d6_interval": ("#e377c2", "*"), "mixed": ("#2ca02c", "D"),
     "mixed2": ("#9467bd", "P"),
+    # the baselines of issue 22 (benchmarks/bench_baselines.py)
+    "d6_split": ("#e377c2", "*"), "double_haar": ("#ff7f0e", "o"), "double_d6": ("#8c564b", "^"),
+    "double_d6i": ("#bcbd22", "*"), "sh": ("#2ca02c", "D"), "pixel_stored": ("#999999", "s"),
 }
 
 

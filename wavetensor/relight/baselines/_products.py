@@ -25,6 +25,10 @@ class Products:
 
     Attributes
     ----------
+    n, n_vertices : int
+        Face side and vertex count.
+    budget, sh_degree : int or None
+        The per-vertex budget of every row and the highest SH degree.
     Vc, Tc : dict basis key -> CSR (P, N)
         Truncated rows of the triple products (``v_families``, ``t_families``).
     VTc : dict basis key -> CSR (P, N)

@@ -45,17 +45,51 @@ DEFAULT_BACKEND = "scipy"
 
 
 def sh_count(degree):
-    """Number of real harmonics of degree <= ``degree``: (D + 1)^2."""
+    """Number of real harmonics of degree <= ``degree``.
+
+    Parameters
+    ----------
+    degree : int
+        Highest degree D.
+
+    Returns
+    -------
+    int
+        (D + 1)^2.
+    """
     return (int(degree) + 1) ** 2
 
 
 def sh_index(l, m):
-    """Index of Z_lm in the order of :func:`real_sh`: l^2 + l + m."""
+    """Index of Z_lm in the order of :func:`real_sh`.
+
+    Parameters
+    ----------
+    l, m : int
+        Degree and order, -l <= m <= l.
+
+    Returns
+    -------
+    int
+        l^2 + l + m.
+    """
     return l * l + l + m
 
 
 def sh_degree_for(count):
-    """The degree D whose (D + 1)^2 is nearest to ``count`` (the lower one on a tie)."""
+    """The SH degree whose coefficient count is nearest a wavelet budget.
+
+    Parameters
+    ----------
+    count : int
+        A number of coefficients (>= 1).
+
+    Returns
+    -------
+    int
+        The degree D whose (D + 1)^2 is nearest to ``count`` (the lower one on a tie):
+        64 -> 7, 128 -> 10 (121), 256 -> 15.
+    """
     count = int(count)
     if count < 1:
         raise ValueError(f"count {count}: at least one coefficient")
@@ -170,14 +204,43 @@ def _cube_basis(n, D, backend):
 
 
 def cube_sh_basis(n, degree, backend=DEFAULT_BACKEND):
-    """The harmonics at the 6 n^2 cube-map pixel centres: read-only (6 n^2, (D + 1)^2),
-    rows in the order of ``cube_directions(n).reshape(-1, 3)`` (cached)."""
+    """The harmonics at the 6 n^2 cube-map pixel centres (cached).
+
+    Parameters
+    ----------
+    n : int
+        Cube-map face side.
+    degree : int
+        Highest degree D.
+    backend : {"scipy", "ducc0", "pyshtools"}
+        Library that evaluates them.
+
+    Returns
+    -------
+    ndarray, shape (6 n^2, (D + 1)^2), read-only
+        Rows in the order of ``cube_directions(n).reshape(-1, 3)``.
+    """
     return _cube_basis(int(n), _check_degree(degree), backend)
 
 
 def sh_gram(n, degree, backend=DEFAULT_BACKEND):
-    """``G = Y^T diag(dω) Y`` on the cube quadrature (exact per-texel solid angles):
-    the identity up to the quadrature error."""
+    """The Gram matrix of the sampled harmonics on the cube quadrature.
+
+    Parameters
+    ----------
+    n : int
+        Cube-map face side.
+    degree : int
+        Highest degree D.
+    backend : str
+        As for :func:`cube_sh_basis`.
+
+    Returns
+    -------
+    ndarray, shape ((D + 1)^2, (D + 1)^2)
+        ``G = Y^T diag(dω) Y`` with the exact per-texel solid angles: the identity up to the
+        quadrature error (second order in the pixel size).
+    """
     from wavetensor.relight._envmap import cube_solid_angles
 
     Y = cube_sh_basis(n, degree, backend)
