@@ -57,7 +57,7 @@ def test_target_below_the_reference_error_is_refused(scene):
 def test_interval_candidates_match_their_own_transform(scene):
     """An interval candidate's sample error is measured with interval transforms."""
     res = choose_model(scene, "sky", 0.05, **{**SEARCH, "boundaries": ("interval",),
-                                               "pixel_steps": ()})
+                                               "pixel_steps": (), "baselines": ()})
     assert res.candidates and all(c.kind == "interval" for c in res.candidates
                                   if c.families != ("haar",) * 3)
 
@@ -65,7 +65,7 @@ def test_interval_candidates_match_their_own_transform(scene):
 def test_tighter_targets_cost_more_budget(scene):
     # wavelet models only: among pixel-domain models the choice is by measured time per
     # frame, which a loaded machine can reorder
-    wavelets = dict(SEARCH, pixel_steps=())
+    wavelets = dict(SEARCH, pixel_steps=(), baselines=())
     loose = choose_model(scene, "sky", 0.2, **wavelets).chosen
     tight = choose_model(scene, "sky", 0.03, **wavelets).chosen   # resolvable at n = 16
     assert loose is not None and tight is not None

@@ -26,7 +26,8 @@ py.install_sources(
 py.install_sources(
   ['relight/baselines/__init__.py', 'relight/baselines/_double.py',
    'relight/baselines/_pixel.py', 'relight/baselines/_products.py',
-   'relight/baselines/_run.py', 'relight/baselines/_sh.py'],
+   'relight/baselines/_run.py', 'relight/baselines/_search.py',
+   'relight/baselines/_sh.py'],
   subdir: 'wavetensor/relight/baselines')
 
 py.install_sources(

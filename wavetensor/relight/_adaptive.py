@@ -27,6 +27,10 @@ Three kinds of candidate (issue #11: "model no more than the scene needs"):
   block-averaged from the reference): it is exact at n, and it may well be the cheapest
   model that meets a loose target.
 
+and the fixed-view baselines of issue 22 (``baselines=``, :mod:`wavetensor.relight.baselines`):
+``"double"`` (V·T per vertex in Haar or D6, Ng et al. 2003), ``"sh"`` (spherical harmonics,
+Sloan et al. 2002) and ``"pixel_stored"`` (the pixel domain with V·T stored once).
+
 The reference (the pixel sum at ``reference_n``) is itself a quadrature; its own error is
 measured against 2 × ``reference_n`` on the sample, and a target the reference cannot resolve
 (below :data:`RESOLVE_FACTOR` times that error) is refused with :class:`ReferenceTooCoarse`
@@ -46,6 +50,13 @@ from wavetensor._validation import log2_exact
 from wavetensor.relight._inputs import route_for
 from wavetensor.relight._pixel import downsample, ground_truth
 from wavetensor.relight._relighter import WaveletRelighter, truncate_global, truncate_rows
+from wavetensor.relight.baselines._search import (
+    BASELINE_KINDS,
+    baseline_candidates,
+    chunk_rows,
+    evaluate_baseline,
+)
+from wavetensor.relight.baselines._search import describe as _describe_baseline
 
 __all__ = ["Model", "AdaptiveResult", "choose_model", "DEFAULT_FAMILY_SETS", "KINDS",
            "RESOLVE_FACTOR", "ReferenceTooCoarse"]
@@ -99,6 +110,8 @@ class Model:
             self.kind = self.boundary
 
     def describe(self):
+        if self.kind in BASELINE_KINDS:
+            return _describe_baseline(self)
         if self.kind == "pixel":
             return f"pixel domain, n={self.n} (no wavelets: Σ_x V T L on 6x{self.n}x{self.n})"
         return (f"n={self.n} levels={self.levels} bases(V,T,L)={'/'.join(self.families)} "
@@ -108,8 +121,8 @@ class Model:
     @property
     def route(self):
         """How this model relights: ``pixel``, or the contraction route."""
-        if self.kind == "pixel":
-            return "pixel"
+        if self.kind in ("pixel",) + BASELINE_KINDS:
+            return self.kind
         return "tensor" if self.boundary == "periodic" else route_for(self.families, "auto",
                                                                        self.boundary)
 
@@ -135,7 +148,7 @@ class AdaptiveResult:
     reference: dict | None = None
 
     def to_json(self):
-        kinds = {k: sum(c.kind == k for c in self.candidates) for k in KINDS}
+        kinds = {k: sum(c.kind == k for c in self.candidates) for k in KINDS + BASELINE_KINDS}
         return {"target_error": self.target_error, "reference_n": self.reference_n,
                 "reference": self.reference, "sample_size": self.sample_size,
                 "search_s": self.search_s, "candidates_by_kind": kinds,
@@ -207,7 +220,7 @@ def _down(x, k, kind, channels_last=False):
 def choose_model(scene, envmap, target_error, brdf="lambert", reference_n=32, resolutions=None,
                  family_sets=DEFAULT_FAMILY_SETS, level_options=(0, 2), sample=768, seed=0,
                  progress=True, boundaries=("periodic", "interval"), pixel_steps=PIXEL_STEPS,
-                 check_reference=True):
+                 check_reference=True, baselines=BASELINE_KINDS):
     """Search resolutions, levels, bases and budgets for the cheapest model meeting a target.
 
     Parameters
@@ -233,6 +246,10 @@ def choose_model(scene, envmap, target_error, brdf="lambert", reference_n=32, re
     check_reference : bool
         Measure the reference's own error against 2 × ``reference_n`` on the sample and
         refuse (:class:`ReferenceTooCoarse`) a target below ``RESOLVE_FACTOR`` times it.
+    baselines : sequence of str
+        Fixed-view baseline kinds also considered (``"double"``, ``"sh"``,
+        ``"pixel_stored"``; ``()`` for none), measured and timed on the sample by
+        :func:`wavetensor.relight.baselines._search.baseline_candidates`.
 
     Returns
     -------
@@ -321,7 +338,9 @@ def choose_model(scene, envmap, target_error, brdf="lambert", reference_n=32, re
         m = _pixel_model(n, V_ref, T_ref, L_ref, B_ref, Jref, P, len(idx))
         if m.sample_error <= target_error:
             candidates.append(m)
-    for m in _undominated([c for c in candidates if c.kind != "pixel"]):
+    candidates += baseline_candidates(Model, V_ref, T_ref, L_ref, B_ref, Jref, resolutions,
+                                      pixel_steps, target_error, P, tuple(baselines))
+    for m in _undominated([c for c in candidates if c.kind in ("periodic", "interval")]):
         _time_on_sample(m, scene, idx, V_ref, T_ref, L_ref, Jref, P)
     feasible = [m for m in candidates
                 if m.sample_error <= target_error and math.isfinite(m.time_per_frame_s)]
@@ -466,6 +485,9 @@ def precompute_models(models, scene, envmap, brdf="lambert", reference_n=32, chu
         truth.append(ground_truth(V, T, L_ref))
         for m in models:
             k = Jref - (m.n.bit_length() - 1)
+            if m.kind in BASELINE_KINDS:
+                parts[id(m)][0].append(chunk_rows(m, V * T, k))
+                continue
             Vn = _down(V, k, "density")
             Tn = _down(T, k, "measure")
             if m.kind == "pixel":
@@ -483,7 +505,11 @@ def precompute_models(models, scene, envmap, brdf="lambert", reference_n=32, chu
     coeffs = {}
     for m in models:
         v, t = parts[id(m)]
-        if m.kind == "pixel":
+        if m.kind in BASELINE_KINDS:
+            data = [d for d, _ in v]
+            coeffs[id(m)] = (sp.csr_array(sp.vstack(data, format="csr")) if sp.issparse(data[0])
+                             else np.concatenate(data), v[0][1])
+        elif m.kind == "pixel":
             coeffs[id(m)] = (np.concatenate(v), float(sum(t)))
         else:
             coeffs[id(m)] = (sp.csr_array(sp.vstack(v, format="csr")),
@@ -505,6 +531,10 @@ def evaluate_model(model, scene, envmap, brdf="lambert", reference_n=32, frames=
         reference, coeffs = precompute_models([model], scene, light, brdf=brdf,
                                               reference_n=reference_n, progress=progress)
         coefficients = coeffs[id(model)]
+    if model.kind in BASELINE_KINDS:
+        k = log2_exact(reference_n, "reference_n") - (model.n.bit_length() - 1)
+        return evaluate_baseline(model, coefficients, reference,
+                                 np.asarray(light(reference_n), dtype=np.float64), k, frames)
     if model.kind == "pixel":
         est, seconds = coefficients
         model.error = _rel_error(est, reference)
