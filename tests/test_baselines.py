@@ -6,7 +6,7 @@ References, all independent of the code under test:
 * the basis matrices of ``wavetensor.basis_matrix`` (dense rows, not the fast transforms) and
   a stable argsort for the truncation;
 * closed-form real harmonics of degree <= 2 (Cartesian polynomials), and each SH library
-  against the others;
+  against the others; ``sympy.physics.wigner.real_gaunt`` for the Gaunt coefficients;
 * the dω-weighted least-squares projection by ``numpy.linalg.lstsq``;
 * block sums by explicit reshapes and the solid angles of ``cube_solid_angles``.
 
@@ -31,6 +31,7 @@ from wavetensor.relight.baselines import (
     real_sh,
     sh_count,
     sh_degree_for,
+    sh_gaunt,
     sh_gram,
     sh_index,
 )
@@ -216,3 +217,48 @@ def test_stored_pixel_product(rng):
         rl = StoredPixelRelighter(VT, k)
         assert rl.stored_per_vertex == 6 * m * m
         assert _rel(rl.relight(L), _truth(VTb, Lb)) < 1e-12
+
+
+# --------------------------------------------------------------------------------------------
+# the SH triple product (real Gaunt coefficients)
+# --------------------------------------------------------------------------------------------
+GAUNT_ENTRIES = [(0, 0, 0, 0, 0, 0), (1, 1, 2, 1, 1, 0), (1, 1, 2, -1, 1, -2),
+                 (1, 1, 2, 1, 1, 2), (2, 2, 2, 1, -1, -2), (2, 3, 3, 0, 1, 1),
+                 (1, 2, 3, -1, 2, -3), (2, 2, 4, -2, 2, -4), (3, 3, 4, 2, -1, -3),
+                 (1, 1, 1, 0, 0, 0), (1, 2, 2, 1, -1, 0)]
+
+
+def test_gaunt_matches_sympy_real_gaunt():
+    """Γ against sympy.physics.wigner.real_gaunt (exact, evaluated to 30 digits); our real
+    harmonics are sympy's times (-1)^m for m != 0 (no Condon-Shortley phase), hence the sign.
+    Tolerance 1e-14: Γ comes from an exact Gauss rule in float64."""
+    wigner = pytest.importorskip("sympy.physics.wigner")
+    G = sh_gaunt(4)
+    for l1, l2, l3, m1, m2, m3 in GAUNT_ENTRIES:
+        ref = float(wigner.real_gaunt(l1, l2, l3, m1, m2, m3, prec=30))
+        got = G[sh_index(l1, m1), sh_index(l2, m2), sh_index(l3, m3)]
+        assert abs(got - (-1) ** (m1 + m2 + m3) * ref) < 1e-14, (l1, l2, l3, m1, m2, m3)
+    assert abs(G[0, 0, 0] - 0.5 / math.sqrt(math.pi)) < 1e-15
+    assert np.allclose(G, np.transpose(G, (1, 0, 2)), atol=1e-16)          # symmetric
+
+
+def test_sh_triple_is_the_integral_of_the_three_expansions(rng):
+    """B_p = ∫ (P V)(P T)(P L) dω: against the three expansions multiplied on an independent
+    (finer) Gauss-Legendre x uniform grid, to 1e-12."""
+    from wavetensor.relight.baselines import SHTripleRelighter
+
+    n, D = 8, 3
+    V, T, L = _random(rng, P=4, n=n)
+    rl = SHTripleRelighter(V, T, D)
+    B = rl.relight(L)
+    x, wx = np.polynomial.legendre.leggauss(12)
+    phi = 2 * np.pi * np.arange(16) / 16
+    st = np.sqrt(1 - x * x)
+    d = np.stack([np.outer(st, np.cos(phi)), np.outer(st, np.sin(phi)),
+                  np.outer(x, np.ones(16))], axis=-1).reshape(-1, 3)
+    w = np.outer(wx, np.full(16, 2 * np.pi / 16)).reshape(-1)
+    Z = real_sh(D, d)
+    lc = SHRelighter(np.zeros((0, 16)), n, D).lighting_coefficients(L)
+    ref = np.einsum("q,pq,pq,qc->pc", w, rl.Vs @ Z.T, rl.Ts @ Z.T, Z @ lc)
+    assert _rel(B, ref) < 1e-12
+    assert rl.stored_per_vertex == 32
