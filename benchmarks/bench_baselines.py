@@ -12,6 +12,8 @@ process, one thread, rays cast once (``precompute_products``); per map, back to 
   interval, truncated to the budget, lighting truncated to the budget;
 * spherical harmonics (Sloan et al. 2002) at the degree whose (D + 1)^2 is nearest the budget
   (64: D = 7, 128: D = 10 (121) and D = 11 (144), 256: D = 15);
+* the SH triple product (real Gaunt coefficients, V and T projected apart: the SH form that a
+  changing view needs) at D = 7 and 10 (64 and 121 coefficients per factor);
 * the pixel domain at n, n/2, n/4: V and T kept and multiplied every frame (the comparator
   of ``wavetensor bench``), and V·T stored once (block sums; fixed view).
 
@@ -46,6 +48,7 @@ METHODS = [  # group, label
     ("haar", "Haar triple (Ng 2004)"), ("d6_split", "D6 interval triple (split)"),
     ("double_haar", "double, Haar (Ng 2003)"), ("double_d6", "double, D6 periodized"),
     ("double_d6i", "double, D6 interval"), ("sh", "spherical harmonics (Sloan 2002)"),
+    ("sh_triple", "SH triple (Gaunt), V and T apart"),
     ("pixel", "pixel domain, V·T per frame"), ("pixel_stored", "pixel domain, V·T stored")]
 LABEL = dict(METHODS)
 COEFF_GROUPS = [g for g, _ in METHODS if not g.startswith("pixel")]
@@ -104,7 +107,11 @@ def main(argv=None):
     if args.doc_only:
         import json
         with open(JSON, encoding="utf-8") as fh:
-            write_doc(json.load(fh))
+            doc = json.load(fh)
+        for per in doc["per_n"].values():
+            per["analysis"] = analyse(per["records"], per["maps"], doc["settings"]["budgets"],
+                                      per["n"])
+        write_doc(doc)
         print(f"wrote {DOC}")
         return 0
     import time
@@ -138,11 +145,15 @@ def main(argv=None):
                                         args.quick)
     doc["load_average_end"] = list(os.getloadavg())
     doc["wall_s"] = time.perf_counter() - t_start
-    chart(doc, FIG)
-    doc["figure"] = FIG
+    doc["figures"] = {}
+    for n in sizes:
+        fig = FIG if n == 32 else FIG.replace(".png", f"_{n}.png")
+        chart(doc, n, fig)
+        doc["figures"][str(n)] = fig
     path = write_json(JSON, doc)
     write_doc(doc)
-    print(f"wrote {path}, {FIG} and {DOC} ({doc['wall_s']:.0f} s)")
+    print(f"wrote {path}, {', '.join(doc['figures'].values())} and {DOC} "
+          f"({doc['wall_s']:.0f} s)")
     return 0
 
 
@@ -173,6 +184,7 @@ def one_size(n, scene, brdf, budgets, frames, imager, real, quick):
     from wavetensor.relight.baselines import (
         DoubleRelighter,
         SHRelighter,
+        SHTripleRelighter,
         StoredPixelRelighter,
         cube_sh_basis,
         precompute_products,
@@ -216,6 +228,11 @@ def one_size(n, scene, brdf, budgets, frames, imager, real, quick):
         sh = SHRelighter(pre.sh_transport[:, :sh_count(D)], n, D)
         configs.append(("sh", f"D={D} ({sh_count(D)})", sh_count(D), float(sh_count(D)),
                         lambda L, r=sh: r.relight(L)))
+    V0, T0 = pre.pixel_factors[0]
+    for D in [d for d in (7, 10) if d <= Dmax]:
+        st = SHTripleRelighter(V0, T0, D)
+        configs.append(("sh_triple", f"D={D} ({sh_count(D)})", sh_count(D), st.stored_per_vertex,
+                        lambda L, r=st: r.relight(L)))
     for k in (0, 1, 2):
         sp_ = StoredPixelRelighter(pre.pixel_products[k], k, downsampled=True)
         V, T = pre.pixel_factors[k]
@@ -281,7 +298,8 @@ def analyse(records, stats, budgets, n):
         for b in budgets:
             D = sh_degree_for(b)
             cands = [r for r in recs if r["point"] == str(b)] + \
-                [r for r in recs if r["group"] == "sh" and r["budget"] == sh_count(D)]
+                [r for r in recs if r["group"] in ("sh", "sh_triple")
+                 and r["budget"] == sh_count(D)]
             best = min(cands, key=lambda r: r["relative_l2"])
             win[str(b)] = {"group": best["group"], "point": best["point"],
                            "relative_l2": best["relative_l2"],
@@ -294,6 +312,46 @@ def analyse(records, stats, budgets, n):
             f"n={n >> k}": (_get(records, mp, "pixel", f"n={n >> k}")["time_per_frame_s"]
                             / _get(records, mp, "pixel_stored", f"n={n >> k}")
                             ["time_per_frame_s"]) for k in (0, 1, 2)}
+    out["claim_per_map"] = {}
+    for mp in stats:
+        row = {}
+        for b in budgets:
+            pairs = {"triple": ("haar", "d6_split"), "double": ("double_haar", "double_d6i")}
+            row[str(b)] = {}
+            for kind, (gh, gd) in pairs.items():
+                h, d = _get(records, mp, gh, str(b)), _get(records, mp, gd, str(b))
+                row[str(b)][kind] = {"haar": h["relative_l2"], "d6_interval": d["relative_l2"],
+                                     "d6_wins": bool(d["relative_l2"] < h["relative_l2"])}
+            D = sh_degree_for(b)
+            shr = next(r for r in records if r["map"] == mp and r["group"] == "sh"
+                       and r["budget"] == sh_count(D))
+            best_w = min((r for r in records if r["map"] == mp and r["point"] == str(b)),
+                         key=lambda r: r["relative_l2"])
+            row[str(b)]["sh"] = {"error": shr["relative_l2"], "best_wavelet": best_w["group"],
+                                 "best_wavelet_error": best_w["relative_l2"],
+                                 "sh_wins": bool(shr["relative_l2"] < best_w["relative_l2"])}
+        out["claim_per_map"][mp] = row
+    quarter = f"n={n >> 2}"
+    if 128 in budgets:
+        out["pixel_quarter_vs_d6_128"] = {}
+        for mp in stats:
+            p, d = _get(records, mp, "pixel_stored", quarter), _get(records, mp, "d6_split", "128")
+            pf = _get(records, mp, "pixel", quarter)
+            out["pixel_quarter_vs_d6_128"][mp] = {
+                "pixel_stored": {"relative_l2": p["relative_l2"],
+                                 "time_per_frame_s": p["time_per_frame_s"],
+                                 "bytes_per_vertex": 8 * p["stored_per_vertex"]},
+                "pixel_per_frame": {"relative_l2": pf["relative_l2"],
+                                    "time_per_frame_s": pf["time_per_frame_s"],
+                                    "bytes_per_vertex": 6 * (n >> 2) ** 2 * 9},
+                "d6_split_128": {"relative_l2": d["relative_l2"],
+                                 "time_per_frame_s": d["time_per_frame_s"],
+                                 "bytes_per_vertex": 12 * 256 + 8 * (d["stored_per_vertex"]
+                                                                     - 256)},
+                "stored_beats_d6_on_time_error_memory": bool(
+                    p["time_per_frame_s"] < d["time_per_frame_s"]
+                    and p["relative_l2"] < d["relative_l2"]
+                    and 8 * p["stored_per_vertex"] < 12 * 256 + 8 * (d["stored_per_vertex"] - 256))}
     if 128 in budgets and "sun" in stats:
         h = _get(records, "sun", "haar", "128")
         sh = [r for r in records if r["map"] == "sun" and r["group"] == "sh"]
@@ -307,13 +365,12 @@ def analyse(records, stats, budgets, n):
     return out
 
 
-def chart(doc, path):
+def chart(doc, n, path):
     from wavetensor.relight._precompute import speed_accuracy_chart
 
-    n = max(doc["settings"]["sizes"])
     recs = [dict(r, label=LABEL[r["group"]]) for r in doc["per_n"][str(n)]["records"]]
     for r in recs:
-        if r["group"] == "sh":
+        if r["group"] in ("sh", "sh_triple"):
             r["point"] = r["point"].split(" ")[0]
     speed_accuracy_chart(recs, path, title=f"knot-64, n = {n}, fixed view: triple products, "
                                            f"double product, SH, pixel domain")
@@ -363,7 +420,8 @@ def write_doc(doc):
         budgets = s["budgets"]
         add(f"## n = {n}")
         add("")
-        add("![baselines front](figures/baselines_front.png)")
+        fig = doc.get("figures", {}).get(nkey, FIG)
+        add(f"![baselines front, n = {n}](figures/{os.path.basename(fig)})")
         add("")
         add("### The maps")
         add("")
@@ -389,9 +447,9 @@ def write_doc(doc):
             for g, label in METHODS:
                 cells = []
                 for i, b in enumerate(budgets):
-                    if g == "sh":
+                    if g in ("sh", "sh_triple"):
                         from wavetensor.relight.baselines import sh_count, sh_degree_for
-                        r = next((x for x in recs if x["map"] == mp and x["group"] == "sh"
+                        r = next((x for x in recs if x["map"] == mp and x["group"] == g
                                   and x["budget"] == sh_count(sh_degree_for(b))), None)
                     elif g.startswith("pixel"):
                         r = _get(recs, mp, g, f"n={n >> i}") if i < 3 else None
@@ -416,6 +474,64 @@ def write_doc(doc):
             cells = [f"{LABEL[w['group']]} {w['relative_l2']:.4f}" for w in win.values()]
             add(f"| {mp} | " + " | ".join(cells) + " | " + ", ".join(a["fronts"][mp]) + " |")
         add("")
+        add("Why, per map (the winner at each budget beside the map's dynamic range and "
+            "brightest source; \"half the energy within\" is the share of the sphere whose "
+            "brightest texels hold half the map's energy):")
+        add("")
+        sh_all, haar_all = [], []
+        for mp, win in a["winners"].items():
+            st = per["maps"][mp]
+            groups = [w["group"] for w in win.values()]
+            if all(g == "sh" for g in groups):
+                sh_all.append(mp)
+            if all(g in ("haar", "double_haar") for g in groups):
+                haar_all.append(mp)
+            add(f"* **{mp}**: half the energy within {st['half_energy_sphere_share']:.2%} of "
+                f"the sphere, peak/mean {st['peak_over_mean']:.3g}, brightest source "
+                f"≈ {st['bright_disc_degrees']:.2g}° holding {st['bright_energy_share']:.1%} of "
+                f"the energy → " + ", ".join(f"{b}: {LABEL[w['group']]}"
+                                             for b, w in win.items()) + ".")
+        add("")
+        if sh_all and haar_all:
+            lo = min(per["maps"][m]["half_energy_sphere_share"] for m in sh_all)
+            hi = max(per["maps"][m]["half_energy_sphere_share"] for m in haar_all)
+            add(f"Measured rule on these seven maps: SH wins at every budget where half the "
+                f"energy is spread over ≥ {lo:.1%} of the sphere ({', '.join(sh_all)}); a Haar "
+                f"method wins at every budget where it is concentrated in ≤ {hi:.1%} "
+                f"({', '.join(haar_all)}); the maps between change winner with the budget.")
+            add("")
+        add("**The paper's claim, restated per map** (smooth bases for smooth factors: D6 on "
+            "the interval against Haar at equal budgets, as a triple product (V Haar, T and L "
+            "D6) and as a double product (V·T and L in D6); and whether SH, the smoothest "
+            "basis, beats every wavelet method at the nearest count):")
+        add("")
+        add("| map | budget | triple: Haar / D6 | double: Haar / D6 | D6 wins (triple, double) "
+            "| SH / best wavelet | SH wins |")
+        add("|---|---|---|---|---|---|---|")
+        for mp, row in a["claim_per_map"].items():
+            for b, c in row.items():
+                t, d, h = c["triple"], c["double"], c["sh"]
+                add(f"| {mp} | {b} | {t['haar']:.4f} / {t['d6_interval']:.4f} | "
+                    f"{d['haar']:.4f} / {d['d6_interval']:.4f} | {t['d6_wins']}, "
+                    f"{d['d6_wins']} | {h['error']:.4f} / {h['best_wavelet_error']:.4f} "
+                    f"({LABEL[h['best_wavelet']]}) | {h['sh_wins']} |")
+        add("")
+        pq = a.get("pixel_quarter_vs_d6_128")
+        if pq:
+            add(f"**The pixel domain at n/4 = {n >> 2} against D6 (split) at 128** (error, ms "
+                f"per frame, bytes per vertex: the stored product is 8 B per number; D6 keeps "
+                f"256 coefficients at 12 B and its split tables at 8 B per pixel):")
+            add("")
+            add("| map | pixel, V·T stored | pixel, V·T per frame | D6 split, 128 | stored beats "
+                "D6 on all three |")
+            add("|---|---|---|---|---|")
+            for mp, c in pq.items():
+                cells = [f"{c[k]['relative_l2']:.4f}, {_ms(c[k]['time_per_frame_s'])}, "
+                         f"{c[k]['bytes_per_vertex']:,.0f} B" for k in
+                         ("pixel_stored", "pixel_per_frame", "d6_split_128")]
+                add(f"| {mp} | " + " | ".join(cells) +
+                    f" | {c['stored_beats_d6_on_time_error_memory']} |")
+            add("")
         sun = a.get("sun_haar128_vs_sh")
         if sun:
             add(f"**Sun, Haar at 128 against SH at the nearest count**: Haar triple "

@@ -513,6 +513,7 @@ _STYLE = {
     # the baselines of issue 22 (benchmarks/bench_baselines.py)
     "d6_split": ("#e377c2", "*"), "double_haar": ("#ff7f0e", "o"), "double_d6": ("#8c564b", "^"),
     "double_d6i": ("#bcbd22", "*"), "sh": ("#2ca02c", "D"), "pixel_stored": ("#999999", "s"),
+    "sh_triple": ("#17becf", "P"),
 }
 
 

@@ -80,8 +80,7 @@ class SHTripleRelighter:
         from wavetensor.relight._envmap import cube_solid_angles
         from wavetensor.relight.baselines._sh import SHRelighter, cube_sh_basis
 
-        V = np.asarray(V, dtype=np.float64)
-        T = np.asarray(T, dtype=np.float64)
+        V, T = np.asarray(V), np.asarray(T)
         if V.shape != T.shape or V.ndim != 4:
             raise ValueError(f"V {V.shape} and T {T.shape} must both be (P, 6, n, n)")
         self.n, self.degree = V.shape[-1], int(degree)
@@ -89,9 +88,12 @@ class SHTripleRelighter:
         Y = cube_sh_basis(self.n, self.degree)
         w = cube_solid_angles(self.n).reshape(-1)
         self._light = SHRelighter(np.zeros((0, Y.shape[1])), self.n, self.degree)
-        G = self._light._Ginv
-        self.Vs = (V.reshape(P, -1) * w) @ Y @ G
-        self.Ts = T.reshape(P, -1) @ Y @ G
+        Yw, YG = w[:, None] * Y @ self._light._Ginv, Y @ self._light._Ginv
+        self.Vs, self.Ts = np.empty((P, Y.shape[1])), np.empty((P, Y.shape[1]))
+        step = max(1, (1 << 22) // Y.shape[0])              # bounded working memory
+        for s in range(0, P, step):
+            self.Vs[s:s + step] = V[s:s + step].reshape(-1, Y.shape[0]).astype(np.float64) @ Yw
+            self.Ts[s:s + step] = T[s:s + step].reshape(-1, Y.shape[0]) @ YG
         self.gaunt = sh_gaunt(self.degree)
         self.last_timing = {}
 
