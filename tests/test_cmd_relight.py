@@ -137,12 +137,15 @@ def test_bench_tiny(tmp_path, capsys):
     assert (tmp_path / "chart.png").stat().st_size > 1000
     methods = {r["method"] for r in doc["records"]}
     assert methods == {"pixel", "pixel_n2", "pixel_n4", "haar", "d6_tensor", "d6_basis",
-                       "d6_interval", "mixed"}
+                       "d6_interval", "mixed", "double_haar", "double_d6i", "sh",
+                       "pixel_stored", "pixel_stored_n2", "pixel_stored_n4"}
     by = {(r["method"], r["budget"]): r for r in doc["records"]}
     # the tensor route and the factored contraction give the same numbers
     assert by[("d6_tensor", 16)]["relative_l2"] == pytest.approx(
         by[("d6_basis", 16)]["relative_l2"], rel=1e-9)
     assert by[("pixel", None)]["relative_l2"] == 0.0
+    assert by[("pixel_stored", None)]["relative_l2"] < 1e-12     # V·T stored: the same sum
+    assert by[("sh", 16)]["stored_per_vertex"] == 16 and by[("double_haar", 8)]["view"] == "fixed"
     assert isinstance(doc["d6_vs_haar"]["within_3x_basis"], bool)
 
 

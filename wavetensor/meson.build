@@ -24,7 +24,8 @@ py.install_sources(
 # Baselines beside the triple products (issue 22): double product, spherical harmonics,
 # the stored-product pixel comparator.
 py.install_sources(
-  ['relight/baselines/__init__.py', 'relight/baselines/_double.py', 'relight/baselines/_gaunt.py',
+  ['relight/baselines/__init__.py', 'relight/baselines/_bench.py', 'relight/baselines/_double.py',
+   'relight/baselines/_gaunt.py',
    'relight/baselines/_pixel.py', 'relight/baselines/_products.py',
    'relight/baselines/_run.py', 'relight/baselines/_search.py',
    'relight/baselines/_sh.py'],

@@ -68,7 +68,7 @@ def retruncate(X, budget):
 def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5,
           tensor_frames=3, tensor_max_budget=TENSOR_MAX_BUDGET, brdf="glossy", exponent=32.0,
           size=64, up="y", image_size=None, out="wavetensor-bench", json_path=None,
-          figure=None, progress=True):
+          figure=None, progress=True, baselines=True):
     """Speed versus accuracy of every relighting method; returns the ``relight.json`` document.
 
     Parameters
@@ -103,6 +103,10 @@ def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5
         Where to write the JSON and the chart instead.
     progress : bool
         Progress bars on stderr.
+    baselines : bool
+        Also the fixed-view baselines (:mod:`wavetensor.relight.baselines`): the double
+        product in Haar and in D6 on the interval at every budget, spherical harmonics at the
+        degree whose (D + 1)^2 is nearest each budget, and the pixel domain with V·T stored.
 
     Returns
     -------
@@ -205,6 +209,11 @@ def bench(scene="knot", *, n=32, budgets=(32, 64, 128, 256), maps=MAPS, frames=5
         rec["map"] = mp
         rec.pop("files", None)
         records.append(rec)
+    if baselines:
+        from wavetensor.relight.baselines._bench import baseline_records
+
+        records += baseline_records(*pre.pixels[0], n, budgets, maps, rot, frames, imager,
+                                    truth_img, pre.truth)
     fronts = speed_accuracy_chart(
         records, fig_path,
         title=f"{scene.name} ({scene.n_vertices} vertices), 6x{n}x{n} cube maps, "
