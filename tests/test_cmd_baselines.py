@@ -100,3 +100,8 @@ def test_precompute_products_matches_precompute():
         <= 1e-12 * scale
     assert pre.pixel_products[1].shape == (scene.n_vertices, 6, 4, 4)
     assert pre.pixel_factors[1][0].shape == (scene.n_vertices, 6, 4, 4)
+
+
+def test_baselines_refuse_a_store(tmp_path, capsys):
+    assert main(["relight", "--store", str(tmp_path), "--method", "sh"]) == 2
+    assert "does not apply to --store" in capsys.readouterr().err

@@ -132,6 +132,9 @@ def _run_store(args):
     if args.target_error is not None:
         raise ValueError("--target-error searches models on a scene; it does not apply to "
                          "--store (drop one of them)")
+    if args.method in ("double", "sh"):
+        raise ValueError(f"--method {args.method} (a fixed-view baseline) precomputes its own "
+                         f"V·T; it does not apply to --store")
     doc = relight_store(args.store, args.envmap, families=args.families,
                         l_budget=args.l_budget, method=args.method, frames=args.frames,
                         truth_sample=args.truth_sample, keep_rows=args.keep_rows,
