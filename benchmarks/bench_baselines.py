@@ -331,6 +331,26 @@ def analyse(records, stats, budgets, n):
                                  "best_wavelet_error": best_w["relative_l2"],
                                  "sh_wins": bool(shr["relative_l2"] < best_w["relative_l2"])}
         out["claim_per_map"][mp] = row
+    # equal numbers stored per vertex: the double product keeps V·T alone, the triple V and T
+    out["equal_storage"] = {}
+    for mp in stats:
+        row = {}
+        for b in budgets:
+            if 2 * b in budgets:
+                h, d = _get(records, mp, "haar", str(b)), _get(records, mp, "double_haar",
+                                                               str(2 * b))
+                row[f"haar_triple_{b}_vs_double_haar_{2 * b}"] = {
+                    "triple": [h["relative_l2"], h["time_per_frame_s"], h["stored_per_vertex"]],
+                    "double": [d["relative_l2"], d["time_per_frame_s"], d["stored_per_vertex"]]}
+        for b, D in ((64, 7), (128, 10)):
+            h = _get(records, mp, "haar", str(b))
+            t = _get(records, mp, "sh_triple", f"D={D} ({sh_count(D)})")
+            if h and t:
+                row[f"haar_triple_{b}_vs_sh_triple_D{D}"] = {
+                    "haar": [h["relative_l2"], h["time_per_frame_s"], h["stored_per_vertex"]],
+                    "sh_triple": [t["relative_l2"], t["time_per_frame_s"],
+                                  t["stored_per_vertex"]]}
+        out["equal_storage"][mp] = row
     quarter = f"n={n >> 2}"
     if 128 in budgets:
         out["pixel_quarter_vs_d6_128"] = {}
@@ -380,6 +400,57 @@ def _ms(t):
     return f"{t * 1e3:.1f}" if t < 1 else f"{t:.2f} s"
 
 
+def summary(doc):
+    """The findings, one line each, from the analysis of every face size."""
+    import statistics
+
+    out = []
+    for nkey, per in doc["per_n"].items():
+        a = per["analysis"]
+        sun = a.get("sun_haar128_vs_sh")
+        if sun:
+            out.append(f"n = {nkey}, sun: Haar (triple) at 128 lighting coefficients errs "
+                       f"{sun['haar_128']:.4f}, SH at the nearest count ({sun['sh_nearest']}) "
+                       f"{sun['sh_nearest_error']:.4f}: Haar wins by "
+                       f"{sun['ratio_sh_over_haar']:.1f}×.")
+        sh_maps = [mp for mp, w in a["winners"].items()
+                   if all(x["group"] == "sh" for x in w.values())]
+        haar_maps = [mp for mp, w in a["winners"].items()
+                     if all(x["group"] in ("haar", "double_haar") for x in w.values())]
+        mixed = [mp for mp in a["winners"] if mp not in sh_maps + haar_maps]
+        bud = ", ".join(str(b) for b in doc["settings"]["budgets"])
+        out.append(f"n = {nkey}, lowest error at every budget ({bud}): SH on "
+                   f"{', '.join(sh_maps) or 'none'}; a Haar method (triple or double) on "
+                   f"{', '.join(haar_maps) or 'none'}; changing with the budget on "
+                   f"{', '.join(mixed) or 'none'} (table \"Who wins\").")
+        d6 = [f"{mp} {b} ({', '.join(k for k in ('triple', 'double') if c[k]['d6_wins'])})"
+              for mp, row in a["claim_per_map"].items() for b, c in row.items()
+              if c["triple"]["d6_wins"] or c["double"]["d6_wins"]]
+        total = sum(len(row) for row in a["claim_per_map"].values())
+        out.append(f"n = {nkey}, the paper's claim (D6 beats Haar at equal budgets on smooth "
+                   f"lighting) holds at {len(d6)} of {total} (map, budget) points: "
+                   f"{'; '.join(d6) or 'none'}; elsewhere Haar is better, and where the map "
+                   f"is smooth SH, the smoothest basis, beats both.")
+        pq = a.get("pixel_quarter_vs_d6_128", {})
+        wins = [mp for mp, c in pq.items() if c["stored_beats_d6_on_time_error_memory"]]
+        if pq:
+            out.append(f"n = {nkey}: the pixel domain at n/4 with V·T stored beats D6 (split) "
+                       f"at 128 on time, error and memory on {len(wins)} of {len(pq)} maps "
+                       f"({', '.join(wins)}).")
+        sp_ = [v for row in a["pixel_stored_speedup"].values() for v in row.values()]
+        out.append(f"n = {nkey}: storing V·T once makes the pixel-domain frame "
+                   f"{min(sp_):.2f}–{max(sp_):.2f}× faster than multiplying V and T every frame "
+                   f"(median {statistics.median(sp_):.2f}×, every map and resolution).")
+    out.append("With nothing truncated the double product equals the pixel truth to 1e-10 "
+               "for Haar, D6 periodized and D6 on the interval, and SH reproduces a "
+               "band-limited lighting exactly (`tests/test_baselines.py`); SH converges to "
+               "the truth as D grows (the sky table below).")
+    out.append("All of this is at a fixed view. The double product and SH bake the BRDF for "
+               "the view; a changing view or material needs V and T apart: the triple "
+               "products, or the SH triple product (Gaunt coefficients), both in the tables.")
+    return out
+
+
 def write_doc(doc):
     lines = []
     add = lines.append
@@ -413,6 +484,11 @@ def write_doc(doc):
         f"{s['error_metric']}. Load average {la0[0]:.1f} at the start and {la1[0]:.1f} at the "
         f"end (2 shared cores): times are comparable within this run only. Real maps: "
         f"{', '.join(s['real_maps'])} ({s['real_map_loading']}).")
+    add("")
+    add("## Summary")
+    add("")
+    for line in summary(doc):
+        add(f"* {line}")
     add("")
     for nkey, per in doc["per_n"].items():
         n = int(nkey)
@@ -531,6 +607,24 @@ def write_doc(doc):
                          ("pixel_stored", "pixel_per_frame", "d6_split_128")]
                 add(f"| {mp} | " + " | ".join(cells) +
                     f" | {c['stored_beats_d6_on_time_error_memory']} |")
+            add("")
+        eq = a.get("equal_storage", {})
+        if eq:
+            add("**At equal numbers stored per vertex** (error, ms per frame, numbers per "
+                "vertex). The double product stores V·T alone, the triple products V and T "
+                "apart; the SH triple product is the SH form that a changing view needs, "
+                "compared with the Haar triple product:")
+            add("")
+            keys = list(next(iter(eq.values())).keys())
+            add("| map | " + " | ".join(k.replace("_", " ") for k in keys) + " |")
+            add("|---|" + "---|" * len(keys))
+            for mp, row in eq.items():
+                cells = []
+                for k in keys:
+                    a1, a2 = row[k].values()
+                    cells.append(f"{a1[0]:.4f}, {_ms(a1[1])}, {a1[2]:.0f} against "
+                                 f"{a2[0]:.4f}, {_ms(a2[1])}, {a2[2]:.0f}")
+                add(f"| {mp} | " + " | ".join(cells) + " |")
             add("")
         sun = a.get("sun_haar128_vs_sh")
         if sun:
