@@ -434,13 +434,25 @@ def summary(doc):
         pq = a.get("pixel_quarter_vs_d6_128", {})
         wins = [mp for mp, c in pq.items() if c["stored_beats_d6_on_time_error_memory"]]
         if pq:
-            out.append(f"n = {nkey}: the pixel domain at n/4 with V·T stored beats D6 (split) "
-                       f"at 128 on time, error and memory on {len(wins)} of {len(pq)} maps "
-                       f"({', '.join(wins)}).")
-        sp_ = [v for row in a["pixel_stored_speedup"].values() for v in row.values()]
-        out.append(f"n = {nkey}: storing V·T once makes the pixel-domain frame "
-                   f"{min(sp_):.2f}–{max(sp_):.2f}× faster than multiplying V and T every frame "
-                   f"(median {statistics.median(sp_):.2f}×, every map and resolution).")
+            each = {k: sum(c["pixel_stored"][f] < c["d6_split_128"][f] for c in pq.values())
+                    for k, f in (("time", "time_per_frame_s"), ("error", "relative_l2"),
+                                 ("memory", "bytes_per_vertex"))}
+            out.append(f"n = {nkey}: the pixel domain at n/4 = {int(nkey) >> 2} with V·T "
+                       f"stored beats D6 (split) at 128 on time, error and memory together on "
+                       f"{len(wins)} of {len(pq)} maps ({', '.join(wins) or 'none'}); on time "
+                       f"alone on {each['time']}, on error on {each['error']}, on memory on "
+                       f"{each['memory']} (its {6 * (int(nkey) >> 2) ** 2:,} numbers per vertex "
+                       f"against D6's 256 coefficients and split tables).")
+        sp0 = [row[f"n={nkey}"] for row in a["pixel_stored_speedup"].values()]
+        sp1 = [v for row in a["pixel_stored_speedup"].values() for k, v in row.items()
+               if k != f"n={nkey}"]
+        out.append(f"n = {nkey}: storing V·T once makes the pixel-domain frame at n/2 and n/4 "
+                   f"{min(sp1):.2f}–{max(sp1):.2f}× faster than multiplying V and T every frame "
+                   f"(median {statistics.median(sp1):.2f}×; there both factors are float64, so "
+                   f"the product halves the bytes read) and at n itself "
+                   f"{min(sp0):.2f}–{max(sp0):.2f}× (median {statistics.median(sp0):.2f}×; "
+                   f"there V is one byte, so the stored product reads 8 bytes per texel "
+                   f"against 9).")
     out.append("With nothing truncated the double product equals the pixel truth to 1e-10 "
                "for Haar, D6 periodized and D6 on the interval, and SH reproduces a "
                "band-limited lighting exactly (`tests/test_baselines.py`); SH converges to "
@@ -573,7 +585,7 @@ def write_doc(doc):
             hi = max(per["maps"][m]["half_energy_sphere_share"] for m in haar_all)
             add(f"Measured rule on these seven maps: SH wins at every budget where half the "
                 f"energy is spread over ≥ {lo:.1%} of the sphere ({', '.join(sh_all)}); a Haar "
-                f"method wins at every budget where it is concentrated in ≤ {hi:.1%} "
+                f"method wins at every budget where it is concentrated in ≤ {hi:.2%} "
                 f"({', '.join(haar_all)}); the maps between change winner with the budget.")
             add("")
         add("**The paper's claim, restated per map** (smooth bases for smooth factors: D6 on "
