@@ -451,8 +451,9 @@ def summary(doc):
                    f"(median {statistics.median(sp1):.2f}×; there both factors are float64, so "
                    f"the product halves the bytes read) and at n itself "
                    f"{min(sp0):.2f}–{max(sp0):.2f}× (median {statistics.median(sp0):.2f}×; "
-                   f"there V is one byte, so the stored product reads 8 bytes per texel "
-                   f"against 9).")
+                   f"there V is one byte, so the bytes read are about equal, 8 per texel "
+                   f"against 9, and what is saved is the per-frame product and its "
+                   f"temporaries).")
     out.append("With nothing truncated the double product equals the pixel truth to 1e-10 "
                "for Haar, D6 periodized and D6 on the interval, and SH reproduces a "
                "band-limited lighting exactly (`tests/test_baselines.py`); SH converges to "
