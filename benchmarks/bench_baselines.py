@@ -491,6 +491,12 @@ def write_doc(doc):
         "the comparator of `wavetensor bench` that keeps V and T and multiplies them every "
         "frame.")
     add("")
+    add("The model search (`wavetensor relight --target-error`) considers these too, as the "
+        "kinds `double` (Haar, D6 periodized, D6 interval), `sh` (the least degree that meets "
+        "the target) and `pixel_stored` (n, n/2, n/4), measured exactly on its vertex sample "
+        "and verified on the whole scene like its other candidates "
+        "([adaptive.md](adaptive.md) was generated before they existed).")
+    add("")
     la0, la1 = doc["load_average_start"], doc["load_average_end"]
     add(f"Scene {s['scene']} ({s['vertices']:,} vertices), {s['brdf']}, one thread, "
         f"{s['frames']} timed frames per point ({s['time_per_frame']}). Error: "
