@@ -43,6 +43,7 @@ def test_relight_writes_views_and_metrics(tmp_path, capsys):
     assert [r["l_budget"] for r in doc["results"]] == [8, None]
     exact = doc["results"][1]
     assert exact["relative_l2"] < 1e-10 and exact["vertex_relative_l2"] < 1e-10
+    assert exact["vertex_truth"] == "full"        # relative_l2: the image; vertex_*: vertices
     assert doc["results"][0]["relative_l2"] > 1e-3
     for stem in ("ground_truth", "relit_l8", "relit_lall"):
         assert (out / f"{stem}.exr").is_file() and (out / f"{stem}.png").is_file()
@@ -70,7 +71,8 @@ def test_relight_defaults_to_interval_faces_and_reports_the_reference(tmp_path, 
     doc = json.loads(cap.out)
     assert doc["boundary"] == "interval" and doc["method"] == "split"
     ref = doc["reference"]
-    assert ref["n"] == 8 and ref["against_n"] == 16 and ref["relative_l2"] > 0
+    assert ref["n"] == 8 and ref["against_n"] == 16 and ref["vertex_relative_l2"] > 0
+    assert ref["vertex_truth"] == "sampled" and "relative_l2" not in ref
 
 
 def test_relight_interval_tensor_route_matches_the_factored_route(tmp_path, capsys):
@@ -158,12 +160,14 @@ def test_bench_tiny(tmp_path, capsys):
     (["relight", "--image-size", "10x10"], "must be between 16 and 4096"),
     (["relight", "--brdf", "velvet"], "invalid choice: 'velvet'"),
     (["relight", *TINY, "--envmap", "no-such-map.exr"], "does not exist"),
-    (["relight", *TINY, "--envmap", "nosuchmap"], "no such built-in"),
-    (["relight", *TINY, "--scene", "missing.obj"], "does not exist"),
-    (["relight", *TINY, "--scene", "teapot"], "unsupported mesh type"),
+    (["relight", *TINY, "--envmap", "nosuchmap"], "no such map (use a built-in (sky, sun, "
+                                                  "constant), a shipped map (courtyard"),
+    (["relight", *TINY[2:], "--scene", "missing.obj"], "does not exist"),
+    (["relight", *TINY[2:], "--scene", "teapot"], "unsupported mesh type"),
     (["relight", *TINY, "--method", "haar"], "needs families haar,haar,haar"),
     (["relight", *TINY, "--boundary", "wrap"], "invalid choice: 'wrap'"),
-    (["relight", *TINY, "--target-error", "0.0001"], "below what the reference can resolve"),
+    (["relight", *TINY[:4], "--no-progress", "--target-error", "0.0001"],
+     "below what the reference can resolve"),
     (["relight", *TINY, "--exponent", "-1"], "exponent must be positive"),
     (["relight", "--size", "64", "--n", "32", "--v-budget", "all", "--t-budget", "all"],
      "over the memory budget"),

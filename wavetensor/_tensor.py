@@ -642,9 +642,12 @@ def binding_tensor(families, shape, layout="nonstandard", levels=None, mode="dis
         Pixel-exact sums (docs/design.md §2.2) or exact integrals of the continuous
         periodized wavelets via connection coefficients (docs/design.md §2.3).
     tol : float
-        Relative pruning tolerance: 1-D branch entries with
-        ``|C| <= tol * S`` are dropped, S an a-priori bound on max|C|.  The
-        error this introduces is reported in ``T.stats``.
+        Pruning tolerance: 1-D branch entries with ``|c| <= tol * S`` are
+        dropped, S = ``scale_bound(...)`` an a-priori upper bound on max|C|
+        (1 in discrete mode), so an entry of a 1-D tensor above ``tol * S``
+        (of a 2-D one above ``tol * S**2``) is never dropped
+        (docs/engine.md, "The pruning bound").  The error this introduces is
+        reported in ``T.stats``.
     cache : bool
         Look the tensor's branches up in the tensor cache (user directory, then the
         shipped database) and store them there after a build (docs/design.md §5); ``False``
@@ -768,7 +771,7 @@ class _Memo:
             return None
         self._items.move_to_end(key)
         out = BindingTensor(T.families, T.grid, T.layout, T.levels, T.mode, T.tol, T._table,
-                            T._combos, T._block_starts)
+                            T._combos, T._block_starts, boundary=T.boundary)
         out._nnz = T._nnz
         info = dict(T.cache_info)
         info.update(status="hit", computed=0, problems=[])
@@ -780,7 +783,8 @@ class _Memo:
         info = T.cache_info or {}
         if info.get("status") not in ("hit", "miss", "updated") or T._table.pending:
             return
-        params = _cache.entry_params(fams, grid, layout, levels, mode, tol)
+        # the file the tensor was found as (an interval entry has its own name)
+        params = _cache.entry_params(fams, grid, layout, levels, mode, tol, boundary=T.boundary)
         name = _cache.entry_name(params)
         paths = [_cache._user_dir(cache_dir) / name]
         ship = _cache.shipped_dir()

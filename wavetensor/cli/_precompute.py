@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 
+from wavetensor.cli import _relight_checks as chk
 from wavetensor.cli._common import add_json_flag, print_json
 from wavetensor.cli._scene_args import add_scene_arguments, budget, family_triple
 
@@ -21,19 +22,20 @@ def _dtype(text):
 def register(subparsers):
     from wavetensor.cli._common import positive_int
 
-    parser = subparsers.add_parser(
+    parser = chk.track_given(subparsers.add_parser(
         NAME, help="precompute a scene's truncated visibility and transport into a store "
                    "(zarr, resumable, on Dask)",
         description="Ray-cast visibility and evaluate transport for every vertex, in vertex "
                     "chunks run on Dask (a local cluster, or an existing one with "
                     "--scheduler), and write each chunk's truncated wavelet rows to a zarr "
                     "store as it finishes.  A killed run resumes: rerun the same command.  "
-                    "A store made with other settings is refused.  Relight it with "
+                    "Rerunning it on a finished store verifies every chunk and recomputes the "
+                    "damaged ones.  A store made with other settings is refused.  Relight it with "
                     "'wavetensor relight --store DIR'.",
         epilog="example: wavetensor precompute --scene knot --size 316 --n 64 "
-               "--families haar,db3,db3 --boundary interval --store knot316.zarr")
+               "--families haar,db3,db3 --boundary interval --store knot316.zarr"))
     add_scene_arguments(parser)
-    parser.add_argument("--store", required=True, metavar="DIR",
+    parser.add_argument("--store", type=chk.nonempty("store folder"), required=True, metavar="DIR",
                         help="store folder (created, or resumed if it holds the same run)")
     parser.add_argument("--families", "-f", type=family_triple, action="append",
                         metavar="V,T,L",
@@ -67,6 +69,7 @@ def run(args):
 
     if args.image_size is not None:
         raise ValueError("--image-size: precompute renders no views (give it to relight)")
+    chk.check_scene_options(args)
     doc = precompute_store(
         args.store, args.scene, n=args.n, families=args.families or [("haar", "db3", "db3")],
         boundary=args.boundary, v_budget=args.v_budget, t_budget=args.t_budget,
@@ -77,9 +80,16 @@ def run(args):
         print_json(doc)
         return 0
     rays = "" if not doc["rays_per_s"] else f", {doc['rays_per_s'] / 1e6:.2f} M rays/s"
+    repaired = "" if not doc["repaired_chunks"] else \
+        f", {doc['repaired_chunks']} of them damaged and recomputed"
     print(f"{doc['scene']}: {doc['vertices']} vertices, n = {doc['n']}, {doc['chunks']} chunks "
-          f"({doc['computed_chunks']} computed, {doc['resumed_chunks']} already done) on "
-          f"{doc['scheduler']} ({doc['workers']} workers) in {doc['wall_s']:.1f} s{rays}")
+          f"({doc['computed_chunks']} computed{repaired}, {doc['resumed_chunks']} already done "
+          f"and verified) on {doc['scheduler']} ({doc['workers']} workers) in "
+          f"{doc['wall_s']:.1f} s{rays}")
+    for d in doc["damaged"]:
+        print(f"repaired chunk {d['chunk']}: {d['problem']}")
+    if doc["settings_repaired"]:
+        print("repaired the settings document (it had been edited; restored from this command)")
     print(f"store {doc['store']}: {doc['store_bytes'] / 2**20:.1f} MiB, digest "
           f"{(doc['digest'] or 'incomplete')[:16]}")
     return 0
