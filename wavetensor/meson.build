@@ -22,6 +22,16 @@ py.install_sources(
    'relight/_visibility.py'],
   subdir: 'wavetensor/relight')
 
+# Baselines beside the triple products (issue 22): double product, spherical harmonics,
+# the stored-product pixel comparator.
+py.install_sources(
+  ['relight/baselines/__init__.py', 'relight/baselines/_bench.py', 'relight/baselines/_double.py',
+   'relight/baselines/_gaunt.py',
+   'relight/baselines/_pixel.py', 'relight/baselines/_products.py',
+   'relight/baselines/_run.py', 'relight/baselines/_search.py',
+   'relight/baselines/_sh.py'],
+  subdir: 'wavetensor/relight/baselines')
+
 # The real HDR maps shipped with the application, usable by name (CC0; licence beside them).
 py.install_sources(
   ['relight/data/hdri/courtyard.exr', 'relight/data/hdri/forest.exr',
