@@ -337,7 +337,9 @@ def test_a_killed_run_is_swept_by_the_rerun(tmp_path):
             "with staged_folder(sys.argv[1]) as tmp:\n"
             "    open(os.path.join(tmp, 'a.exr'), 'w').close()\n"
             "    os.kill(os.getpid(), 9)\n")
-    proc = subprocess.run([sys.executable, "-c", code, str(out)], cwd=ROOT)
+    # outside the checkout, so that the installed package is imported (the source tree has
+    # no compiled extensions under a regular install)
+    proc = subprocess.run([sys.executable, "-c", code, str(out)], cwd=tmp_path)
     assert proc.returncode == -9
     left = [n for n in os.listdir(tmp_path) if n.endswith(".partial")]
     assert len(left) == 1 and os.path.isfile(tmp_path / left[0] / O.OWNER_FILE)

@@ -367,7 +367,9 @@ def test_n2_every_family(name):
     for shape in [(2,), (2, 2)]:
         Ws = [wt.basis_matrix(f, shape) for f in fams]
         for W in Ws:
-            assert orth_defect(W) <= 1e-15
+            # each entry of W W^T is a sum of N products: a few ulps per term, whatever the
+            # BLAS kernel's summation order (1.1e-15 under OPENBLAS_CORETYPE=Nehalem)
+            assert orth_defect(W) <= 4 * W.shape[0] * np.finfo(float).eps
         T = wt.binding_tensor(fams, shape, cache=False)
         np.testing.assert_allclose(T.todense(), np.einsum("ix,jx,kx->ijk", *Ws),
                                    rtol=0, atol=1e-15)
