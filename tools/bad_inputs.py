@@ -347,7 +347,7 @@ def _store_cases(tmp):
         damage(path)
         code_r, msg_r, _ = _run_cli(["relight", "--store", str(path), "--l-budget", "8",
                                      "--no-progress", "--out", str(tmp / f"store-{k}-bad")])
-        code_v, msg_v, _ = _run_cli(["store", "verify", str(path)])
+        code_v, msg_v, _ = _run_cli(["store", "verify", "--no-progress", str(path)])
         t0 = time.perf_counter()
         doc = precompute_store(str(path), **kw)
         equal = bool(np.array_equal(relit(path, tmp / f"store-{k}-out"), want))
