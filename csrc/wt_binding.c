@@ -245,7 +245,7 @@ static void plan_slide(const wt_branch_store *st, int64_t b, const int32_t *perm
     }
 }
 
-static uint64_t slide_key(const slide_plan *p, int d, const int32_t *entry, int64_t u,
+static inline uint64_t slide_key(const slide_plan *p, int d, const int32_t *entry, int64_t u,
                           const int64_t *start, const int64_t *mult)
 {
     uint64_t key = 0;
@@ -442,22 +442,30 @@ static size_t expand_fixed(const wt_branch_store *st, int64_t b, const int32_t *
      * the residue index of canonical position ca. */
     const wt_residue_index *ri = rix + ca;
     const int64_t slot = ri->rbase[b] + (t & (lift_a - 1));
+    const int64_t q0 = ri->rptr[slot], q1 = ri->rptr[slot + 1];
+    if (!pkey) return (size_t)(q1 - q0);            /* counting only */
+    const int lshift = __builtin_ctzll((unsigned long long)lift_a);   /* lifts are powers of 2 */
     size_t o = 0;
-    for (int64_t q = ri->rptr[slot]; q < ri->rptr[slot + 1]; ++q) {
-        const int64_t e = ri->rorder[q];
-        const int64_t u = ((t - tr[e * d + ca]) & (n_a - 1)) / lift_a;
-        if (pkey) {
-            pkey[o] = slide_key(&p, d, tr + e * d, u, start, mult);
-            pval[o] = v[e];
-        }
-        ++o;
+    /* Orders 2..4 get their own unrolled copy of the key computation. */
+#define WT_EXPAND_FIXED_LOOP(D)                                                        \
+    for (int64_t q = q0; q < q1; ++q) {                                                \
+        const int64_t e = ri->rorder[q];                                               \
+        const int64_t u = ((t - tr[e * (D) + ca]) & (n_a - 1)) >> lshift;              \
+        pkey[o] = slide_key(&p, (D), tr + e * (D), u, start, mult);                    \
+        pval[o++] = v[e];                                                              \
     }
+    switch (d) {
+    case 2: WT_EXPAND_FIXED_LOOP(2) break;
+    case 3: WT_EXPAND_FIXED_LOOP(3) break;
+    default: WT_EXPAND_FIXED_LOOP(d) break;
+    }
+#undef WT_EXPAND_FIXED_LOOP
     return o;
 }
 
-static void fixed_parts(const wt_branch_store *st, const wt_combos *cb, size_t c, int logN,
-                        int axis, int64_t k, const wt_residue_index *rix, size_t *nr, size_t *nc,
-                        uint64_t *rk, double *rv, uint64_t *ck, double *cv)
+void wt__fixed_parts(const wt_branch_store *st, const wt_combos *cb, size_t c, int logN,
+                     int axis, int64_t k, const wt_residue_index *rix, size_t *nr, size_t *nc,
+                     uint64_t *rk, double *rv, uint64_t *ck, double *cv)
 {
     static const int64_t ones[WT_MAX_ORDER] = {1, 1, 1, 1};
     const int d = st->d;
@@ -492,7 +500,7 @@ static int alloc_scratch(const wt_branch_store *st, const wt_combos *cb, int log
     size_t maxr = 1, maxc = 1;
     for (size_t p = 0; p < npairs; ++p) {
         size_t r = 0, k = 0;
-        fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &r, &k,
+        wt__fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &r, &k,
                     NULL, NULL, NULL, NULL);
         if (r > maxr) maxr = r;
         if (k > maxc) maxc = k;
@@ -515,7 +523,7 @@ int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int 
     size_t maxr = 1, maxc = 1;
     for (size_t p = 0; p < npairs; ++p) {
         size_t r = 0, k = 0;
-        fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &r, &k,
+        wt__fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &r, &k,
                     NULL, NULL, NULL, NULL);
         offs[p + 1] = r * k;
         if (r > maxr) maxr = r;
@@ -541,7 +549,7 @@ int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int 
             #pragma omp for schedule(dynamic, 8)
             for (size_t p = 0; p < npairs; ++p) {
                 size_t nr = 0, nc = 0;
-                fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &nr,
+                wt__fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &nr,
                             &nc, rk, rv, ck, cv);
                 const double w = pair_weight[p];
                 uint64_t *kd = keys + offs[p];
@@ -584,7 +592,7 @@ int wt_contract_dense(const wt_branch_store *st, const wt_combos *cb, int logN, 
     double *rv = sc.rv, *cv = sc.cv;
     for (size_t p = 0; p < npairs; ++p) {
         size_t nr = 0, nc = 0;
-        fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &nr, &nc,
+        wt__fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &nr, &nc,
                     rk, rv, ck, cv);
         const double *w = pair_weight + p * C;
         for (size_t r = 0; r < nr; ++r)
@@ -623,7 +631,7 @@ int wt_product_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, i
     double total = 0.0;
     for (size_t p = 0; p < npairs; ++p) {
         size_t nr = 0, nc = 0;
-        fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &nr, &nc,
+        wt__fixed_parts(st, cb, (size_t)pair_combo[p], logN, axis, pair_index[p], rix, &nr, &nc,
                     rk, rv, ck, cv);
         double acc = 0.0;
         for (size_t r = 0; r < nr; ++r) {

@@ -105,6 +105,13 @@ typedef struct {
     const int32_t *rorder;
 } wt_residue_index;
 
+/* Sorted COO (coords d x count int64, data) one first index at a time: the combinations
+ * whose first factor can reach face-local index i are pair_combo[pptr[i] .. pptr[i+1])
+ * (i = 0 .. 2^logN - 1); count must equal wt_emit_count's total. */
+int wt_emit_sorted_first(const wt_branch_store *st, const wt_combos *cb, int logN,
+                         const wt_residue_index *rix, const int64_t *pptr,
+                         const int64_t *pair_combo, size_t count, int64_t *coords, double *data);
+
 int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
                   const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index,
                   const double *pair_weight, size_t limit, uint64_t **keys_out,

@@ -18,5 +18,10 @@ size_t wt__combo_cols(const wt_branch_store *st, const wt_combos *cb, size_t c);
 /* Adds the entries of combination c to hist[first coordinate] (n buckets). */
 int wt__combo_first_counts(const wt_branch_store *st, const wt_combos *cb, size_t c, int logN,
                            size_t *hist, size_t *scratch, size_t n);
+/* Row and column parts of combination c's entries with factor `axis` at face-local index k
+ * (partial keys and values; NULL key/value buffers only count): *nr rows x *nc columns. */
+void wt__fixed_parts(const wt_branch_store *st, const wt_combos *cb, size_t c, int logN,
+                     int axis, int64_t k, const wt_residue_index *rix, size_t *nr, size_t *nc,
+                     uint64_t *rk, double *rv, uint64_t *ck, double *cv);
 
 #endif

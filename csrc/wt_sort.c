@@ -183,3 +183,167 @@ int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, siz
     free(start);
     return status;
 }
+
+/* Sorted emission by first index (issue 24): every first index i is one independent task.
+ * Its entries are expanded from the branches with the residue index (only the branch
+ * entries that slide onto i are visited: csrc/wt_binding.c wt__fixed_parts) into a
+ * cache-resident buffer and LSD-sorted by counting passes over the indices d-1 .. 1 (N bins
+ * each); the last pass scatters straight into the final coords and data.  The
+ * tensor is written once, at its final place: no global scatter, no scratch copy of it. */
+int wt_emit_sorted_first(const wt_branch_store *st, const wt_combos *cb, int logN,
+                         const wt_residue_index *rix, const int64_t *pptr,
+                         const int64_t *pair_combo, size_t count, int64_t *coords, double *data)
+{
+    const int d = st->d;
+    if (d < 2 || d > WT_MAX_ORDER) return WT_ERR_ORDER;
+    const size_t N = (size_t)1 << logN;
+    const int low_bits = logN * (d - 1);           /* key bits below the first index */
+    const uint64_t low_mask = ((uint64_t)1 << low_bits) - 1;
+    const uint64_t idx_mask = (uint64_t)N - 1;
+    size_t *start = malloc((N + 1) * sizeof(size_t));
+    if (!start) return WT_ERR_NOMEM;
+    /* Counting: entries of each first index and the largest part of any combination. */
+    size_t maxpart = 1;
+    for (size_t c = 0; c < cb->ncombo; ++c) {
+        size_t r = (size_t)st->bcount[cb->rbranch[c]];
+        size_t k = cb->cbranch[c] >= 0 ? (size_t)st->bcount[cb->cbranch[c]] : 1;
+        if (r > maxpart) maxpart = r;
+        if (k > maxpart) maxpart = k;
+    }
+    const int nt = count > WT_PARALLEL_MIN ? nthreads() : 1;
+    #pragma omp parallel for num_threads(nt) schedule(static)
+    for (size_t i = 0; i < N; ++i) {
+        size_t s = 0;
+        for (int64_t p = pptr[i]; p < pptr[i + 1]; ++p) {
+            size_t nr = 0, nc = 0;
+            wt__fixed_parts(st, cb, (size_t)pair_combo[p], logN, 0, (int64_t)i, rix, &nr, &nc,
+                            NULL, NULL, NULL, NULL);
+            s += nr * nc;
+        }
+        start[i + 1] = s;
+    }
+    start[0] = 0;
+    size_t maxb = 1;
+    for (size_t i = 0; i < N; ++i) {
+        if (start[i + 1] > maxb) maxb = start[i + 1];
+        start[i + 1] += start[i];
+    }
+    if (start[N] != count) { free(start); return WT_ERR_BLOCK; }
+    int status = WT_OK;
+    #pragma omp parallel num_threads(nt)
+    {
+        uint64_t *bk = malloc(maxb * sizeof(uint64_t)), *sk = malloc(maxb * sizeof(uint64_t));
+        double *bv = malloc(maxb * sizeof(double)), *sv = malloc(maxb * sizeof(double));
+        uint64_t *rk = malloc(maxpart * sizeof(uint64_t)), *ck = malloc(maxpart * sizeof(uint64_t));
+        double *rv = malloc(maxpart * sizeof(double)), *cv = malloc(maxpart * sizeof(double));
+        size_t *jh = malloc((size_t)(d - 1) * (N + 1) * sizeof(size_t));
+        size_t *rh = malloc(RADIX_SIZE * sizeof(size_t));
+        if (!bk || !sk || !bv || !sv || !rk || !ck || !rv || !cv || !jh || !rh) {
+            #pragma omp atomic write
+            status = WT_ERR_NOMEM;
+        } else {
+            #pragma omp for schedule(dynamic, 4)
+            for (size_t i = 0; i < N; ++i) {
+                const size_t s0 = start[i], n = start[i + 1] - s0;
+                if (n == 0) continue;
+                size_t o = 0;
+                for (int64_t p = pptr[i]; p < pptr[i + 1]; ++p) {
+                    size_t nr = 0, nc = 0;
+                    if (cb->cbranch[pair_combo[p]] < 0) {
+                        /* No column part (1-D): the row keys are the entries' keys. */
+                        wt__fixed_parts(st, cb, (size_t)pair_combo[p], logN, 0, (int64_t)i, rix,
+                                        &nr, &nc, bk + o, bv + o, ck, cv);
+                        o += nr;
+                        continue;
+                    }
+                    wt__fixed_parts(st, cb, (size_t)pair_combo[p], logN, 0, (int64_t)i, rix, &nr,
+                                    &nc, rk, rv, ck, cv);
+                    for (size_t r = 0; r < nr; ++r) {
+                        const uint64_t a = rk[r];
+                        const double av = rv[r];
+                        for (size_t q = 0; q < nc; ++q) {
+                            bk[o] = a + ck[q];
+                            bv[o] = av * cv[q];
+                            ++o;
+                        }
+                    }
+                }
+                int64_t *c0 = coords + s0;
+                double *dv = data + s0;
+                if (o != n) {
+                    #pragma omp atomic write
+                    status = WT_ERR_BLOCK;
+                    continue;
+                }
+                for (size_t e = 0; e < n; ++e) {
+                    c0[e] = (int64_t)i;
+                    bk[e] &= low_mask;
+                }
+                if (logN > 12 || n < N / 8) {
+                    /* Few entries for N bins (or wide indices): 11-bit radix passes, then
+                     * decode. */
+                    lsd_sort(bk, bv, sk, sv, n, low_bits, rh);
+                    memcpy(dv, bv, n * sizeof(double));
+                    for (int f = 1; f < d; ++f) {
+                        int64_t *cf = coords + (size_t)f * count + s0;
+                        const int sh = logN * (d - 1 - f);
+                        for (size_t e = 0; e < n; ++e) cf[e] = (int64_t)((bk[e] >> sh) & idx_mask);
+                    }
+                    continue;
+                }
+                /* LSD over the indices d-1 .. 1, one stable counting pass of N bins each (all
+                 * histograms from one read); the passes over d-1 .. 2 alternate between the
+                 * cache-resident buffers, the last (second index) scatters straight into the
+                 * final coords and data. */
+                memset(jh, 0, (size_t)(d - 1) * (N + 1) * sizeof(size_t));
+                for (size_t e = 0; e < n; ++e) {
+                    const uint64_t key = bk[e];
+                    for (int f = 1; f < d; ++f)
+                        jh[(size_t)(f - 1) * (N + 1) + ((key >> (logN * (d - 1 - f))) & idx_mask) + 1]++;
+                }
+                for (int f = 1; f < d; ++f) {
+                    size_t *h = jh + (size_t)(f - 1) * (N + 1);
+                    for (size_t j = 0; j < N; ++j) h[j + 1] += h[j];
+                }
+                uint64_t *ks = bk, *kd = sk;
+                double *vs = bv, *vd = sv;
+                for (int f = d - 1; f >= 2; --f) {
+                    const int sh = logN * (d - 1 - f);
+                    size_t *h = jh + (size_t)(f - 1) * (N + 1);
+                    for (size_t e = 0; e < n; ++e) {
+                        const size_t t = h[(ks[e] >> sh) & idx_mask]++;
+                        kd[t] = ks[e];
+                        vd[t] = vs[e];
+                    }
+                    uint64_t *tk = ks; ks = kd; kd = tk;
+                    double *tv = vs; vs = vd; vd = tv;
+                }
+                const int sh1 = logN * (d - 2);
+                size_t *h1 = jh;
+                if (d == 3) {
+                    int64_t *c1 = coords + count + s0, *c2 = coords + 2 * count + s0;
+                    for (size_t e = 0; e < n; ++e) {
+                        const uint64_t key = ks[e];
+                        const size_t t = h1[key >> sh1]++;
+                        c1[t] = (int64_t)(key >> sh1);
+                        c2[t] = (int64_t)(key & idx_mask);
+                        dv[t] = vs[e];
+                    }
+                } else {
+                    for (size_t e = 0; e < n; ++e) {
+                        const uint64_t key = ks[e];
+                        const size_t t = h1[key >> sh1]++;
+                        for (int f = 1; f < d; ++f)
+                            coords[(size_t)f * count + s0 + t] =
+                                (int64_t)((key >> (logN * (d - 1 - f))) & idx_mask);
+                        dv[t] = vs[e];
+                    }
+                }
+            }
+        }
+        free(bk); free(sk); free(bv); free(sv); free(rk); free(ck); free(rv); free(cv);
+        free(jh); free(rh);
+    }
+    free(start);
+    return status;
+}

@@ -107,8 +107,11 @@ class BindingTensor:
         per_entry = 8 * d + 40
         limit = max(0, budget // per_entry // self._faces)
         try:
-            coords, data = _binding_ext.emit(d, t.J, face_logN, sort, *self._store_args(), *combos,
-                                             limit)
+            if sort and select is None:
+                coords, data = self._emit_sorted_first(face_logN, combos, limit)
+            else:
+                coords, data = _binding_ext.emit(d, t.J, face_logN, sort, *self._store_args(),
+                                                 *combos, limit)
         except MemoryError as exc:
             raise MemoryBudgetError(self._budget_message(budget)) from exc
         if not sort:
@@ -121,6 +124,20 @@ class BindingTensor:
             coords = np.concatenate([coords + f * self._face_size for f in range(6)], axis=1)
             data = np.tile(data, 6)
         return coords, data
+
+    def _emit_sorted_first(self, face_logN, combos, limit):
+        """The whole face's sorted COO, one first index at a time (csrc/wt_sort.c).
+
+        Each first index's entries are expanded from the residue index, sorted in cache and
+        written once at their final place (docs/engine.md, "Reconstruction on demand").
+        """
+        t = self._table
+        F = self._face_size
+        pair_combo, _, counts = self._pairs(0, np.arange(F, dtype=np.int64))
+        pptr = np.zeros(F + 1, dtype=np.int64)
+        np.cumsum(counts, out=pptr[1:])
+        return _binding_ext.emit_sorted_first(self.order, t.J, face_logN, *self._store_args(),
+                                              *combos, t.residue_index(), pptr, pair_combo, limit)
 
     def _budget_message(self, budget):
         return (f"materialising this tensor needs about {self.nnz * (8 * self.order + 40) / 2**30:.2f} "

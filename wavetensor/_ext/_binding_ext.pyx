@@ -107,6 +107,45 @@ def emit(int d, int log2n, int logN, bint sort, bstart, bcount, bscale, banchor,
     return coords, data
 
 
+def emit_sorted_first(int d, int log2n, int logN, bstart, bcount, bscale, banchor, trans, vals,
+                      rbranch, rperm, cbranch, cperm, rstart, mult, cstart, residue_index,
+                      const int64_t[::1] pptr, const int64_t[::1] pair_combo, uint64_t limit):
+    """Sorted COO (coords (d, nnz) int64, data), one first index at a time (wt_emit_sorted_first).
+
+    ``pptr`` (2**logN + 1) and ``pair_combo`` list, for each face-local first index i, the
+    combinations whose first factor's block holds i.  Raises MemoryError (before allocating)
+    when more than ``limit`` entries would result.
+    """
+    cdef ck.wt_branch_store store
+    cdef ck.wt_combos cb
+    cdef ck.wt_residue_index rix[4]
+    cdef uint64_t total = 0
+    cdef int st
+    if len(rbranch) == 0:
+        return np.empty((d, 0), dtype=np.int64), np.empty(0, dtype=np.float64)
+    if pptr.shape[0] != (1 << logN) + 1 or pptr[pptr.shape[0] - 1] != pair_combo.shape[0]:
+        raise ValueError("pptr must have 2**logN + 1 entries ending at len(pair_combo)")
+    _fill_residues(rix, residue_index, d)
+    _fill(&store, &cb, d, log2n, bstart, bcount, bscale, banchor, trans, vals,
+          rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
+    st = ck.wt_emit_count(&store, &cb, &total)
+    check_status(st, "tensor emission")
+    if total > limit:
+        raise MemoryError(f"{total} entries exceed the limit {limit}")
+    coords = np.empty((d, total), dtype=np.int64)
+    data = np.empty(total, dtype=np.float64)
+    if total == 0:
+        return coords, data
+    cdef int64_t[:, ::1] cv = coords
+    cdef double[::1] dv = data
+    cdef const int64_t *pc = &pair_combo[0] if pair_combo.shape[0] else NULL
+    with nogil:
+        st = ck.wt_emit_sorted_first(&store, &cb, logN, rix, &pptr[0], pc, total, &cv[0, 0],
+                                     &dv[0])
+    check_status(st, "sorted tensor emission")
+    return coords, data
+
+
 cdef _emit_raw(ck.wt_branch_store *store, ck.wt_combos *cb, int logN, uint64_t[::1] kv,
                double[::1] vv):
     cdef int st
