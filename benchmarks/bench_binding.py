@@ -7,9 +7,12 @@ Targets (issue #3), all measured in this one process:
 * 2-D 512×512 D4³ in factored form (branches + nnz count), with the
   project's operation count beside the paper's 9.5e14 / 6.5e10 / 3.1e8.
 
-The reference (benchmarks/reference.py) is run in both forms: the literal
-loop (one PyWavelets transform per overlapping pair (i, j)) and a batched
-form (all pairs of one i in one call).  Engine timings are medians; the
+The reference (benchmarks/reference.py) is run in three forms: the literal
+loop (one PyWavelets transform per overlapping pair (i, j)), a batched
+form (all pairs of one i in one call), and the strong reference of issue 24
+(i <-> j symmetry, products of many i per call), the one speed is stated
+against.  The targets also record build and materialisation separately and
+the write limit (np.empty + fill of arrays like T.coords and T.data).  Engine timings are medians; the
 machine is shared, so every ratio compares runs from this same process.
 
 Usage: python benchmarks/bench_binding.py [--quick] [--out DIR] [--figure PATH]
@@ -28,7 +31,7 @@ import tracemalloc
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from reference import reference_triple_tensor  # noqa: E402
+from reference import reference_triple_tensor, strong_reference_triple_tensor  # noqa: E402
 
 import wavetensor as wt  # noqa: E402
 from wavetensor._atomic import write_json
@@ -77,6 +80,33 @@ def target(name, fams, shape, repeat, ref_repeat, quick):
     t_eng, t_all, T = timed(lambda: engine_full(fams, shape), repeat)
     row = {"name": name, "families": fams, "shape": shape, "nnz": T.nnz,
            "engine_s_median": t_eng, "engine_s_all": t_all, "stats": T.stats}
+    # Build and materialisation separately, and the write limit: np.empty + fill of arrays of
+    # the same dtypes and shapes as T.coords and T.data (issue 24).
+    split = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        Tb = wt.binding_tensor(fams, shape, cache=False)
+        t1 = time.perf_counter()
+        Tb.coords, Tb.data
+        split.append((t1 - t0, time.perf_counter() - t1))
+        del Tb
+
+    def write_limit():
+        c = np.empty((len(fams), T.nnz), dtype=T.coords.dtype)
+        c.fill(1)
+        v = np.empty(T.nnz, dtype=T.data.dtype)
+        v.fill(1.0)
+
+    t_w, tw_all, _ = timed(write_limit, repeat)
+    row.update(build_s_median=statistics.median(b for b, _ in split),
+               materialise_s_median=statistics.median(m for _, m in split),
+               write_limit_s_median=t_w, write_limit_s_all=tw_all,
+               bytes_written=int(T.coords.nbytes + T.data.nbytes),
+               load_average=list(os.getloadavg()))
+    row["materialise_over_write"] = row["materialise_s_median"] / t_w
+    print(f"[{name}] strong reference (i<->j symmetry, batched over many i) ...", flush=True)
+    t_s, ts_all, _ = timed(lambda: strong_reference_triple_tensor(fams, shape), ref_repeat)
+    row.update(reference_strong_s=t_s, reference_strong_all=ts_all, ratio_vs_strong=t_s / t_eng)
     print(f"[{name}] reference (batched per i) ...", flush=True)
     t_b, tb_all, (c, v) = timed(lambda: reference_triple_tensor(fams, shape, batched=True), ref_repeat)
     row.update(reference_batched_s=t_b, reference_batched_all=tb_all, reference_nnz=int(v.size))
@@ -95,7 +125,8 @@ def target(name, fams, shape, repeat, ref_repeat, quick):
         row.update(reference_per_pair_s=t_p, reference_per_pair_all=tp_all,
                    ratio_vs_per_pair=t_p / t_eng)
     row["ratio_vs_batched"] = t_b / t_eng
-    print(json.dumps({k: row[k] for k in row if k.startswith(("ratio", "engine_s_median", "nnz"))}),
+    print(json.dumps({k: row[k] for k in row if k.startswith(("ratio", "engine_s_median", "nnz",
+                                                              "materialise", "write_limit_s_m"))}),
           flush=True)
     return row
 
@@ -163,7 +194,8 @@ def chart(result, path):
     axes[0].legend(fontsize=6)
     names, ratios, colours = [], [], []
     for row in result["targets"]:
-        for key, colour in (("ratio_vs_per_pair", "tab:blue"), ("ratio_vs_batched", "tab:orange")):
+        for key, colour in (("ratio_vs_per_pair", "tab:blue"), ("ratio_vs_batched", "tab:orange"),
+                            ("ratio_vs_strong", "tab:green")):
             if key in row:
                 names.append(f"{row['name']}\n{key.split('_vs_')[1]}")
                 ratios.append(row[key])

@@ -1,0 +1,182 @@
+"""Speed guard for the binding engine (issue 24): ratios, not seconds, against a committed baseline.
+
+Measured in this one process, interleaved round by round (so a change in the machine's load
+hits every method alike), medians over the rounds:
+
+* ``full_over_reference``: engine, build + ``T.coords`` + ``T.data`` (no cache), divided by the
+  strong numpy + PyWavelets reference (``benchmarks/reference.py``,
+  ``strong_reference_triple_tensor``: i <-> j symmetry, batched PyWavelets calls);
+* ``materialise_over_write``: ``T.coords`` + ``T.data`` of a freshly built tensor, divided by
+  the write limit: ``np.empty`` + ``fill`` of arrays of the same dtypes and shapes;
+* ``full_over_write``: build + materialise over the same write limit.
+
+Lower is better.  The guard fails (exit 1) when a ratio exceeds its baseline times the margin;
+the baseline is ``benchmarks/results/guard_baseline.json`` (written by ``--write-baseline``,
+which records the run-to-run spread of the runs it took and the margin chosen from it).
+
+Usage: python benchmarks/guard.py [--margin M] [--rounds R] [--json PATH]
+       python benchmarks/guard.py --write-baseline [--runs K]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from reference import strong_reference_triple_tensor  # noqa: E402
+
+import wavetensor as wt  # noqa: E402
+from wavetensor._atomic import write_json  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+BASELINE = os.path.join(HERE, "results", "guard_baseline.json")
+CASES = [("1-D n=1024 db3^3", ("db3",) * 3, (1024,), 1),
+         ("2-D 32x32 db2^3", ("db2",) * 3, (32, 32), 2)]   # (name, families, shape, ref every k rounds)
+RATIOS = ("full_over_reference", "materialise_over_write", "full_over_write")
+DEFAULT_MARGIN = 1.5
+
+
+def _clock(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def _materialise(T):
+    t0 = time.perf_counter()
+    T.coords, T.data  # noqa: B018 - materialise
+    return time.perf_counter() - t0, T.nnz
+
+
+def _write_limit(nnz, order):
+    def run():
+        c = np.empty((order, nnz), dtype=np.int64)
+        c.fill(1)
+        v = np.empty(nnz, dtype=np.float64)
+        v.fill(1.0)
+        return c, v
+    return run
+
+
+def measure_case(name, fams, shape, ref_every, rounds):
+    """Medians of build, materialise, write limit and reference for one case; ratios."""
+    build, mat, write, ref = [], [], [], []
+    nnz = None
+    for r in range(rounds):
+        tb, T = _clock(lambda: wt.binding_tensor(fams, shape, cache=False))
+        tm, nnz = _materialise(T)
+        T = None
+        tw, _ = _clock(_write_limit(nnz, 3))
+        build.append(tb)
+        mat.append(tm)
+        write.append(tw)
+        if r % ref_every == 0:
+            tr, (c, v) = _clock(lambda: strong_reference_triple_tensor(fams, shape))
+            ref.append(tr)
+            del c, v
+    med = {k: statistics.median(v) for k, v in
+           (("build_s", build), ("materialise_s", mat), ("write_limit_s", write),
+            ("reference_s", ref))}
+    full = statistics.median([b + m for b, m in zip(build, mat)])
+    med["full_s"] = full
+    return {"name": name, "families": list(fams), "shape": list(shape), "nnz": int(nnz),
+            "bytes_written": int(nnz) * (3 * 8 + 8), "rounds": rounds, "reference_runs": len(ref),
+            **med,
+            "full_over_reference": full / med["reference_s"],
+            "materialise_over_write": med["materialise_s"] / med["write_limit_s"],
+            "full_over_write": full / med["write_limit_s"],
+            "all_s": {"build": build, "materialise": mat, "write_limit": write, "reference": ref}}
+
+
+def run_all(rounds):
+    load = os.getloadavg()
+    rows = [measure_case(*case, rounds) for case in CASES]
+    return {"load_average_before": list(load), "load_average_after": list(os.getloadavg()),
+            "threads": wt.get_threads() if hasattr(wt, "get_threads") else None,
+            "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
+            "wavetensor": wt.__version__, "cases": rows}
+
+
+def _print(result):
+    print(f"load average {tuple(round(x, 2) for x in result['load_average_before'])}")
+    for row in result["cases"]:
+        print(f"  {row['name']}: nnz={row['nnz']} ({row['bytes_written'] / 1e6:.0f} MB)  "
+              f"build {row['build_s'] * 1e3:.0f} ms  materialise {row['materialise_s'] * 1e3:.0f} ms  "
+              f"write limit {row['write_limit_s'] * 1e3:.0f} ms  reference {row['reference_s']:.2f} s")
+        print("    " + "  ".join(f"{k}={row[k]:.3f}" for k in RATIOS)
+              + f"  (speed-up vs reference {1 / row['full_over_reference']:.1f}x)")
+
+
+def write_baseline(runs, rounds, margin):
+    results = []
+    for k in range(runs):
+        print(f"baseline run {k + 1}/{runs}", flush=True)
+        res = run_all(rounds)
+        _print(res)
+        results.append(res)
+    base = {"cases": [], "runs": runs, "rounds": rounds, "margin": margin,
+            "load_average": [r["load_average_before"] for r in results],
+            "machine": results[0]["machine"], "wavetensor": results[0]["wavetensor"],
+            "note": "ratios are medians over the runs; spread = max/min over the runs"}
+    for i, (name, *_rest) in enumerate(CASES):
+        rows = [r["cases"][i] for r in results]
+        entry = {"name": name, "nnz": rows[0]["nnz"], "bytes_written": rows[0]["bytes_written"]}
+        for key in RATIOS:
+            vals = [row[key] for row in rows]
+            entry[key] = statistics.median(vals)
+            entry[key + "_runs"] = vals
+            entry[key + "_spread"] = max(vals) / min(vals)
+        for key in ("build_s", "materialise_s", "write_limit_s", "reference_s", "full_s"):
+            entry[key] = statistics.median(row[key] for row in rows)
+        base["cases"].append(entry)
+    write_json(BASELINE, base, indent=1)
+    print(f"wrote {BASELINE}")
+    return 0
+
+
+def check(result, base, margin):
+    failed = []
+    for row, ref in zip(result["cases"], base["cases"]):
+        for key in RATIOS:
+            limit = ref[key] * margin
+            status = "ok" if row[key] <= limit else "REGRESSED"
+            print(f"  {row['name']:18s} {key:24s} {row[key]:8.3f}  baseline {ref[key]:7.3f}  "
+                  f"limit {limit:7.3f}  {status}")
+            if status != "ok":
+                failed.append((row["name"], key))
+    return failed
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--margin", type=float, default=None,
+                    help=f"fail above baseline x margin (default: the baseline's, else {DEFAULT_MARGIN})")
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--json", default=None, help="also write this run's measurements here")
+    ap.add_argument("--write-baseline", action="store_true")
+    ap.add_argument("--runs", type=int, default=3, help="runs behind a new baseline")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    if args.write_baseline:
+        return write_baseline(args.runs, args.rounds, args.margin or DEFAULT_MARGIN)
+    with open(BASELINE) as fh:
+        base = json.load(fh)
+    margin = args.margin or base.get("margin", DEFAULT_MARGIN)
+    result = run_all(args.rounds)
+    _print(result)
+    failed = check(result, base, margin)
+    if args.json:
+        write_json(args.json, result, indent=1)
+    print(f"guard: {'FAIL' if failed else 'ok'} (margin {margin}x, {time.perf_counter() - t0:.1f} s)")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
