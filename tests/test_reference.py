@@ -18,6 +18,7 @@ import pytest
 
 import wavetensor as wt
 
+pytest.importorskip("pywt")
 _HERE = os.path.dirname(os.path.abspath(__file__))
 _spec = importlib.util.spec_from_file_location(
     "wt_bench_reference", os.path.join(_HERE, "..", "benchmarks", "reference.py"))
