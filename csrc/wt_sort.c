@@ -188,8 +188,16 @@ int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, siz
  * Its entries are expanded from the branches with the residue index (only the branch
  * entries that slide onto i are visited: csrc/wt_binding.c wt__fixed_parts) into a
  * cache-resident buffer and LSD-sorted by counting passes over the indices d-1 .. 1 (N bins
- * each); the last pass scatters straight into the final coords and data.  The
+ * each), then written sequentially, with streaming stores, into the final coords and data.  The
  * tensor is written once, at its final place: no global scatter, no scratch copy of it. */
+#if defined(__SSE2__) && defined(__x86_64__)
+#include <emmintrin.h>
+static inline void stream64(void *p, int64_t v) { _mm_stream_si64((long long *)p, (long long)v); }
+static inline void stream_fence(void) { _mm_sfence(); }
+#else
+static inline void stream64(void *p, int64_t v) { memcpy(p, &v, sizeof v); }
+static inline void stream_fence(void) {}
+#endif
 int wt_emit_sorted_first(const wt_branch_store *st, const wt_combos *cb, int logN,
                          const wt_residue_index *rix, const int64_t *pptr,
                          const int64_t *pair_combo, size_t count, int64_t *coords, double *data)
@@ -275,11 +283,9 @@ int wt_emit_sorted_first(const wt_branch_store *st, const wt_combos *cb, int log
                     status = WT_ERR_BLOCK;
                     continue;
                 }
-                for (size_t e = 0; e < n; ++e) {
-                    c0[e] = (int64_t)i;
-                    bk[e] &= low_mask;
-                }
+                for (size_t e = 0; e < n; ++e) bk[e] &= low_mask;
                 if (logN > 12 || n < N / 8) {
+                    for (size_t e = 0; e < n; ++e) c0[e] = (int64_t)i;
                     /* Few entries for N bins (or wide indices): 11-bit radix passes, then
                      * decode. */
                     lsd_sort(bk, bv, sk, sv, n, low_bits, rh);
@@ -292,9 +298,9 @@ int wt_emit_sorted_first(const wt_branch_store *st, const wt_combos *cb, int log
                     continue;
                 }
                 /* LSD over the indices d-1 .. 1, one stable counting pass of N bins each (all
-                 * histograms from one read); the passes over d-1 .. 2 alternate between the
-                 * cache-resident buffers, the last (second index) scatters straight into the
-                 * final coords and data. */
+                 * histograms from one read), alternating between the cache-resident buffers;
+                 * then one sequential pass writes the final coords and data with streaming
+                 * (non-temporal) stores: each output line is written once, never read. */
                 memset(jh, 0, (size_t)(d - 1) * (N + 1) * sizeof(size_t));
                 for (size_t e = 0; e < n; ++e) {
                     const uint64_t key = bk[e];
@@ -307,7 +313,7 @@ int wt_emit_sorted_first(const wt_branch_store *st, const wt_combos *cb, int log
                 }
                 uint64_t *ks = bk, *kd = sk;
                 double *vs = bv, *vd = sv;
-                for (int f = d - 1; f >= 2; --f) {
+                for (int f = d - 1; f >= 1; --f) {
                     const int sh = logN * (d - 1 - f);
                     size_t *h = jh + (size_t)(f - 1) * (N + 1);
                     for (size_t e = 0; e < n; ++e) {
@@ -318,29 +324,21 @@ int wt_emit_sorted_first(const wt_branch_store *st, const wt_combos *cb, int log
                     uint64_t *tk = ks; ks = kd; kd = tk;
                     double *tv = vs; vs = vd; vd = tv;
                 }
-                const int sh1 = logN * (d - 2);
-                size_t *h1 = jh;
-                if (d == 3) {
-                    int64_t *c1 = coords + count + s0, *c2 = coords + 2 * count + s0;
-                    for (size_t e = 0; e < n; ++e) {
-                        const uint64_t key = ks[e];
-                        const size_t t = h1[key >> sh1]++;
-                        c1[t] = (int64_t)(key >> sh1);
-                        c2[t] = (int64_t)(key & idx_mask);
-                        dv[t] = vs[e];
-                    }
-                } else {
-                    for (size_t e = 0; e < n; ++e) {
-                        const uint64_t key = ks[e];
-                        const size_t t = h1[key >> sh1]++;
-                        for (int f = 1; f < d; ++f)
-                            coords[(size_t)f * count + s0 + t] =
-                                (int64_t)((key >> (logN * (d - 1 - f))) & idx_mask);
-                        dv[t] = vs[e];
-                    }
+                for (size_t e = 0; e < n; ++e) stream64(c0 + e, (int64_t)i);
+                for (size_t e = 0; e < n; ++e) {
+                    int64_t bits;
+                    memcpy(&bits, vs + e, sizeof bits);
+                    stream64(dv + e, bits);
+                }
+                for (int f = 1; f < d; ++f) {
+                    int64_t *cf = coords + (size_t)f * count + s0;
+                    const int sh = logN * (d - 1 - f);
+                    for (size_t e = 0; e < n; ++e)
+                        stream64(cf + e, (int64_t)((ks[e] >> sh) & idx_mask));
                 }
             }
         }
+        stream_fence();
         free(bk); free(sk); free(bv); free(sv); free(rk); free(ck); free(rv); free(cv);
         free(jh); free(rh);
     }
