@@ -40,10 +40,10 @@ BASELINE = os.path.join(HERE, "results", "guard_baseline.json")
 CASES = [("1-D n=1024 db3^3", ("db3",) * 3, (1024,), 1),
          ("2-D 32x32 db2^3", ("db2",) * 3, (32, 32), 2)]   # (name, families, shape, ref every k rounds)
 RATIOS = ("full_over_reference", "materialise_over_write", "full_over_write")
-# Chosen from the spread of the baseline runs (8 runs, load average 0.7-3.5 on 2 shared cores):
-# a ratio's largest run was at most 1.36x its median, so 1.75x flags real regressions (the
-# issue's was 3x) without tripping on load.
-DEFAULT_MARGIN = 1.75
+# Chosen from the spread on 2 shared cores (12 baseline runs and 3 checks on 2026-12-18, load
+# average 0.7-3.7): a ratio's largest run was 1.4x the median of its baseline runs, one check
+# reached 1.55x; 2x flags regressions like the 3x without tripping on load.
+DEFAULT_MARGIN = 2.0
 
 
 def _clock(fn):
