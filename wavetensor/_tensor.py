@@ -108,6 +108,10 @@ class BindingTensor:
         limit = max(0, budget // per_entry // self._faces)
         try:
             if sort and select is None:
+                # the whole face: refuse before the per-index tables are built (they are
+                # sized by the face, not by the budget)
+                if self.nnz > limit * self._faces:
+                    raise MemoryError
                 coords, data = self._emit_sorted_first(face_logN, combos, limit)
             else:
                 coords, data = _binding_ext.emit(d, t.J, face_logN, sort, *self._store_args(),
