@@ -48,6 +48,7 @@ from wavetensor._families import canonical
 from wavetensor._transforms import forward, inverse
 from wavetensor._validation import log2_exact
 from wavetensor.relight._inputs import route_for
+from wavetensor.relight._metrics import doubling_budgets, relative_error
 from wavetensor.relight._pixel import downsample, ground_truth
 from wavetensor.relight._relighter import WaveletRelighter, truncate_global, truncate_rows
 from wavetensor.relight.baselines._search import (
@@ -156,18 +157,6 @@ class AdaptiveResult:
                 "candidates": [c.to_json() for c in self.candidates]}
 
 
-def _rel_error(B, ref):
-    return float(np.linalg.norm(B - ref) / max(np.linalg.norm(ref), 1e-300))
-
-
-def _budgets(N):
-    out, b = [], 1
-    while b < N:
-        out.append(b)
-        b *= 2
-    return out + [N]
-
-
 class _Evaluator:
     """Errors of truncated models on the sample, measured in the pixel domain."""
 
@@ -197,13 +186,13 @@ class _Evaluator:
             T = self._rows(self.Tc, self.families[1], bt)
             Lk = truncate_global(self.Lc, bl) if bl < self.N else self.Lc
             L = np.moveaxis(self._inverse(Lk.T, self.families[2]), 0, -1)
-            self._cache[key] = _rel_error(ground_truth(V, T, L), self.reference)
+            self._cache[key] = relative_error(ground_truth(V, T, L), self.reference)
         return self._cache[key]
 
     def smallest(self, target, fixed, which):
         """Smallest power-of-two budget for factor `which` with error <= target."""
         best = None
-        for b in reversed(_budgets(self.N)):
+        for b in reversed(doubling_budgets(self.N)):
             trial = list(fixed)
             trial[which] = b
             if self.error(*trial) <= target:
@@ -292,7 +281,7 @@ def choose_model(scene, envmap, target_error, brdf="lambert", reference_n=32, re
         B2 = ground_truth(V2, transport(brdf, scene.normals, view, m, vertices=idx[sub]),
                           np.asarray(light(m), dtype=np.float64))
         del V2
-        ref_err = _rel_error(B_ref[sub], B2)
+        ref_err = relative_error(B_ref[sub], B2)
         reference.update(against_n=m, vertex_relative_l2=ref_err, reference_sample=int(sub.size),
                          resolvable_target=RESOLVE_FACTOR * ref_err)
         if target_error < RESOLVE_FACTOR * ref_err:
@@ -369,7 +358,7 @@ def _pixel_model(n, V_ref, T_ref, L_ref, B_ref, Jref, P, sample, frames=3):
         t = time.perf_counter()
         B = ground_truth(V, T, L)
         times.append(time.perf_counter() - t)
-    m.sample_error = _rel_error(B, B_ref)
+    m.sample_error = relative_error(B, B_ref)
     m.time_per_frame_s = float(np.median(times)) * P / max(1, sample)
     m.search_time_per_frame_s = m.time_per_frame_s
     m.stored_per_vertex = float(2 * N)
@@ -537,7 +526,7 @@ def evaluate_model(model, scene, envmap, brdf="lambert", reference_n=32, frames=
                                  np.asarray(light(reference_n), dtype=np.float64), k, frames)
     if model.kind == "pixel":
         est, seconds = coefficients
-        model.error = _rel_error(est, reference)
+        model.error = relative_error(est, reference)
         model.time_per_frame_s = seconds
         model.stored_per_vertex = float(2 * 6 * model.n ** 2)
         model.memory_bytes = _pixel_bytes(len(est), model.n)
@@ -557,7 +546,7 @@ def evaluate_model(model, scene, envmap, brdf="lambert", reference_n=32, frames=
     for _ in range(frames):
         est = rl.relight(L, l_budget=model.l_budget, method=route)
         times.append(rl.last_timing["total_s"])
-    model.error = _rel_error(est, reference)
+    model.error = relative_error(est, reference)
     model.time_per_frame_s = float(np.median(times))
     model.stored_per_vertex = float(rl.stored_per_vertex)
     _memory(model, rl.n_vertices, tensor)

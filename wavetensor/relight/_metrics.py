@@ -18,7 +18,8 @@ import math
 
 import numpy as np
 
-__all__ = ["relative_l2", "psnr", "ssim", "image_metrics", "vertex_metrics"]
+__all__ = ["relative_l2", "psnr", "ssim", "image_metrics", "vertex_metrics", "relative_error",
+           "doubling_budgets"]
 
 
 def _pair(est, ref):
@@ -189,3 +190,18 @@ def vertex_metrics(est, ref, data_range=None):
         "psnr": psnr(est, ref, dr),
         "vertices": int(len(est)),
     }
+
+
+def relative_error(B, ref):
+    """||B - ref|| / ||ref||, with the denominator floored at 1e-300 (the model searches'
+    error: a zero reference gives a huge error rather than inf or nan)."""
+    return float(np.linalg.norm(B - ref) / max(np.linalg.norm(ref), 1e-300))
+
+
+def doubling_budgets(N):
+    """1, 2, 4, ... below N, then N: the budgets the model searches try."""
+    out, b = [], 1
+    while b < N:
+        out.append(b)
+        b *= 2
+    return out + [N]

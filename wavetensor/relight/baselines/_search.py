@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from wavetensor._transforms import forward
+from wavetensor.relight._metrics import doubling_budgets, relative_error
 from wavetensor.relight._pixel import downsample
 from wavetensor.relight._relighter import truncate_global, truncate_rows
 
@@ -34,18 +35,6 @@ BASELINE_KINDS = ("double", "sh", "pixel_stored")
 DOUBLE_BASES = ("haar", "db3", "db3:interval")
 #: The search's seconds per frame are the median of this many frames on the sample.
 FRAMES = 3
-
-
-def _rel(B, ref):
-    return float(np.linalg.norm(B - ref) / max(np.linalg.norm(ref), 1e-300))
-
-
-def _budgets(N):
-    out, b = [], 1
-    while b < N:
-        out.append(b)
-        b *= 2
-    return out + [N]
 
 
 def _product(VT_ref, k):
@@ -130,7 +119,7 @@ def baseline_candidates(Model, V_ref, T_ref, L_ref, B_ref, Jref, resolutions, pi
                 def err(bt, bl, vtc=vtc, lc=lc, cache=cache):
                     if (bt, bl) not in cache:
                         rows = truncate_rows(vtc, bt) if bt < N else vtc
-                        cache[bt, bl] = _rel(rows @ truncate_global(lc, bl), B_ref)
+                        cache[bt, bl] = relative_error(rows @ truncate_global(lc, bl), B_ref)
                     return cache[bt, bl]
                 if err(N, N) > target:
                     continue
@@ -155,7 +144,7 @@ def baseline_candidates(Model, V_ref, T_ref, L_ref, B_ref, Jref, resolutions, pi
             while sh_count(D) <= N // 4:
                 sh = SHRelighter(VT.reshape(S, -1) @ cube_sh_basis(n, D), n, D)
                 B, t = _timed(lambda sh=sh: sh.relight(L))
-                e = _rel(B, B_ref)
+                e = relative_error(B, B_ref)
                 if e <= target:
                     K = sh_count(D)
                     m = Model(n, D, (), 0, K, K, boundary="sphere", kind="sh", sample_error=e)
@@ -178,7 +167,7 @@ def baseline_candidates(Model, V_ref, T_ref, L_ref, B_ref, Jref, resolutions, pi
             k = Jref - (n.bit_length() - 1)
             rl = StoredPixelRelighter(_product(VT_ref, k), k, downsampled=True)
             B, t = _timed(lambda rl=rl: rl.relight(L_ref))
-            e = _rel(B, B_ref)
+            e = relative_error(B, B_ref)
             if e > target:
                 continue
             N = 6 * n * n
@@ -193,7 +182,7 @@ def baseline_candidates(Model, V_ref, T_ref, L_ref, B_ref, Jref, resolutions, pi
 
 def _smallest(err, target, N):
     best = None
-    for b in reversed(_budgets(N)):
+    for b in reversed(doubling_budgets(N)):
         if err(b) <= target:
             best = b
         else:
@@ -242,7 +231,7 @@ def evaluate_baseline(model, rows, reference, L_ref, k, frames=3):
         t = time.perf_counter()
         est = run()
         times.append(time.perf_counter() - t)
-    model.error = _rel(est, reference)
+    model.error = relative_error(est, reference)
     model.time_per_frame_s = float(np.median(times))
     model.stored_per_vertex = float(rl.stored_per_vertex)
     per = 12 if model.kind == "double" else 8
