@@ -23,7 +23,7 @@ int wt_bilinear(size_t P, size_t C, size_t N, const int64_t *vp, const int64_t *
             #pragma omp for schedule(dynamic, 16)
             for (size_t p = 0; p < P; ++p) {
                 for (int64_t q = tp[p]; q < tp[p + 1]; ++q) {
-                    buf[ti[q]] = td[q];
+                    buf[ti[q]] += td[q];   /* += : rows formed from a table repeat indices */
                     hit[ti[q]] = 1;
                 }
                 for (size_t c = 0; c < C; ++c) acc[c] = 0.0;

@@ -101,6 +101,10 @@ cdef extern from "wt_relight.h" nogil:
     int wt_split_groups_d(size_t G, size_t K2, const int64_t *gv, const int64_t *gt, const int64_t *gr, const int32_t *vi, const double *vd, const int32_t *cj, const double *cd, const int32_t *rs, const int32_t *rl, const int64_t *rw, const double *pw, const double *D, const double *L4, double *res, int num_threads, int64_t *work) noexcept
     int wt_split_groups_f(size_t G, size_t K2, const int64_t *gv, const int64_t *gt, const int64_t *gr, const int32_t *vi, const double *vd, const int32_t *cj, const double *cd, const int32_t *rs, const int32_t *rl, const int64_t *rw, const double *pw, const float *D, const float *L4, double *res, int num_threads, int64_t *work) noexcept
 
+cdef extern from "wt_view.h" nogil:
+    int wt_table_rows(size_t P, size_t K, size_t B, size_t C, size_t Q, const int64_t *e, const double *w, const double *a, const int32_t *tidx, const double *tval, int64_t *out_idx, double *out_val, int num_threads) noexcept
+    int wt_entry_gather(size_t P, size_t K, size_t C, size_t H, size_t N, size_t U, const int64_t *vp, const int64_t *vi, const double *vd, const int64_t *slot, const double *w, const double *a, const double *G, double *out, int num_threads) noexcept
+
 cdef extern from "wt_threads.h" nogil:
     void wt_set_threads(int n) noexcept
     int wt_get_threads() noexcept

@@ -101,3 +101,51 @@ def split_groups(const int64_t[:, ::1] gv, const int64_t[:, ::1] gt, const int64
                                       &L4[0, 0], &res[0, 0], num_threads, &work)
     check_status(st, "split route: coarse pairs and fine pixels")
     return int(work)
+
+
+def table_rows(const int64_t[:, ::1] e, const double[:, ::1] w, const double[:, ::1] a,
+               const int32_t[:, ::1] tidx, const double[:, :, ::1] tval,
+               int64_t[::1] out_idx, double[::1] out_val, int num_threads):
+    """Per-vertex transport rows ``sum_k w[p,k] sum_c a[p,c] E[e[p,k], c]`` from a BRDF table
+    (``tidx`` (Q, B), ``tval`` (Q, B, C)) into ``out_idx``/``out_val`` (P K B), duplicates kept
+    (see csrc/wt_view.h)."""
+    cdef size_t P = e.shape[0], K = e.shape[1], Q = tidx.shape[0], B = tidx.shape[1]
+    cdef size_t C = tval.shape[2]
+    cdef int st
+    if w.shape[0] != P or w.shape[1] != K or a.shape[0] != P or a.shape[1] != C \
+            or tval.shape[0] != Q or tval.shape[1] != B \
+            or out_idx.shape[0] != P * K * B or out_val.shape[0] != P * K * B:
+        raise ValueError("table_rows: inconsistent shapes")
+    if P == 0 or K == 0 or B == 0:
+        return
+    if Q == 0:
+        raise ValueError("table_rows: the table has no entries")
+    with nogil:
+        st = ck.wt_table_rows(P, K, B, C, Q, &e[0, 0], &w[0, 0], &a[0, 0], &tidx[0, 0],
+                              &tval[0, 0, 0], &out_idx[0], &out_val[0], num_threads)
+    check_status(st, "view-dependent transport rows (entry index outside the table)")
+
+
+def entry_gather(const int64_t[::1] vp, const int64_t[::1] vi, const double[::1] vd,
+                 const int64_t[:, ::1] slot, const double[:, ::1] w, const double[:, ::1] a,
+                 const double[:, :, :, ::1] G, double[:, ::1] out, int num_threads):
+    """``out[p, h] += sum_k w[p,k] sum_c a[p,c] <V_p, G[slot[p,k], c, h]>`` (the grouped route,
+    csrc/wt_view.h); ``G`` is (U, C, H, N)."""
+    cdef size_t P = out.shape[0], H = out.shape[1], K = slot.shape[1]
+    cdef size_t U = G.shape[0], C = G.shape[1], N = G.shape[3]
+    cdef int st
+    cdef double dummy = 0.0
+    if slot.shape[0] != P or w.shape[0] != P or w.shape[1] != K or a.shape[0] != P \
+            or a.shape[1] != C or G.shape[2] != H or vp.shape[0] != P + 1:
+        raise ValueError("entry_gather: inconsistent shapes")
+    if H > 16:
+        raise ValueError(f"entry_gather: at most 16 lighting channels, got {H}")
+    if P == 0:
+        return
+    if U == 0 or N == 0:
+        return
+    with nogil:
+        st = ck.wt_entry_gather(P, K, C, H, N, U, &vp[0], &vi[0] if vi.shape[0] else NULL,
+                                &vd[0] if vd.shape[0] else &dummy, &slot[0, 0], &w[0, 0],
+                                &a[0, 0], &G[0, 0, 0, 0], &out[0, 0], num_threads)
+    check_status(st, "grouped relighting route (entry slot outside the products)")

@@ -1,0 +1,36 @@
+/* Per-frame kernels of relighting with a changing view (wavetensor/relight/dynamic/).
+ *
+ * A view-dependent BRDF table holds Q entries of B wavelet coefficients each (common index
+ * set per entry, int32 tidx[q * B + s]) with C component values (tval[(q * B + s) * C + c]);
+ * a vertex p looks up K entries e[p * K + k] with weights w[p * K + k] and has C component
+ * factors a[p * C + c] (the normal's coordinates, docs/design.md §6.6), so that its
+ * transport coefficients are
+ *
+ *     T_p = sum_k w[p, k] sum_c a[p, c] E[e[p, k], c].
+ *
+ * wt_table_rows writes these rows as K * B (index, value) pairs per vertex, duplicates left
+ * in place (wt_bilinear sums them), into out_idx/out_val[(p * K + k) * B + s]; an entry of
+ * index < 0 is skipped (written as index 0, value 0).
+ *
+ * wt_entry_gather is the grouped route: given, for the U entries in use, the lighting-bound
+ * products G[((u * C + c) * H + h) * N + i] = <psi_i, E~_{u,c} L~_h> in the visibility basis,
+ *
+ *     out[p * H + h] += sum_k w[p, k] sum_c a[p, c] sum_{i in V_p} V_p[i] G[slot[p, k], c, h, i]
+ *
+ * (slot < 0: skipped; out is added to, so the entries can be passed in groups).  Both split vertices over OpenMP threads and return a wt_status. */
+#ifndef WT_VIEW_H
+#define WT_VIEW_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+int wt_table_rows(size_t P, size_t K, size_t B, size_t C, size_t Q, const int64_t *e,
+                  const double *w, const double *a, const int32_t *tidx, const double *tval,
+                  int64_t *out_idx, double *out_val, int num_threads);
+
+int wt_entry_gather(size_t P, size_t K, size_t C, size_t H, size_t N, size_t U,
+                    const int64_t *vp, const int64_t *vi, const double *vd, const int64_t *slot,
+                    const double *w, const double *a, const double *G, double *out,
+                    int num_threads);
+
+#endif
