@@ -32,6 +32,12 @@ py.install_sources(
    'relight/baselines/_sh.py'],
   subdir: 'wavetensor/relight/baselines')
 
+# Light and camera changing every frame (issue 21): view-dependent BRDF tables and their routes.
+py.install_sources(
+  ['relight/dynamic/__init__.py', 'relight/dynamic/_relighter.py', 'relight/dynamic/_table.py',
+   'relight/dynamic/_truth.py'],
+  subdir: 'wavetensor/relight/dynamic')
+
 # The real HDR maps shipped with the application, usable by name (CC0; licence beside them).
 py.install_sources(
   ['relight/data/hdri/courtyard.exr', 'relight/data/hdri/forest.exr',
