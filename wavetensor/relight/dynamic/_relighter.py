@@ -152,15 +152,21 @@ class ViewRelighter:
 
         P, K = entries.shape
         B = table.indices.shape[1]
-        idx = np.empty(P * K * B, dtype=np.int64)
-        val = np.empty(P * K * B, dtype=np.float64)
+        # reused between frames: first-touching ~100 MB of fresh pages each frame would cost
+        # as much as writing the rows
+        buf = self.__dict__.get("_row_buffers")
+        if buf is None or buf[0].size != P * K * B:
+            buf = self._row_buffers = (np.empty(P * K * B, dtype=np.int64),
+                                       np.empty(P * K * B, dtype=np.float64),
+                                       np.arange(0, P * K * B + 1, K * B, dtype=np.int64))
+        idx, val, indptr = buf
         _relight_ext.table_rows(np.ascontiguousarray(entries, np.int64),
                                 np.ascontiguousarray(weights, np.float64),
                                 np.ascontiguousarray(factors, np.float64),
                                 np.ascontiguousarray(table.indices, np.int32),
                                 np.ascontiguousarray(table.values, np.float64),
                                 idx, val, _threads())
-        return np.arange(0, P * K * B + 1, K * B, dtype=np.int64), idx, val
+        return indptr, idx, val
 
     def relight(self, L, l_budget=None, camera=None, views=None, method="auto"):
         """Relit radiance per vertex for lighting ``L`` seen from ``camera`` (or ``views``).
@@ -232,13 +238,22 @@ class ViewRelighter:
         step = max(1, _PRODUCT_BYTES // (3 * H * self.N * 8))
         products_s = gather_s = 0.0
         pixels = self._pixels(table)
+        # Haar visibility at full depth in the nonstandard layout: product and transform in
+        # one C pass per face (the general path goes through numpy and wt.forward)
+        fast_haar = fv == "haar" and self.layout == "nonstandard" and self.levels in (
+            None, self.n.bit_length() - 1)
+        Lpix = np.ascontiguousarray(Lpix)
         for s in range(0, len(used), step):
             ta = time.perf_counter()
-            E = pixels(used[s:s + step])                                   # (u, 3, N)
-            Y = E[:, :, None, :] * Lpix[None, None, :, :]                  # (u, 3, H, N)
-            G = forward(Y.reshape(-1, *shape), fv, shape=shape, levels=self.levels,
-                        layout=self.layout, boundary=self.boundary)
-            G = np.ascontiguousarray(G.reshape(len(E), 3, H, self.N))
+            E = np.ascontiguousarray(pixels(used[s:s + step]))             # (u, 3, N)
+            if fast_haar:
+                G = np.empty((len(E), 3, self.N, H))
+                _relight_ext.entry_products_haar(E, Lpix, self.n, G, _threads())
+            else:
+                Y = E[:, :, None, :] * Lpix[None, None, :, :]              # (u, 3, H, N)
+                G = forward(Y.reshape(-1, *shape), fv, shape=shape, levels=self.levels,
+                            layout=self.layout, boundary=self.boundary)
+                G = np.ascontiguousarray(G.reshape(len(E), 3, H, self.N).transpose(0, 1, 3, 2))
             local = np.where((slots >= s) & (slots < s + step), slots - s, -1)
             tb = time.perf_counter()
             _relight_ext.entry_gather(*self._vrows, np.ascontiguousarray(local, np.int64),
