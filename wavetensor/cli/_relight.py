@@ -26,7 +26,7 @@ def register(subparsers):
                     "truth; time per frame).",
         epilog="example: wavetensor relight --envmap sky --families haar,db3,db3 "
                "--l-budget 16,64,128 --out relit/"))
-    add_scene_arguments(parser)
+    add_scene_arguments(parser, exponents=True)
     parser.add_argument("--envmap", type=chk.nonempty("map name"), default="sky", metavar="MAP",
                         help=f"'sky' (smooth), 'sun' (sharp), 'constant', a shipped real HDR "
                              f"map ({', '.join(MAP_NAMES[3:])}; CC0), 'skimage:<name>' or an "
@@ -93,6 +93,19 @@ def register(subparsers):
                         help="with --store: keep the rows in memory after the first frame "
                              "(faster frames, D6 by the split route; memory grows with the "
                              "scene)")
+    parser.add_argument("--orbit", type=chk.finite_float, default=None, metavar="DEG",
+                        help="turn the camera DEG degrees per frame about the up axis (from "
+                             "--camera, default 25,35), with --rotate-env the map's turn per "
+                             "frame: light and camera change every frame, visibility is cast "
+                             "once and the transport comes from the BRDF's view-dependent "
+                             "table (routes haar, entry, basis, tensor)")
+    parser.add_argument("--lookup", choices=("smooth", "nearest", "exact"), default=None,
+                        help="with --orbit or several exponents: interpolation between the "
+                             "table's directions (default smooth)")
+    parser.add_argument("--table-resolution", type=chk.table_resolution, default=None,
+                        metavar="M",
+                        help="with --orbit or several exponents: side of the table's grid of "
+                             "mirror directions, a power of two 2..64 (default 16)")
     parser.add_argument("--truth-sample", type=positive_int, default=1024, metavar="K",
                         help="with --store: vertices of the ground truth when the scene has "
                              "more (default %(default)s)")
@@ -114,15 +127,29 @@ def run(args):
     scene_kw = {"scene": args.scene, "size": args.size, "up": args.up, "brdf": args.brdf,
                 "exponent": args.exponent, "n": args.n, "progress": not args.no_progress}
     if args.target_error is not None:
+        if len(args.exponent) > 1:
+            raise ValueError("--target-error searches models for one material: give one "
+                             "--exponent")
+        scene_kw["exponent"] = args.exponent[0]
         doc = relight_adaptive(target_error=args.target_error, **scene_kw, **kwargs)
         if args.json:
             print_json(doc)
         else:
             print_adaptive(doc)
         return 0
+    dyn = {}
+    if args.orbit is not None or len(args.exponent) > 1 or args.method == "entry":
+        dyn = {"orbit": args.orbit, "lookup": args.lookup or "smooth",
+               "table_resolution": args.table_resolution}
+    else:
+        chk.refuse_given(args, ["lookup", "table_resolution"],
+                         "without --orbit, several --exponent values or --method entry "
+                         "(the fixed view uses no BRDF table)")
+        scene_kw["exponent"] = args.exponent[0]
     doc = relight(method=args.method, image_size=args.image_size, frames=args.frames,
                   camera=args.camera, rotate_env=args.rotate_env, exposure=args.exposure,
-                  subdivide=args.subdivide, sh_degree=args.sh_degree, **scene_kw, **kwargs)
+                  subdivide=args.subdivide, sh_degree=args.sh_degree, **dyn, **scene_kw,
+                  **kwargs)
     if args.json:
         print_json(doc)
     else:

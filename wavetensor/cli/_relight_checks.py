@@ -32,6 +32,15 @@ def frame_count(text):
     return _bounded_int(text, 1, MAX_FRAMES, "frames")
 
 
+def table_resolution(text):
+    """Side of a BRDF table's grid of mirror directions: a power of two, 2 to 64."""
+    v = _bounded_int(text, 2, 64, "table resolution")
+    if v & (v - 1):
+        raise argparse.ArgumentTypeError(f"table resolution {v}: give a power of two (2, 4, "
+                                         f"8, 16, 32 or 64)")
+    return v
+
+
 def knot_size(text):
     """Resolution of the built-in knot: 2 to MAX_KNOT_SIZE."""
     from wavetensor.relight._defaults import MAX_KNOT_SIZE
@@ -127,10 +136,11 @@ def check_scene_options(args):
 #: ``relight`` options that only the scene mode uses (with --store the store holds the scene,
 #: n, BRDF and budgets, and no views are rendered).
 _SCENE_ONLY = ["scene", "size", "up", "brdf", "exponent", "n", "image_size", "v_budget",
-               "t_budget", "boundary", "camera", "rotate_env", "exposure", "subdivide"]
+               "t_budget", "boundary", "camera", "rotate_env", "exposure", "subdivide",
+               "orbit", "lookup", "table_resolution"]
 #: ``relight`` options the model search of --target-error does not use.
 _NOT_ADAPTIVE = ["method", "image_size", "frames", "camera", "rotate_env", "exposure",
-                 "subdivide"]
+                 "subdivide", "orbit", "lookup", "table_resolution"]
 
 
 def check_relight_modes(args):

@@ -76,8 +76,28 @@ def image_size(text):
     return w, h
 
 
-def add_scene_arguments(parser, default_scene="knot", default_brdf="glossy"):
-    """Scene, BRDF, resolution and progress options."""
+def exponent_list(text):
+    """``8,32,128`` -> [8.0, 32.0, 128.0]: one or more positive lobe exponents."""
+    out = []
+    for part in str(text).split(","):
+        try:
+            v = float(part)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"exponent {part!r} is not a number; give e.g. "
+                                             f"32 or 8,32,128") from None
+        if not (v > 0 and v < 1e6):
+            raise argparse.ArgumentTypeError(f"exponent {part!r} must be positive and below "
+                                             f"1e6")
+        out.append(v)
+    if len(out) > 16:
+        raise argparse.ArgumentTypeError(f"{len(out)} exponents: give at most 16")
+    return out
+
+
+def add_scene_arguments(parser, default_scene="knot", default_brdf="glossy",
+                        exponents=False):
+    """Scene, BRDF, resolution and progress options (``exponents``: --exponent takes a
+    comma-separated list)."""
     from wavetensor.relight._inputs import BRDFS
 
     parser.add_argument("--scene", type=nonempty("scene"), default=default_scene, metavar="SCENE",
@@ -92,8 +112,15 @@ def add_scene_arguments(parser, default_scene="knot", default_brdf="glossy"):
     parser.add_argument("--brdf", choices=BRDFS, default=default_brdf,
                         help="lambert, glossy (Phong lobe + diffuse) or blinn (default "
                              "%(default)s)")
-    parser.add_argument("--exponent", type=finite_float, default=32.0, metavar="S",
-                        help="glossy lobe exponent (default %(default)s)")
+    if exponents:
+        parser.add_argument("--exponent", type=exponent_list, default=[32.0],
+                            metavar="S[,S...]",
+                            help="glossy lobe exponent; several (8,32,128) relight every "
+                                 "material from one visibility precomputation through the "
+                                 "view-dependent BRDF tables (default 32)")
+    else:
+        parser.add_argument("--exponent", type=finite_float, default=32.0, metavar="S",
+                            help="glossy lobe exponent (default %(default)s)")
     parser.add_argument("--n", type=cube_side, default=32, metavar="N",
                         help="cube-map face side, a power of two (default %(default)s)")
     parser.add_argument("--image-size", type=image_size, default=None, metavar="WxH",

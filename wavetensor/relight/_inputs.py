@@ -16,7 +16,7 @@ __all__ = ["BRDFS", "ROUTES", "MAP_NAMES", "resolve_scene", "resolve_brdf", "res
            "check_row_memory", "budget_label"]
 
 BRDFS = ("lambert", "glossy", "blinn")
-ROUTES = ("auto", "tensor", "basis", "haar", "split", "double", "sh")
+ROUTES = ("auto", "tensor", "basis", "haar", "split", "entry", "double", "sh")
 #: Built-in environment maps (beside ``skimage:<name>`` and image files).
 BUILTIN_MAPS = ("sky", "sun", "constant")
 #: The real HDR maps shipped with the package (``wavetensor/relight/data/hdri``, CC0).
@@ -150,6 +150,8 @@ def route_for(families, route, boundary="periodic"):
         raise ValueError(f"method {route!r}: choose from {', '.join(ROUTES)}")
     all_haar = tuple(families) == ("haar", "haar", "haar")
     if route in ("double", "sh"):          # the baselines (wavetensor.relight.baselines)
+        return route
+    if route == "entry":                   # the grouped route of a changing view (dynamic/)
         return route
     if route != "auto":
         if route == "haar" and not all_haar:

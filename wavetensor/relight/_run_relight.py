@@ -48,7 +48,8 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
             t_budget=128, l_budget=(16, 64, 128), boundary=DEFAULT_BOUNDARY, method="auto",
             brdf="glossy", exponent=32.0, size=64, up="y", image_size=None,
             out="wavetensor-relight", progress=True, reference_sample=192, frames=3,
-            camera=None, rotate_env=0.0, exposure=0.0, subdivide=0, sh_degree=None):
+            camera=None, rotate_env=0.0, exposure=0.0, subdivide=0, sh_degree=None,
+            orbit=None, lookup="smooth", table_resolution=None):
     """Relight ``scene`` under ``envmap`` with wavelet triple products; write views and metrics.
 
     Parameters
@@ -84,8 +85,10 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         harmonics of degree ``sh_degree`` (Sloan et al. 2002).
     brdf : str or BRDF
         ``lambert``, ``glossy`` or ``blinn`` (with lobe ``exponent``), or a BRDF object.
-    exponent : float
-        Glossy lobe exponent.
+    exponent : float or sequence of float
+        Glossy lobe exponent; several (e.g. ``(8, 32, 128)``) relight every material from
+        one visibility precomputation through the view-dependent BRDF tables
+        (:mod:`wavetensor.relight.dynamic`), one ``results[]`` entry per exponent and budget.
     size : int
         Resolution of the built-in ``knot`` scene.
     up : {"y", "z", "x"}
@@ -114,6 +117,20 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     sh_degree : int or sequence of int, optional
         With ``method="sh"``: the degrees D ((D + 1)^2 coefficients), one image each
         (default: the D whose count is nearest each lighting budget).
+    orbit : float, optional
+        Degrees the camera turns about the up axis per frame (from ``camera``, default
+        (25, 35)), with ``rotate_env`` then the degrees the map turns per frame: light and
+        camera change every frame.  Visibility is cast once; each frame's transport comes
+        from the BRDF's view-dependent table (docs/design.md §6.6), its truth is the exact
+        per-view pixel sum, and every ``results[]`` entry lists ``frames`` (``camera``
+        [elevation, azimuth], ``relative_l2``, the table and truncation parts).  Routes:
+        ``"haar"`` (three Haar bases), ``"entry"`` (any bases; what replaces ``"split"``),
+        ``"basis"``, ``"tensor"``.
+    lookup : {"smooth", "nearest", "exact"}
+        With ``orbit`` or several exponents: interpolation between table directions.
+    table_resolution : int, optional
+        Side m of the table's grid of mirror directions (default
+        :data:`~wavetensor.relight.dynamic.DEFAULT_RESOLUTION`).
 
     Returns
     -------
@@ -133,6 +150,28 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
     from wavetensor.relight._reference import reference_error
     from wavetensor.relight._relighter import WaveletRelighter
 
+    exponents = ([float(e) for e in exponent] if isinstance(exponent, (list, tuple))
+                 else [float(exponent)])
+    dynamic = orbit is not None or len(exponents) > 1 or method == "entry"
+    if dynamic and method in ("double", "sh"):
+        raise ValueError(f"method={method!r} is a fixed-view baseline: its V·T (or SH "
+                         f"transfer) is multiplied for one camera and one material, so it "
+                         f"cannot follow an orbit or a material edit without a new "
+                         f"precomputation; drop orbit/extra exponents, or use a triple-"
+                         f"product route")
+    if dynamic:
+        if sh_degree is not None:
+            raise ValueError(f"sh_degree={sh_degree!r} applies to method='sh' only")
+        from wavetensor.relight.dynamic._run import relight_orbit
+
+        return relight_orbit(scene, envmap, n=n, families=tuple(families), v_budget=v_budget,
+                             t_budget=t_budget, l_budget=l_budget, boundary=boundary,
+                             method=method, brdf=brdf, exponents=exponents, size=size, up=up,
+                             image_size=image_size, out=out, progress=progress, frames=frames,
+                             camera=camera, orbit=0.0 if orbit is None else float(orbit),
+                             rotate_env=rotate_env, exposure=exposure, subdivide=subdivide,
+                             lookup=lookup, resolution=table_resolution)
+    exponent = exponents[0]
     if method in ("double", "sh"):
         from wavetensor.relight.baselines._run import relight_baseline
 
