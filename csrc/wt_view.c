@@ -50,7 +50,7 @@ int wt_entry_gather(size_t P, size_t K, size_t C, size_t H, size_t N, size_t U,
     if (num_threads < 1) num_threads = 1;
     #pragma omp parallel for num_threads(num_threads) schedule(dynamic, 64)
     for (size_t p = 0; p < P; ++p) {
-        double acc[16];
+        double acc[48];                 /* C * H <= 48 (3 components x 16 channels) */
         double *res = out + p * H;      /* accumulated: the caller passes entries in groups */
         for (size_t k = 0; k < K; ++k) {
             const int64_t u = slot[p * K + k];
@@ -61,81 +61,81 @@ int wt_entry_gather(size_t P, size_t K, size_t C, size_t H, size_t N, size_t U,
                 continue;
             }
             const double wk = w[p * K + k];
+            const size_t S = C * H;
+            const double *g = G + (size_t)u * N * S;
+            /* the C x H values of a coefficient are adjacent: one pass over V_p per entry */
+            for (size_t s = 0; s < S; ++s) acc[s] = 0.0;
+            for (int64_t q = vp[p]; q < vp[p + 1]; ++q) {
+                const double x = vd[q];
+                const double *gi = g + (size_t)vi[q] * S;
+                for (size_t s = 0; s < S; ++s) acc[s] += x * gi[s];
+            }
             for (size_t c = 0; c < C; ++c) {
                 const double f = wk * a[p * C + c];
-                if (f == 0.0) continue;
-                const double *g = G + ((size_t)u * C + c) * N * H;
-                /* H <= 16 lanes accumulated over V_p's nonzeros, one pass per (k, c) */
-                for (size_t h = 0; h < H; ++h) acc[h] = 0.0;
-                for (int64_t q = vp[p]; q < vp[p + 1]; ++q) {
-                    const double x = vd[q];
-                    const int64_t i = vi[q];
-                    const double *gi = g + (size_t)i * H;
-                    for (size_t h = 0; h < H; ++h) acc[h] += x * gi[h];
-                }
-                for (size_t h = 0; h < H; ++h) res[h] += f * acc[h];
+                for (size_t h = 0; h < H; ++h) res[h] += f * acc[c * H + h];
             }
         }
     }
     return status;
 }
 
-/* One face's nonstandard orthonormal Haar transform at full depth, in place in y (n x n,
- * row-major), written to out in the canonical order [cA, (cH, cV, cD) of level L, ..., of
- * level 1] (docs/design.md §2.1; the signs are pywt's: cH = (s00 + s01 - s10 - s11) / 2). */
-static void wt_haar_face(size_t n, double *y, double *out)
+/* The nonstandard orthonormal Haar transform at full depth of one face holding S lanes per
+ * pixel (y[(r * n + c) * S + s], row-major), in place, written to out[idx * S + s] in the
+ * canonical order [cA, (cH, cV, cD) of level L, ..., of level 1] (docs/design.md §2.1; the
+ * signs are pywt's: cH = (s00 + s01 - s10 - s11) / 2).  Lanes innermost so that the S
+ * products of a pixel (components x channels) are transformed together. */
+static void wt_haar_face_lanes(size_t n, size_t S, double *y, double *out)
 {
     for (size_t m = n; m > 1; m >>= 1) {
         const size_t s = m >> 1;                 /* the level's block side */
-        double *h = out + s * s, *v = out + 2 * s * s, *d = out + 3 * s * s;
+        double *h = out + s * s * S, *v = out + 2 * s * s * S, *d = out + 3 * s * s * S;
         for (size_t r = 0; r < s; ++r) {
-            const double *row0 = y + (2 * r) * n, *row1 = y + (2 * r + 1) * n;
             for (size_t c = 0; c < s; ++c) {
-                const double s00 = row0[2 * c], s01 = row0[2 * c + 1];
-                const double s10 = row1[2 * c], s11 = row1[2 * c + 1];
-                const double a = s00 + s01, b = s10 + s11, p = s00 - s01, q = s10 - s11;
-                h[r * s + c] = 0.5 * (a - b);
-                v[r * s + c] = 0.5 * (p + q);
-                d[r * s + c] = 0.5 * (p - q);
-                y[r * n + c] = 0.5 * (a + b);    /* the approximation, packed top-left */
+                const double *p00 = y + ((2 * r) * n + 2 * c) * S, *p01 = p00 + S;
+                const double *p10 = y + ((2 * r + 1) * n + 2 * c) * S, *p11 = p10 + S;
+                const size_t o = (r * s + c) * S;
+                double *a = y + (r * n + c) * S;  /* the approximation, packed top-left */
+                for (size_t k = 0; k < S; ++k) {
+                    const double s00 = p00[k], s01 = p01[k], s10 = p10[k], s11 = p11[k];
+                    const double ab = s00 + s01, cd = s10 + s11, pq = s00 - s01, rs = s10 - s11;
+                    h[o + k] = 0.5 * (ab - cd);
+                    v[o + k] = 0.5 * (pq + rs);
+                    d[o + k] = 0.5 * (pq - rs);
+                    a[k] = 0.5 * (ab + cd);      /* a aliases p00 (r, c <= 2r, 2c): read first */
+                }
             }
         }
     }
-    out[0] = y[0];
+    for (size_t k = 0; k < S; ++k) out[k] = y[k];
 }
 
 int wt_entry_products_haar(size_t U, size_t C, size_t H, size_t n, const double *E,
                            const double *L, double *G, int num_threads)
 {
     int status = WT_OK;
-    const size_t F = n * n, N = 6 * F;
+    const size_t F = n * n, N = 6 * F, S = C * H;
     if (n < 2 || (n & (n - 1))) return WT_ERR_SIZE;
     if (num_threads < 1) num_threads = 1;
     #pragma omp parallel num_threads(num_threads)
     {
-        double *y = malloc(F * sizeof(double));
-        double *t = malloc(F * sizeof(double));
-        if (!y || !t) {
+        double *y = malloc(F * S * sizeof(double));
+        if (!y) {
             #pragma omp atomic write
             status = WT_ERR_NOMEM;
         } else {
-            #pragma omp for schedule(dynamic, 4)
-            for (size_t uc = 0; uc < U * C; ++uc) {
-                const double *e = E + uc * N;
-                double *g = G + uc * N * H;
-                for (size_t h = 0; h < H; ++h) {
-                    const double *l = L + h * N;
-                    for (size_t f = 0; f < 6; ++f) {
-                        for (size_t x = 0; x < F; ++x) y[x] = e[f * F + x] * l[f * F + x];
-                        wt_haar_face(n, y, t);
-                        /* channels innermost: the gather reads all H of a coefficient at once */
-                        for (size_t x = 0; x < F; ++x) g[(f * F + x) * H + h] = t[x];
-                    }
-                }
+            #pragma omp for schedule(dynamic, 1)
+            for (size_t uf = 0; uf < U * 6; ++uf) {
+                const size_t u = uf / 6, f = uf % 6;
+                const double *e = E + u * C * N + f * F;
+                const double *l = L + f * F;
+                for (size_t x = 0; x < F; ++x)
+                    for (size_t c = 0; c < C; ++c)
+                        for (size_t h = 0; h < H; ++h)
+                            y[x * S + c * H + h] = e[c * N + x] * l[h * N + x];
+                wt_haar_face_lanes(n, S, y, G + (u * N + f * F) * S);
             }
         }
         free(y);
-        free(t);
     }
     return status;
 }

@@ -13,9 +13,9 @@
  * index < 0 is skipped (written as index 0, value 0).
  *
  * wt_entry_gather is the grouped route: given, for the U entries in use, the lighting-bound
- * products G[((u * C + c) * N + i) * H + h] = <psi_i, E~_{u,c} L~_h> in the visibility basis,
+ * products G[((u * N + i) * C + c) * H + h] = <psi_i, E~_{u,c} L~_h> in the visibility basis,
  *
- *     out[p * H + h] += sum_k w[p, k] sum_c a[p, c] sum_{i in V_p} V_p[i] G[slot[p, k], c, i, h]
+ *     out[p * H + h] += sum_k w[p, k] sum_c a[p, c] sum_{i in V_p} V_p[i] G[slot[p, k], i, c, h]
  *
  * (slot < 0: skipped; out is added to, so the entries can be passed in groups).  Both split vertices over OpenMP threads and return a wt_status. */
 #ifndef WT_VIEW_H
@@ -34,7 +34,7 @@ int wt_entry_gather(size_t P, size_t K, size_t C, size_t H, size_t N, size_t U,
                     int num_threads);
 
 /* wt_entry_products_haar forms those products for Haar visibility (nonstandard layout, full
- * depth): G[u * C + c, :, h] = Haar(E[u * C + c] * L[h]) on each of the 6 faces of side n,
+ * depth): G[u, :, c, h] = Haar(E[u, c] * L[h]) on each of the 6 faces of side n,
  * the pixel product and the transform in one pass per face (E: U * C rows of N = 6 n^2
  * pixels, L: H rows). */
 int wt_entry_products_haar(size_t U, size_t C, size_t H, size_t n, const double *E,

@@ -137,7 +137,7 @@ def test_c_kernels_match_numpy():
     vd = rng.standard_normal(P * 4)
     U = 6
     slot = np.where(rng.random((P, K)) < 0.2, -1, rng.integers(0, U, (P, K))).astype(np.int64)
-    G = rng.standard_normal((U, C, N, H))
+    G = rng.standard_normal((U, N, C, H))
     out = np.zeros((P, H))
     _relight_ext.entry_gather(vp, vi, vd, slot, w, a, G, out, 2)
     ref = np.zeros((P, H))
@@ -146,16 +146,16 @@ def test_c_kernels_match_numpy():
             if slot[p, k] < 0:
                 continue
             for c in range(C):
-                g = G[slot[p, k], c][vi[vp[p]:vp[p + 1]]]          # (4, H)
+                g = G[slot[p, k]][vi[vp[p]:vp[p + 1]], c]          # (4, H)
                 ref[p] += w[p, k] * a[p, c] * (vd[vp[p]:vp[p + 1]] @ g)
     assert np.allclose(out, ref, rtol=1e-13, atol=1e-13)
     # the fused Haar products against wt.forward of the pixel products
     E = rng.standard_normal((U, C, N))
     Lp = rng.standard_normal((H, N))
-    G2 = np.empty((U, C, N, H))
+    G2 = np.empty((U, N, C, H))
     _relight_ext.entry_products_haar(E, Lp, n, G2, 2)
     Y = (E[:, :, None, :] * Lp[None, None]).reshape(-1, 6, n, n)
-    ref = forward(Y, "haar", shape=(6, n, n)).reshape(U, C, H, N).transpose(0, 1, 3, 2)
+    ref = forward(Y, "haar", shape=(6, n, n)).reshape(U, C, H, N).transpose(0, 3, 1, 2)
     assert np.allclose(G2, ref, rtol=1e-13, atol=1e-13)
     with pytest.raises(ValueError, match="outside the table"):
         bad = e.copy()

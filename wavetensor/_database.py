@@ -262,10 +262,25 @@ def _read_spec(path):
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"spec {name!r} is not valid TOML ({exc})") from None
     groups = spec.get("group")
+    if groups is None and spec.get("brdf_table"):
+        return name, []            # BRDF tables only (built by the relighting application)
     if not isinstance(groups, list) or not groups or not all(isinstance(g, dict)
                                                              for g in groups):
-        raise ValueError(f"spec {name!r} has no [[group]] tables")
+        raise ValueError(f"spec {name!r} has no [[group]] (or [[brdf_table]]) tables")
     return name, groups
+
+
+def read_spec_document(path) -> dict:
+    """The whole parsed TOML of a spec (checked as :func:`load_spec` checks it): the
+    ``[[brdf_table]]`` groups are read from it by ``wavetensor.relight.dynamic``."""
+    try:
+        import tomllib
+    except ImportError:                     # Python 3.10
+        import tomli as tomllib
+
+    _read_spec(path)
+    return tomllib.loads(read_regular_file(check_path_arg(path, "spec"), MAX_SPEC_BYTES,
+                                           "spec").decode("utf-8"))
 
 
 def _orders(g, where):

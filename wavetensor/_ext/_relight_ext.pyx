@@ -129,17 +129,17 @@ def table_rows(const int64_t[:, ::1] e, const double[:, ::1] w, const double[:, 
 def entry_gather(const int64_t[::1] vp, const int64_t[::1] vi, const double[::1] vd,
                  const int64_t[:, ::1] slot, const double[:, ::1] w, const double[:, ::1] a,
                  const double[:, :, :, ::1] G, double[:, ::1] out, int num_threads):
-    """``out[p, h] += sum_k w[p,k] sum_c a[p,c] <V_p, G[slot[p,k], c, :, h]>`` (the grouped
-    route, csrc/wt_view.h); ``G`` is (U, C, N, H)."""
+    """``out[p, h] += sum_k w[p,k] sum_c a[p,c] <V_p, G[slot[p,k], :, c, h]>`` (the grouped
+    route, csrc/wt_view.h); ``G`` is (U, N, C, H)."""
     cdef size_t P = out.shape[0], H = out.shape[1], K = slot.shape[1]
-    cdef size_t U = G.shape[0], C = G.shape[1], N = G.shape[2]
+    cdef size_t U = G.shape[0], N = G.shape[1], C = G.shape[2]
     cdef int st
     cdef double dummy = 0.0
     if slot.shape[0] != P or w.shape[0] != P or w.shape[1] != K or a.shape[0] != P \
             or a.shape[1] != C or G.shape[3] != H or vp.shape[0] != P + 1:
         raise ValueError("entry_gather: inconsistent shapes")
-    if H > 16:
-        raise ValueError(f"entry_gather: at most 16 lighting channels, got {H}")
+    if C * H > 48:
+        raise ValueError(f"entry_gather: at most 48 component x channel lanes, got {C * H}")
     if P == 0:
         return
     if U == 0 or N == 0:
@@ -153,14 +153,14 @@ def entry_gather(const int64_t[::1] vp, const int64_t[::1] vi, const double[::1]
 
 def entry_products_haar(const double[:, :, ::1] E, const double[:, ::1] L, int n,
                         double[:, :, :, ::1] G, int num_threads):
-    """``G[u, c, :, h] = Haar(E[u, c] * L[h])`` (nonstandard, full depth, cube faces of side n):
+    """``G[u, :, c, h] = Haar(E[u, c] * L[h])`` (nonstandard, full depth, cube faces of side n):
     the products of the grouped route for Haar visibility (csrc/wt_view.h)."""
     cdef size_t U = E.shape[0], C = E.shape[1], H = L.shape[0], N = 6 * n * n
     cdef int st
     if n < 2 or (n & (n - 1)):
         raise ValueError(f"entry_products_haar: n = {n} is not a power of two >= 2")
-    if E.shape[2] != N or L.shape[1] != N or G.shape[0] != U or G.shape[1] != C \
-            or G.shape[2] != N or G.shape[3] != H:
+    if E.shape[2] != N or L.shape[1] != N or G.shape[0] != U or G.shape[1] != N \
+            or G.shape[2] != C or G.shape[3] != H:
         raise ValueError("entry_products_haar: inconsistent shapes")
     if U == 0 or C == 0 or H == 0:
         return

@@ -247,13 +247,13 @@ class ViewRelighter:
             ta = time.perf_counter()
             E = np.ascontiguousarray(pixels(used[s:s + step]))             # (u, 3, N)
             if fast_haar:
-                G = np.empty((len(E), 3, self.N, H))
+                G = np.empty((len(E), self.N, 3, H))
                 _relight_ext.entry_products_haar(E, Lpix, self.n, G, _threads())
             else:
                 Y = E[:, :, None, :] * Lpix[None, None, :, :]              # (u, 3, H, N)
                 G = forward(Y.reshape(-1, *shape), fv, shape=shape, levels=self.levels,
                             layout=self.layout, boundary=self.boundary)
-                G = np.ascontiguousarray(G.reshape(len(E), 3, H, self.N).transpose(0, 1, 3, 2))
+                G = np.ascontiguousarray(G.reshape(len(E), 3, H, self.N).transpose(0, 3, 1, 2))
             local = np.where((slots >= s) & (slots < s + step), slots - s, -1)
             tb = time.perf_counter()
             _relight_ext.entry_gather(*self._vrows, np.ascontiguousarray(local, np.int64),

@@ -60,7 +60,7 @@ def table_truth(V, table, entries, weights, factors, L):
     step = max(1, (64 << 20) // (3 * H * N * 8))
     for s in range(0, len(used), step):
         F = _lobe_functions(table.params, table.axes[used[s:s + step]], n)    # (u, 3, N)
-        G = np.ascontiguousarray(F[:, :, :, None] * Lf[None, None, :, :])       # (u, 3, N, H)
+        G = np.ascontiguousarray(F.transpose(0, 2, 1)[:, :, :, None] * Lf[:, None, :])  # (u, N, 3, H)
         local = np.where((slots >= s) & (slots < s + step), slots - s, -1)
         _relight_ext.entry_gather(*vrows, np.ascontiguousarray(local, np.int64),
                                   np.ascontiguousarray(weights, np.float64),
