@@ -139,3 +139,76 @@ int wt_entry_products_haar(size_t U, size_t C, size_t H, size_t n, const double 
     }
     return status;
 }
+
+int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t U,
+                        size_t Q, const int64_t *ent, const double *E, const double *L,
+                        const int64_t *sptr, const int64_t *slist, const int64_t *vp,
+                        const int64_t *vi, const double *vd, const double *w,
+                        const double *a, double *out, int num_threads)
+{
+    int status = WT_OK;
+    const size_t F = n * n, N = 6 * F, S = C * H;
+    if (n < 2 || (n & (n - 1))) return WT_ERR_SIZE;
+    if (S > 48) return WT_ERR_BLOCK;
+    if (num_threads < 1) num_threads = 1;
+    /* each vertex slot (p, k) is written by the one entry it uses, and the K slots of a
+     * vertex are summed in k order afterwards: the result does not depend on the thread
+     * count or the schedule */
+    double *slot_out = calloc(P * K * H + 1, sizeof(double));
+    if (!slot_out) return WT_ERR_NOMEM;
+    #pragma omp parallel num_threads(num_threads)
+    {
+        /* per thread: one face's lanes and one entry's products G_u (N x S: stays in L2
+         * while the vertices that use it are gathered) */
+        double *y = malloc(F * S * sizeof(double));
+        double *g = malloc(N * S * sizeof(double));
+        if (!y || !g) {
+            #pragma omp atomic write
+            status = WT_ERR_NOMEM;
+        } else {
+            #pragma omp for schedule(dynamic, 1)
+            for (size_t u = 0; u < U; ++u) {
+                const int64_t q = ent[u];
+                if (q < 0 || (size_t)q >= Q) {
+                    #pragma omp atomic write
+                    status = WT_ERR_BLOCK;
+                    continue;
+                }
+                const double *e = E + (size_t)q * C * N;
+                for (size_t f = 0; f < 6; ++f) {
+                    const double *l = L + f * F;
+                    for (size_t x = 0; x < F; ++x)
+                        for (size_t c = 0; c < C; ++c)
+                            for (size_t h = 0; h < H; ++h)
+                                y[x * S + c * H + h] = e[c * N + f * F + x] * l[h * N + x];
+                    wt_haar_face_lanes(n, S, y, g + f * F * S);
+                }
+                for (int64_t t = sptr[u]; t < sptr[u + 1]; ++t) {
+                    const size_t pk = (size_t)slist[t], p = pk / K;
+                    double acc[48];
+                    for (size_t s = 0; s < S; ++s) acc[s] = 0.0;
+                    for (int64_t r = vp[p]; r < vp[p + 1]; ++r) {
+                        const double x = vd[r];
+                        const double *gi = g + (size_t)vi[r] * S;
+                        for (size_t s = 0; s < S; ++s) acc[s] += x * gi[s];
+                    }
+                    for (size_t c = 0; c < C; ++c) {
+                        const double fct = w[pk] * a[p * C + c];
+                        for (size_t h = 0; h < H; ++h)
+                            slot_out[pk * H + h] += fct * acc[c * H + h];
+                    }
+                }
+            }
+        }
+        free(y);
+        free(g);
+    }
+    for (size_t p = 0; p < P; ++p)
+        for (size_t h = 0; h < H; ++h) {
+            double v = 0.0;
+            for (size_t k = 0; k < K; ++k) v += slot_out[(p * K + k) * H + h];
+            out[p * H + h] = v;
+        }
+    free(slot_out);
+    return status;
+}

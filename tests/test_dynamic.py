@@ -203,3 +203,24 @@ def test_bad_input_is_refused(scene_data):
     with pytest.raises(ValueError, match="finite"):
         rl.relight(L, 8, camera=Camera(position=np.array([np.nan, 0, 1]),
                                        focal_point=np.zeros(3)))
+
+
+def test_thread_count_does_not_change_the_numbers(scene_data):
+    """Same inputs, same numbers whatever the thread count (the grouped route sums each
+    vertex's slots in a fixed order)."""
+    import wavetensor as wt
+
+    scene, V, L = scene_data
+    table = build_table("glossy", "db3", n=N_SIDE, resolution=4, budget=24,
+                        boundary="interval", progress=False)
+    rl = ViewRelighter(encode_visibility(V, "haar", 24), table, scene.normals,
+                       scene.vertices, ("haar", "db3", "db3"), boundary="interval")
+    before = wt.get_threads()
+    try:
+        out = []
+        for t in (1, 2, 3):
+            wt.set_threads(t)
+            out.append(rl.relight(L, 32, camera=scene.camera, method="entry"))
+    finally:
+        wt.set_threads(before)
+    assert np.array_equal(out[0], out[1]) and np.array_equal(out[0], out[2])

@@ -104,6 +104,7 @@ cdef extern from "wt_relight.h" nogil:
 cdef extern from "wt_view.h" nogil:
     int wt_table_rows(size_t P, size_t K, size_t B, size_t C, size_t Q, const int64_t *e, const double *w, const double *a, const int32_t *tidx, const double *tval, int64_t *out_idx, double *out_val, int num_threads) noexcept
     int wt_entry_products_haar(size_t U, size_t C, size_t H, size_t n, const double *E, const double *L, double *G, int num_threads) noexcept
+    int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t U, size_t Q, const int64_t *ent, const double *E, const double *L, const int64_t *sptr, const int64_t *slist, const int64_t *vp, const int64_t *vi, const double *vd, const double *w, const double *a, double *out, int num_threads) noexcept
     int wt_entry_gather(size_t P, size_t K, size_t C, size_t H, size_t N, size_t U, const int64_t *vp, const int64_t *vi, const double *vd, const int64_t *slot, const double *w, const double *a, const double *G, double *out, int num_threads) noexcept
 
 cdef extern from "wt_threads.h" nogil:

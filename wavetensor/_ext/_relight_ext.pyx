@@ -168,3 +168,36 @@ def entry_products_haar(const double[:, :, ::1] E, const double[:, ::1] L, int n
         st = ck.wt_entry_products_haar(U, C, H, n, &E[0, 0, 0], &L[0, 0], &G[0, 0, 0, 0],
                                        num_threads)
     check_status(st, "grouped relighting route: Haar products")
+
+
+def entry_route_haar(const int64_t[::1] ent, const double[:, :, ::1] E, const double[:, ::1] L,
+                     int n, const int64_t[::1] sptr, const int64_t[::1] slist,
+                     const int64_t[::1] vp, const int64_t[::1] vi, const double[::1] vd,
+                     const double[:, ::1] w, const double[:, ::1] a, double[:, ::1] out,
+                     int num_threads):
+    """The grouped route for Haar visibility in one pass per entry in use (csrc/wt_view.h):
+    ``out[p, h] = sum_k w[p,k] sum_c a[p,c] <V_p, Haar(E[ent[u], c] L[h])>``."""
+    cdef size_t P = out.shape[0], H = out.shape[1], K = w.shape[1], U = ent.shape[0]
+    cdef size_t Q = E.shape[0], C = E.shape[1], N = 6 * n * n
+    cdef int st
+    cdef double dummy = 0.0
+    if n < 2 or (n & (n - 1)):
+        raise ValueError(f"entry_route_haar: n = {n} is not a power of two >= 2")
+    if E.shape[2] != N or L.shape[0] != H or L.shape[1] != N or sptr.shape[0] != U + 1 \
+            or w.shape[0] != P or a.shape[0] != P or a.shape[1] != C or vp.shape[0] != P + 1 \
+            or slist.shape[0] != P * K:
+        raise ValueError("entry_route_haar: inconsistent shapes")
+    if C * H > 48:
+        raise ValueError(f"entry_route_haar: at most 48 component x channel lanes, got {C * H}")
+    if P == 0 or H == 0:
+        return
+    if U == 0 or Q == 0:
+        out[:, :] = 0.0
+        return
+    with nogil:
+        st = ck.wt_entry_route_haar(P, K, C, H, n, U, Q, &ent[0], &E[0, 0, 0], &L[0, 0],
+                                    &sptr[0], &slist[0], &vp[0],
+                                    &vi[0] if vi.shape[0] else NULL,
+                                    &vd[0] if vd.shape[0] else &dummy, &w[0, 0], &a[0, 0],
+                                    &out[0, 0], num_threads)
+    check_status(st, "grouped relighting route (entry outside the table)")

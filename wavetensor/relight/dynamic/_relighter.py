@@ -238,11 +238,27 @@ class ViewRelighter:
         step = max(1, _PRODUCT_BYTES // (3 * H * self.N * 8))
         products_s = gather_s = 0.0
         pixels = self._pixels(table)
-        # Haar visibility at full depth in the nonstandard layout: product and transform in
-        # one C pass per face (the general path goes through numpy and wt.forward)
+        Lpix = np.ascontiguousarray(Lpix)
+        allpix = table._pixels.get("all") if table is self.table else None
+        if (fv == "haar" and self.layout == "nonstandard" and allpix is not None
+                and self.levels in (None, self.n.bit_length() - 1)):
+            # Haar visibility at full depth, the table's pixels at hand: one C pass per entry
+            # in use, its products made and gathered while they are in cache (G is never
+            # formed for all entries)
+            order = np.argsort(slots.ravel(), kind="stable").astype(np.int64)
+            sptr = np.zeros(len(used) + 1, dtype=np.int64)
+            np.cumsum(np.bincount(slots.ravel(), minlength=len(used)), out=sptr[1:])
+            ta = time.perf_counter()
+            _relight_ext.entry_route_haar(used.astype(np.int64), allpix, Lpix, self.n, sptr,
+                                          order, *self._vrows,
+                                          np.ascontiguousarray(weights, np.float64),
+                                          np.ascontiguousarray(factors, np.float64), out,
+                                          _threads())
+            timing.update(transform_s=ta - t0, products_s=time.perf_counter() - ta,
+                          gather_s=0.0, entries_used=int(len(used)))
+            return out
         fast_haar = fv == "haar" and self.layout == "nonstandard" and self.levels in (
             None, self.n.bit_length() - 1)
-        Lpix = np.ascontiguousarray(Lpix)
         for s in range(0, len(used), step):
             ta = time.perf_counter()
             E = np.ascontiguousarray(pixels(used[s:s + step]))             # (u, 3, N)
