@@ -39,6 +39,11 @@ py.install_sources(
    'relight/dynamic/_table_cache.py', 'relight/dynamic/_truth.py'],
   subdir: 'wavetensor/relight/dynamic')
 
+# The default materials' view-dependent BRDF tables (tools/build_brdf_tables.py; names carry
+# their key's hash, so the folder is installed whole).
+install_subdir('relight/data/tables',
+  install_dir: py.get_install_dir() / 'wavetensor' / 'relight' / 'data')
+
 # The real HDR maps shipped with the application, usable by name (CC0; licence beside them).
 py.install_sources(
   ['relight/data/hdri/courtyard.exr', 'relight/data/hdri/forest.exr',

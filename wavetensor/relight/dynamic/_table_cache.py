@@ -5,8 +5,10 @@ transport basis with its :func:`~wavetensor._interval.basis_fingerprint`, n, the
 grid, the budget, :data:`~._table.TABLE_VERSION`) stored inside as JSON, and the SHA-256 of the
 arrays.  Loading checks both; a file that fails is not served (a ``CacheWarning`` says so and the
 table is rebuilt and rewritten).  Files are written atomically (a temporary file renamed into
-place).  Where they are looked up, in order: the user cache's ``brdf-tables/`` folder, then the
-tables shipped with the package (``wavetensor/relight/data/tables/``).
+place).  Where they are looked up, in order: the user cache's ``brdf-tables/`` folder, the
+``brdf-tables/`` folder of each database of ``$WAVETENSOR_DATABASES`` (what ``wavetensor build
+--spec --out DIR`` writes), then the tables shipped with the package
+(``wavetensor/relight/data/tables/``).
 """
 from __future__ import annotations
 
@@ -129,13 +131,20 @@ def load_or_build_table(brdf, family, n, resolution, budget, boundary, levels=No
     Returns
     -------
     (BRDFTable, str)
-        The table and where it came from: ``"user cache"``, ``"shipped"`` or ``"built"``.
+        The table and where it came from: ``"user cache"``, ``"database"`` (a folder of
+        ``$WAVETENSOR_DATABASES``, e.g. one ``wavetensor build --spec --out`` wrote),
+        ``"shipped"`` or ``"built"``.
     """
     key = table_key(brdf, family, n, resolution, budget, boundary, levels, layout)
     name = table_name(key)
     user = user_tables_dir(cache_dir)
     if cache:
-        for where, folder in (("user cache", user), ("shipped", shipped_tables_dir())):
+        from wavetensor._database import database_dirs
+
+        places = [("user cache", user)]
+        places += [("database", Path(d) / "brdf-tables") for d in database_dirs()]
+        places.append(("shipped", shipped_tables_dir()))
+        for where, folder in places:
             path = folder / name
             if path.is_file():
                 try:
