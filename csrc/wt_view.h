@@ -3,7 +3,7 @@
  * A view-dependent BRDF table holds Q entries of B wavelet coefficients each (common index
  * set per entry, int32 tidx[q * B + s]) with C component values (tval[(q * B + s) * C + c]);
  * a vertex p looks up K entries e[p * K + k] with weights w[p * K + k] and has C component
- * factors a[p * C + c] (the normal's coordinates, docs/design.md §6.6), so that its
+ * factors a[p * C + c] (the normal's coordinates, docs/design.md §6), so that its
  * transport coefficients are
  *
  *     T_p = sum_k w[p, k] sum_c a[p, c] E[e[p, k], c].

@@ -123,6 +123,11 @@ def test_demo_tiny(tmp_path, capsys):
     assert claim["sky"]["d6_relative_l2"]["8"] == sky["d6_interval"]["8"]["relative_l2"]
     assert claim["sky"]["d6_periodized_relative_l2"]["8"] == sky["d6"]["8"]["relative_l2"]
     assert sky["d6_interval"]["8"]["boundary"] == "interval"
+    # the orbit sequence: camera and light turn every frame, errors against the exact view
+    orbit = doc["orbit"]
+    assert [f["camera"] for f in orbit["frames"]][:2] == [[25.0, 35.0], [25.0, 65.0]]
+    assert all(0 <= f["vertex_relative_l2"] < 1 for f in orbit["frames"])
+    assert (out / orbit["contact_sheet"]).stat().st_size > 1000
     assert set(doc["maps"]["sky"]["lighting_only"]["magnitude"]) == {"Haar", "D6",
                                                                      "D6 interval"}
     assert "synthetic_controls" in claim["diagnosis"]

@@ -35,7 +35,7 @@ py.install_sources(
 # Light and camera changing every frame (issue 21): view-dependent BRDF tables and their routes.
 py.install_sources(
   ['relight/dynamic/__init__.py', 'relight/dynamic/_relighter.py', 'relight/dynamic/_table.py',
-   'relight/dynamic/_run.py', 'relight/dynamic/_spec.py',
+   'relight/dynamic/_orbit.py', 'relight/dynamic/_run.py', 'relight/dynamic/_spec.py',
    'relight/dynamic/_table_cache.py', 'relight/dynamic/_truth.py'],
   subdir: 'wavetensor/relight/dynamic')
 

@@ -38,6 +38,12 @@ def register(subparsers):
     parser.add_argument("--frames", type=chk.frame_count, default=3, metavar="F",
                         help="frames timed per configuration, 1 to 1000 (the lighting turns 20 "
                              "degrees per frame; the median is reported; default %(default)s)")
+    parser.add_argument("--orbit", type=chk.finite_float, default=30.0, metavar="DEG",
+                        help="the orbit sequence: the camera turns DEG degrees per frame and "
+                             "the sky map 15 (D6 through the view-dependent BRDF table); 0 "
+                             "skips it (default %(default)s)")
+    parser.add_argument("--orbit-frames", type=chk.frame_count, default=12, metavar="F",
+                        help="frames of the orbit sequence (default %(default)s)")
     parser.add_argument("--out", "-o", type=chk.nonempty("output folder"), default="wavetensor-demo",
                         metavar="DIR",
                         help="output folder (default %(default)s)")
@@ -52,6 +58,7 @@ def run(args):
     chk.check_scene_options(args)
     summary = demo(budgets=args.budgets, v_budget=args.v_budget, t_budget=args.t_budget,
                    mixed_budget=args.mixed_budget, frames=args.frames, out=args.out,
+                   orbit=args.orbit, orbit_frames=args.orbit_frames,
                    **scene_kwargs(args))
     if args.json:
         print_json(summary)
@@ -71,6 +78,12 @@ def _print_summary(s, budgets):
                 ps = "inf" if r["psnr"] is None else f"{r['psnr']:.2f}"
                 print(f"  {method:<14}{b:>6}  {r['relative_l2']:8.4f}  {ps:>8}  "
                       f"{r['ssim']:6.4f}  {r['time_per_frame_s']:8.3f}")
+    if s.get("orbit"):
+        o = s["orbit"]
+        print(f"\norbit: {len(o['frames'])} frames, camera {o['orbit']:g} deg and light "
+              f"{o['light_turn']:g} deg per frame: {o['time_per_frame_s']:.3f} s/frame, "
+              f"vertex error {o['vertex_relative_l2']:.4f} (median; {o['sample']} vertices), "
+              f"{o['contact_sheet']}")
     c = s["claim"]
     print(f"\nclaim: {c['statement']}: {'HOLDS' if c['holds'] else 'DOES NOT HOLD'} "
           f"(lighting-only truncation: " + ", ".join(

@@ -38,7 +38,7 @@ CHUNK = VERTEX_CHUNK
 
 def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=128,
          mixed_budget=64, frames=3, brdf="glossy", exponent=32.0, size=64, up="y",
-         image_size=None, out="wavetensor-demo", progress=True):
+         image_size=None, out="wavetensor-demo", progress=True, orbit=30.0, orbit_frames=12):
     """The paper's relighting comparison (Figures 8-10); returns the ``metrics.json`` document.
 
     Parameters
@@ -70,6 +70,13 @@ def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=12
         Output folder: figures, ``metrics.json``, the chart and every panel as EXR and PNG.
     progress : bool
         Progress bars on stderr.
+    orbit : float
+        The orbit sequence: degrees the camera turns per frame (the sky map turns 15
+        degrees per frame too), D6 on interval faces through the view-dependent BRDF table
+        (docs/dynamic.md); frames in ``orbit/`` and ``orbit_contact_sheet.png``.  0 skips it
+        (also skipped for a BRDF without a table: Blinn).
+    orbit_frames : int
+        Frames of the orbit sequence.
 
     Returns
     -------
@@ -335,6 +342,15 @@ def demo(scene="knot", *, n=32, budgets=(16, 64, 128), v_budget=128, t_budget=12
                 ("speed_accuracy", chart))},
             "paths": "relative to the folder of metrics.json",
         }
+        summary["orbit"] = None
+        if orbit and getattr(brdf, "model", "phong") == "phong":
+            from wavetensor.relight.dynamic._orbit import orbit_sequence
+
+            summary["orbit"] = orbit_sequence(scene, pre.Vc["haar"], brdf, maps["sky"], n,
+                                              budgets[-1], t_budget, out,
+                                              frames=check_frames(orbit_frames),
+                                              orbit=float(orbit), image_size=image_size,
+                                              progress=progress)
         summary["wall_s"] = time.perf_counter() - t_start
         write_json(os.path.join(out, "metrics.json"), summary)
     summary["metrics"] = os.path.join(final, "metrics.json")

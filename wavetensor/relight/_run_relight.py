@@ -121,7 +121,7 @@ def relight(scene="knot", envmap="sky", *, n=32, families=DEFAULT_FAMILIES, v_bu
         Degrees the camera turns about the up axis per frame (from ``camera``, default
         (25, 35)), with ``rotate_env`` then the degrees the map turns per frame: light and
         camera change every frame.  Visibility is cast once; each frame's transport comes
-        from the BRDF's view-dependent table (docs/design.md §6.6), its truth is the exact
+        from the BRDF's view-dependent table (docs/design.md §6), its truth is the exact
         per-view pixel sum, and every ``results[]`` entry lists ``frames`` (``camera``
         [elevation, azimuth], ``relative_l2``, the table and truncation parts).  Routes:
         ``"haar"`` (three Haar bases), ``"entry"`` (any bases; what replaces ``"split"``),

@@ -1,4 +1,4 @@
-"""Light and camera changing every frame: view-dependent BRDF tables (docs/design.md §6.6).
+"""Light and camera changing every frame: view-dependent BRDF tables (docs/design.md §6).
 
 Visibility is precomputed once per vertex, independent of the view; the transport of every
 frame comes from a table of the BRDF's wavelet coefficients at quantised mirror directions,

@@ -1,4 +1,4 @@
-"""Relighting with the light *and* the camera changing every frame (docs/design.md §6.6).
+"""Relighting with the light *and* the camera changing every frame (docs/design.md §6).
 
 Visibility is precomputed once per vertex (view-independent, in its own basis, truncated to
 ``v_budget``); the transport is looked up per frame in a :class:`~._table.BRDFTable` at each

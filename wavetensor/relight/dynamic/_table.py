@@ -1,4 +1,4 @@
-"""View-dependent BRDF tables in the global frame (Ng et al. 2004 §6; docs/design.md §6.6).
+"""View-dependent BRDF tables in the global frame (Ng et al. 2004 §6; docs/design.md §6).
 
 The transport of vertex p seen from omega_o is T_p(omega) = rho(omega, omega_o; n_p)
 max(0, n_p . omega) d omega.  Visibility is computed with the directions below the tangent

@@ -1,4 +1,4 @@
-"""BRDF tables as cache entries (docs/design.md §6.6, docs/cache.md).
+"""BRDF tables as cache entries (docs/design.md §6, docs/cache.md).
 
 An entry is one ``.npz`` file named by its key's SHA-256: the key (BRDF parameters, the
 transport basis with its :func:`~wavetensor._interval.basis_fingerprint`, n, the direction
