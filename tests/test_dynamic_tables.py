@@ -156,3 +156,29 @@ def test_relight_orbit_refusals(tmp_path, capsys, argv, match):
         return
     assert rc != 0
     assert match in capsys.readouterr().err
+
+
+def test_store_orbit(tmp_path, capsys):
+    """A store's visibility rows relit at a changing view, exact when nothing is truncated."""
+    from wavetensor.cli import main
+
+    store = str(tmp_path / "s")
+    assert main(["precompute", "--scene", "knot", "--size", "4", "--n", "4", "--families",
+                 "haar,db3,db3", "--boundary", "interval", "--v-budget", "all", "--t-budget",
+                 "all", "--chunk", "40", "--workers", "0", "--store", store, "--no-progress",
+                 "--json"]) == 0
+    capsys.readouterr()
+    rc = main(["relight", "--store", store, "--orbit", "45", "--rotate-env", "20", "--frames",
+               "2", "--keep-rows", "--l-budget", "all", "--lookup", "exact", "--no-progress",
+               "--json"])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["method"] == "entry" and doc["view"].startswith("changing")
+    frames = doc["results"][0]["frames"]
+    assert [f["camera"] for f in frames] == [[25.0, 35.0], [25.0, 80.0]]
+    for f in frames:
+        assert f["vertex_relative_l2"] < 1e-10        # nothing truncated, exact lookup
+    assert main(["relight", "--store", store, "--orbit", "45", "--no-progress"]) == 2
+    assert "--keep-rows" in capsys.readouterr().err
+    assert main(["relight", "--store", store, "--lookup", "nearest", "--no-progress"]) == 2
+    assert "without --orbit" in capsys.readouterr().err

@@ -163,10 +163,14 @@ def _run_store(args):
     if args.method in ("double", "sh"):
         raise ValueError(f"--method {args.method} (a fixed-view baseline) precomputes its own "
                          f"V·T; it does not apply to --store")
+    orbit = {}
+    if args.orbit is not None:
+        orbit = {"orbit": args.orbit, "rotate_env": args.rotate_env, "camera": args.camera,
+                 "lookup": args.lookup or "smooth", "table_resolution": args.table_resolution}
     doc = relight_store(args.store, args.envmap, families=args.families,
                         l_budget=args.l_budget, method=args.method, frames=args.frames,
                         truth_sample=args.truth_sample, keep_rows=args.keep_rows,
-                        out=args.out, progress=not args.no_progress)
+                        out=args.out, progress=not args.no_progress, **orbit)
     if args.json:
         print_json(doc)
     else:

@@ -136,8 +136,9 @@ def check_scene_options(args):
 #: ``relight`` options that only the scene mode uses (with --store the store holds the scene,
 #: n, BRDF and budgets, and no views are rendered).
 _SCENE_ONLY = ["scene", "size", "up", "brdf", "exponent", "n", "image_size", "v_budget",
-               "t_budget", "boundary", "camera", "rotate_env", "exposure", "subdivide",
-               "orbit", "lookup", "table_resolution"]
+               "t_budget", "boundary", "exposure", "subdivide"]
+#: ... of which these apply to --store with --orbit (the changing view).
+_STORE_ORBIT = ["camera", "rotate_env", "lookup", "table_resolution"]
 #: ``relight`` options the model search of --target-error does not use.
 _NOT_ADAPTIVE = ["method", "image_size", "frames", "camera", "rotate_env", "exposure",
                  "subdivide", "orbit", "lookup", "table_resolution"]
@@ -152,6 +153,13 @@ def check_relight_modes(args):
                                "apply to --store (drop one of them)")
         refuse_given(args, _SCENE_ONLY, "to --store (the store holds the scene, n, BRDF and "
                                         "V/T budgets, and no views are rendered)")
+        if getattr(args, "orbit", None) is None:
+            refuse_given(args, _STORE_ORBIT, "to --store without --orbit (the store's "
+                                             "transport rows hold one view)")
+        elif not args.keep_rows:
+            raise CommandError("--orbit with --store needs --keep-rows (every visibility row "
+                               "in memory: the grouped route's per-frame products would be "
+                               "repeated per chunk)")
         return
     refuse_given(args, ["keep_rows", "truth_sample"], "without --store")
     if args.target_error is not None:

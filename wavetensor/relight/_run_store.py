@@ -37,7 +37,9 @@ def _chunk_rows(ind, val):
 
 def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
                   method="auto", frames=1, truth_sample=DEFAULT_TRUTH_SAMPLE, seed=0,
-                  scene=None, brdf=None, keep_rows=False, out=None, progress=True):
+                  scene=None, brdf=None, keep_rows=False, out=None, progress=True,
+                  orbit=None, rotate_env=0.0, camera=None, lookup="smooth",
+                  table_resolution=None):
     """Relight every vertex of a precomputed store under ``envmap``, chunk by chunk.
 
     Per frame (median over ``frames``, after one untimed warm-up contraction) the lighting is
@@ -98,6 +100,10 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         ``read_s``, ``bilinear_s``), ``nnz_M``, ``setup_s`` (the untimed warm-up contraction
         that builds the route's cached structure), and the peak RSS of this process.
 
+    orbit, rotate_env, camera, lookup, table_resolution
+        With ``orbit`` (degrees per frame): the changing view
+        (:func:`wavetensor.relight.dynamic._run.relight_store_orbit`; needs ``keep_rows``).
+
     Raises
     ------
     StoreDamageError
@@ -113,6 +119,17 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     from wavetensor.relight._relighter import WaveletRelighter, bilinear_channels
     from wavetensor.relight._store import _keys, _peak_rss, family_triples, open_store
 
+    if orbit is not None:
+        from wavetensor.relight.dynamic._run import relight_store_orbit
+
+        if scene is not None or brdf is not None:
+            raise ValueError("orbit: the store's own scene and BRDF are used")
+        return relight_store_orbit(store, envmap, families=families,
+                                   l_budget=tuple(l_budget), method=method, frames=frames,
+                                   truth_sample=truth_sample, seed=seed, orbit=orbit,
+                                   rotate_env=rotate_env, camera=camera, lookup=lookup,
+                                   resolution=table_resolution, keep_rows=keep_rows, out=out,
+                                   progress=progress)
     t_start = time.perf_counter()
     st = open_store(store)
     s = st.settings

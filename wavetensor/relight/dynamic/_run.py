@@ -155,3 +155,114 @@ def relight_orbit(scene, envmap, *, n, families, v_budget, t_budget, l_budget, b
 def _rel(a, b):
     d = float(np.linalg.norm(b))
     return float(np.linalg.norm(a - b) / d) if d > 0 else float(np.linalg.norm(a))
+
+
+def relight_store_orbit(store, envmap="sky", *, families=None, l_budget=(128,), method="auto",
+                        frames=3, truth_sample=1024, seed=0, orbit=30.0, rotate_env=0.0,
+                        camera=None, lookup="smooth", resolution=None, keep_rows=True,
+                        out=None, progress=True):
+    """Relight a precomputed store with the camera (and the light) changing every frame.
+
+    The store's visibility rows are view-independent; its transport rows hold the store's
+    fixed view and are not used: each frame's transport comes from the BRDF table of the
+    store's material (docs/dynamic.md).  All visibility rows are held (``keep_rows``; the
+    grouped route's per-frame products do not depend on the vertex count, so streaming
+    chunks would repeat them per chunk).  Truth per frame: the exact per-view pixel sum on
+    ``truth_sample`` vertices.
+    """
+    import scipy.sparse as sp
+
+    from wavetensor.relight._inputs import budget_label, resolve_brdf, resolve_envmap
+    from wavetensor.relight._outputs import write_json
+    from wavetensor.relight._precompute import encode_batches
+    from wavetensor.relight._run_store import _chunk_rows, _save_npy, _store_brdf
+    from wavetensor.relight._store import _keys, _peak_rss, family_triples, open_store
+    from wavetensor.relight._view import rotated_envmap, set_camera
+    from wavetensor.relight.dynamic._relighter import VIEW_METHODS, ViewRelighter, view_directions
+    from wavetensor.relight.dynamic._table import DEFAULT_RESOLUTION
+    from wavetensor.relight.dynamic._table_cache import load_or_build_table
+    from wavetensor.relight.dynamic._truth import view_truth
+
+    if not keep_rows:
+        raise ValueError("--orbit with --store holds every visibility row (--keep-rows): the "
+                         "grouped route's per-frame products would be repeated per chunk")
+    t_start = time.perf_counter()
+    st = open_store(store)
+    s = st.settings
+    triple = family_triples(families)[0] if families is not None else tuple(s["families"][0])
+    if len(triple) != 3:
+        raise ValueError(f"families {triple!r}: give one triple (V, T, L)")
+    if method == "auto":
+        method = "haar" if triple == ("haar",) * 3 else "entry"
+    if method not in VIEW_METHODS:
+        raise ValueError(f"method={method!r} with a changing view: use one of "
+                         f"{', '.join(VIEW_METHODS)}")
+    boundary = "periodic" if triple == ("haar",) * 3 else s["boundary"]
+    vk, tk = _keys(triple, s["boundary"])
+    n, N, P = st.n, st.N, st.n_vertices
+    L0 = resolve_envmap(envmap, n)
+    scene = st.rebuild_scene()
+    brdf = _store_brdf(s, None, resolve_brdf)
+    resolution = DEFAULT_RESOLUTION if resolution is None else int(resolution)
+    t0 = time.perf_counter()
+    parts = []
+    for i in range(st.n_chunks):
+        _, _, (vi, vv), _ = st.read_chunk(i, vk, tk)
+        parts.append(sp.csr_array(_chunk_rows(vi, vv)[::-1], shape=(vi.shape[0], N)))
+    Vc = sp.csr_array(sp.vstack(parts))
+    read_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    table, source = load_or_build_table(brdf, triple[1], n, resolution, s["t_budget"],
+                                        boundary, progress=progress)
+    table_s = time.perf_counter() - t0
+    rl = ViewRelighter(Vc, table, scene.normals, scene.vertices, triple, s["v_budget"],
+                       boundary=boundary, lookup=lookup)
+    setup_s = time.perf_counter() - t_start
+    if P <= truth_sample:
+        sample, kind = np.arange(P), "full"
+    else:
+        sample = np.sort(np.random.default_rng(seed).choice(P, truth_sample, replace=False))
+        kind = "sampled"
+    Vs = np.concatenate([b.V for b in encode_batches(scene, n, brdf, sample, (), (), None,
+                                                     None, epsilon=s["epsilon"])])
+    cams = orbit_cameras(camera, orbit, frames)
+    results = []
+    for lb in list(l_budget):
+        rl.relight(L0, lb, camera=set_camera(scene, cams[0]).camera, method=method)
+        recs, times = [], []
+        for k, cam in enumerate(cams):
+            sc = set_camera(scene, cam)
+            Lk = rotated_envmap(L0, float(rotate_env) * k)
+            B = rl.relight(Lk, lb, camera=sc.camera, method=method)
+            tim = dict(rl.last_timing)
+            times.append(tim["total_s"])
+            views = view_directions(scene.vertices[sample], sc.camera)
+            truth = view_truth(Vs, scene.normals[sample], views, brdf, Lk)
+            recs.append({"frame": k, "camera": [float(c) for c in cam],
+                         "rotate_env": float(rotate_env) * k, "time_s": tim["total_s"],
+                         "vertex_relative_l2": _rel(B[sample], truth), "vertex_truth": kind,
+                         "timing": {x: v for x, v in tim.items() if x.endswith("_s")}})
+            if out is not None and k == 0:
+                os.makedirs(out, exist_ok=True)
+                _save_npy(os.path.join(out, f"relit_l{budget_label(lb)}_frame0.npy"), B)
+        results.append({"families": list(triple), "method": method, "l_budget": lb,
+                        "time_per_frame_s": statistics.median(times), "times_s": times,
+                        "vertex_relative_l2": statistics.median(r["vertex_relative_l2"]
+                                                                for r in recs),
+                        "vertex_truth": kind, "frames": recs})
+    summary = {"store": st.path, "scene": st.meta["scene"]["name"], "vertices": P, "n": n,
+               "envmap": envmap if isinstance(envmap, str) else "array", "brdf": s["brdf"],
+               "families": list(triple), "method": method, "boundary": boundary,
+               "view": "changing: the store's visibility rows, the transport from the BRDF "
+                       "table at each frame's view (the store's fixed-view T rows unused)",
+               "orbit": float(orbit), "rotate_env_per_frame": float(rotate_env),
+               "lookup": lookup, "table_resolution": resolution, "table_source": source,
+               "table_entries": table.n_entries, "table_bytes": table.nbytes,
+               "table_s": table_s, "read_s": read_s, "setup_s": setup_s,
+               "v_budget": s["v_budget"], "t_budget": s["t_budget"],
+               "truth": {"vertices": kind, "count": int(len(sample)), "seed": seed},
+               "results": results, "peak_rss_bytes": _peak_rss(),
+               "wall_s": time.perf_counter() - t_start}
+    if out is not None:
+        summary["metrics"] = write_json(os.path.join(out, "metrics.json"), summary)
+    return summary
