@@ -68,8 +68,13 @@ def exactness_check():
 
     from wavetensor.relight import load_envmap, load_scene, make_brdf, visibility
     from wavetensor.relight._view import set_camera
-    from wavetensor.relight.dynamic import (ViewRelighter, build_table, encode_visibility,
-                                            view_directions, view_truth)
+    from wavetensor.relight.dynamic import (
+        ViewRelighter,
+        build_table,
+        encode_visibility,
+        view_directions,
+        view_truth,
+    )
 
     scene = load_scene("knot", size=16)
     n = 8
@@ -100,8 +105,14 @@ def run_size(n, frames, orbit, light_turn, progress):
     from wavetensor.relight import WaveletRelighter, load_envmap, load_scene, make_brdf, transport, visibility
     from wavetensor.relight._pixel import downsample
     from wavetensor.relight._view import rotated_envmap, set_camera
-    from wavetensor.relight.dynamic import (ViewRelighter, build_table, encode_visibility,
-                                            table_truth, view_directions, view_truth)
+    from wavetensor.relight.dynamic import (
+        ViewRelighter,
+        build_table,
+        encode_visibility,
+        table_truth,
+        view_directions,
+        view_truth,
+    )
     from wavetensor.relight.dynamic._run import orbit_cameras
 
     scene = load_scene("knot", size=64)
@@ -238,7 +249,7 @@ def chart(doc):
     fig, axes = plt.subplots(1, len(size["maps"]), figsize=(6 * len(size["maps"]), 4.5),
                              squeeze=False)
     for ax, (mp, rec) in zip(axes[0], size["maps"].items()):
-        for key, r in rec["routes"].items():
+        for _key, r in rec["routes"].items():
             ax.scatter(r["changing_median_s"], statistics.median(r["errors"]), s=60,
                        label=f"{r['label']} (changing view)")
         for key, f in rec["full"].items():
@@ -294,7 +305,7 @@ def render_doc(doc):
                              f"{size['rays']:,} rays, {size['visibility_s']:.0f} s of them "
                              f"visibility) | {f['frame_median_s']:.4f} | "
                              f"{statistics.median(f['errors']):.4f} |")
-            for key, p in rec["pixel"].items():
+            for _key, p in rec["pixel"].items():
                 lines.append(f"| {size['n']} | {mp} | pixel domain at {p['side']}, exact "
                              f"transport per frame | {p['frame_median_s']:.4f} | "
                              f"{statistics.median(p['errors']):.2e} |")

@@ -27,8 +27,14 @@ def relight_orbit(scene, envmap, *, n, families, v_budget, t_budget, l_budget, b
     :func:`wavetensor.relight.relight` (``orbit=``, ``exponent=`` a list)."""
     from tqdm import tqdm
 
-    from wavetensor.relight._inputs import (budget_label, check_frames, check_out,
-                                            check_row_memory, resolve_brdf, resolve_scene)
+    from wavetensor.relight._inputs import (
+        budget_label,
+        check_frames,
+        check_out,
+        check_row_memory,
+        resolve_brdf,
+        resolve_scene,
+    )
     from wavetensor.relight._outputs import staged_folder, write_json, write_view
     from wavetensor.relight._precompute import Imager, image_record
     from wavetensor.relight._run_relight import _light

@@ -94,9 +94,14 @@ def build_spec_tables(spec, folder=None, cache_dir=None, progress=None):
     the user cache).  ``progress(done, total, row)`` after each table.  Returns the rows."""
     from pathlib import Path
 
-    from wavetensor.relight.dynamic._table_cache import (load_table, save_table, table_key,
-                                                         table_name, user_tables_dir)
     from wavetensor.relight.dynamic._table import build_table
+    from wavetensor.relight.dynamic._table_cache import (
+        load_table,
+        save_table,
+        table_key,
+        table_name,
+        user_tables_dir,
+    )
 
     todo = spec_tables(spec)
     target = user_tables_dir(cache_dir) if folder is None else Path(folder) / "brdf-tables"

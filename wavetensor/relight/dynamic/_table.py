@@ -240,8 +240,9 @@ def _make(params, axes, family, boundary, n, resolution, budget, levels, layout,
     indices = np.empty((Q, B), dtype=np.int32)
     values = np.empty((Q, B, 3), dtype=np.float64)
     step = max(1, _ENTRY_ELEMENTS // (3 * N))
-    from tqdm import tqdm
     import sys
+
+    from tqdm import tqdm
     bar = tqdm(total=Q, desc="BRDF table", unit="entry", file=sys.stderr,
                disable=not progress or Q < 2 * step, leave=False)
     for s in range(0, Q, step):
