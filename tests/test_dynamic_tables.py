@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import warnings
 
 import numpy as np
@@ -71,7 +72,6 @@ def test_the_basis_is_in_the_key():
 def test_shipped_tables_match_a_fresh_build():
     """The shipped files are those of the manifest, and each equals the table built now."""
     import importlib.util
-    import os
     import sys
 
     folder = shipped_tables_dir()
@@ -174,10 +174,16 @@ def test_store_orbit(tmp_path, capsys):
     assert rc == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["method"] == "entry" and doc["view"].startswith("changing")
+    assert doc["table_source"] == "built" and os.listdir(os.path.join(store, "brdf-tables"))
     frames = doc["results"][0]["frames"]
     assert [f["camera"] for f in frames] == [[25.0, 35.0], [25.0, 80.0]]
     for f in frames:
         assert f["vertex_relative_l2"] < 1e-10        # nothing truncated, exact lookup
+    assert main(["relight", "--store", store, "--orbit", "45", "--keep-rows", "--frames", "1",
+                 "--l-budget", "8", "--no-progress", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["table_source"] == "store"
+    assert main(["store", "verify", store, "--json"]) == 0      # the tables beside the rows
+    capsys.readouterr()
     assert main(["relight", "--store", store, "--orbit", "45", "--no-progress"]) == 2
     assert "--keep-rows" in capsys.readouterr().err
     assert main(["relight", "--store", store, "--lookup", "nearest", "--no-progress"]) == 2

@@ -502,6 +502,25 @@ class WaveletRelighter:
         self.v_budget, self.t_budget = v_budget, t_budget
         return self
 
+    def with_view_table(self, table, normals, points, lookup="smooth"):
+        """This relighter's visibility with the transport of every frame taken from a
+        view-dependent BRDF table (:class:`wavetensor.relight.dynamic.ViewRelighter`, whose
+        ``relight`` takes the frame's camera or per-vertex views); ``Tc`` is not used.
+
+        Parameters
+        ----------
+        table : wavetensor.relight.dynamic.BRDFTable
+            In ``families[1]``, on this relighter's grid, boundary, levels and layout.
+        normals, points : (P, 3) arrays
+            Unit vertex normals and positions.
+        lookup : {"smooth", "nearest", "exact"}
+        """
+        from wavetensor.relight.dynamic import ViewRelighter
+
+        return ViewRelighter(self.Vc, table, normals, points, self.families, self.v_budget,
+                             boundary=self.boundary, lookup=lookup, levels=self.levels,
+                             layout=self.layout, tensor=self._tensor)
+
     # -- properties ----------------------------------------------------------------------------
     @property
     def n_vertices(self):

@@ -218,8 +218,14 @@ def relight_store_orbit(store, envmap="sky", *, families=None, l_budget=(128,), 
     Vc = sp.csr_array(sp.vstack(parts))
     read_s = time.perf_counter() - t0
     t0 = time.perf_counter()
+    # the store keeps the tables it was relit with beside its visibility rows
+    own = os.path.join(st.path, "brdf-tables")
     table, source = load_or_build_table(brdf, triple[1], n, resolution, s["t_budget"],
-                                        boundary, progress=progress)
+                                        boundary, progress=progress, first=own)
+    if source != "store":
+        from wavetensor.relight.dynamic._table_cache import save_table
+
+        save_table(table, own)
     table_s = time.perf_counter() - t0
     rl = ViewRelighter(Vc, table, scene.normals, scene.vertices, triple, s["v_budget"],
                        boundary=boundary, lookup=lookup)

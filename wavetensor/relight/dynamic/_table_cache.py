@@ -125,8 +125,12 @@ def load_table(path, key):
 
 
 def load_or_build_table(brdf, family, n, resolution, budget, boundary, levels=None,
-                        layout="nonstandard", cache=True, cache_dir=None, progress=True):
+                        layout="nonstandard", cache=True, cache_dir=None, progress=True,
+                        first=None):
     """The table from the user cache or the shipped tables, else built (and cached).
+
+    first : path-like, optional
+        A folder searched before all others (a store's own ``brdf-tables/``).
 
     Returns
     -------
@@ -141,7 +145,8 @@ def load_or_build_table(brdf, family, n, resolution, budget, boundary, levels=No
     if cache:
         from wavetensor._database import database_dirs
 
-        places = [("user cache", user)]
+        places = [] if first is None else [("store", Path(first))]
+        places.append(("user cache", user))
         places += [("database", Path(d) / "brdf-tables") for d in database_dirs()]
         places.append(("shipped", shipped_tables_dir()))
         for where, folder in places:
