@@ -86,8 +86,8 @@ def exponent_list(text):
             raise argparse.ArgumentTypeError(f"exponent {part!r} is not a number; give e.g. "
                                              f"32 or 8,32,128") from None
         if not (v > 0 and v < 1e6):
-            raise argparse.ArgumentTypeError(f"exponent {part!r} must be positive and below "
-                                             f"1e6")
+            raise argparse.ArgumentTypeError(f"exponent must be positive and below 1e6, "
+                                             f"got {part!r}")
         out.append(v)
     if len(out) > 16:
         raise argparse.ArgumentTypeError(f"{len(out)} exponents: give at most 16")
