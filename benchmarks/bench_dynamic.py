@@ -99,7 +99,7 @@ def exactness_check():
     return {"scene": "knot-16", "vertices": scene.n_vertices, "n": n, "rows": rows}
 
 
-def run_size(n, frames, orbit, light_turn, progress):
+def run_size(n, frames, orbit, light_turn, progress, sweep=True):
     import numpy as np
 
     from wavetensor.relight import WaveletRelighter, load_envmap, load_scene, make_brdf, transport, visibility
@@ -124,8 +124,9 @@ def run_size(n, frames, orbit, light_turn, progress):
            "rays": scene.n_vertices * 6 * n * n, "maps": {}}
     Vcs = {bnd: encode_visibility(V, "haar", BUDGET, bnd) for bnd in ("periodic", "interval")}
     tables, table_info = {}, []
+    resolutions = (8, 16, 32) if sweep else (16,)
     for fam, bnd in (("haar", "periodic"), ("db3", "interval")):
-        for m in (8, 16, 32):
+        for m in resolutions:
             t, s = _timed(lambda: build_table(brdf, fam, n=n, resolution=m, budget=BUDGET,
                                               boundary=bnd, progress=False))
             tables[fam, m] = t
@@ -135,13 +136,15 @@ def run_size(n, frames, orbit, light_turn, progress):
                   f"{s:.1f} s", file=sys.stderr, flush=True)
     doc["tables"] = table_info
     full_tables = {m: build_table(brdf, "haar", n=n, resolution=m, budget=None, progress=False)
-                   for m in (8, 16, 32)}
+                   for m in resolutions} if sweep else {}
     for mp in MAPS:
         L0 = load_envmap(mp, n)
         lights = [rotated_envmap(L0, light_turn * k) for k in range(frames)]
         truths = [view_truth(V, scene.normals, views[k], brdf, lights[k]) for k in range(frames)]
         rec = {"routes": {}, "full": {}, "pixel": {}, "sweep": []}
         for key, (label, fams, bnd, method) in ROUTES.items():
+            if key == "d6_basis" and not sweep:
+                continue              # the factored contraction's M: 20x the others at n = 32
             table = tables[fams[1], 16]
             rl = ViewRelighter(Vcs[bnd], table, scene.normals, scene.vertices, fams,
                                boundary=bnd, lookup="smooth")
@@ -194,9 +197,10 @@ def run_size(n, frames, orbit, light_turn, progress):
             rec["pixel"][f"n{m_side}"] = {"side": m_side, "errors": errs, "frame_s": times,
                                           "frame_median_s": statistics.median(times)}
         # table sweep (Haar and D6 entry route; the table part from the untruncated Haar table)
-        for fam, bnd, fams, method in (("haar", "periodic", ("haar",) * 3, "haar"),
-                                       ("db3", "interval", ("haar", "db3", "db3"), "entry")):
-            for m in (8, 16, 32):
+        for fam, bnd, fams, method in ((("haar", "periodic", ("haar",) * 3, "haar"),
+                                        ("db3", "interval", ("haar", "db3", "db3"), "entry"))
+                                       if sweep else ()):
+            for m in resolutions:
                 for lookup in ("nearest", "smooth"):
                     rl = ViewRelighter(Vcs[bnd], tables[fam, m], scene.normals, scene.vertices,
                                        fams, boundary=bnd, lookup=lookup)
@@ -229,7 +233,11 @@ def checks(doc):
             for key, full in (("haar", "haar"), ("d6_entry", "d6_split")):
                 worst = max(a / b for a, b in zip(r[key]["errors"], rec["full"][full]["errors"]))
                 out.append({"n": size["n"], "map": mp, "route": key,
-                            "worst_error_over_full_precompute": worst})
+                            "worst_error_over_full_precompute": worst,
+                            # beside the fastest fixed-view route of a full precomputation
+                            # (Haar closed form; D6 split), whose view cannot change
+                            "time_over_fixed_view_precomputed_route":
+                                r[key]["changing_median_s"] / rec["full"][full]["frame_median_s"]})
             out.append({"n": size["n"], "map": mp, "route": "d6_entry",
                         "d6_over_haar_time": r["d6_entry"]["changing_median_s"]
                         / r["haar"]["changing_median_s"],
@@ -351,6 +359,8 @@ def main(argv=None):
     p.add_argument("--frames", type=int, default=6)
     p.add_argument("--orbit", type=float, default=30.0)
     p.add_argument("--light-turn", type=float, default=15.0)
+    p.add_argument("--sweep-sizes", default="32",
+                   help="sizes at which the table sweep (m = 8, 16, 32) and D6 basis run")
     p.add_argument("--doc-only", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
@@ -367,8 +377,9 @@ def main(argv=None):
                "frames": a.frames, "orbit": a.orbit, "light_turn": a.light_turn,
                "budget": BUDGET, "brdf": "Glossy(exponent=32, specular=0.6, diffuse=0.2, phong)"}
         doc["exactness"] = exactness_check()
-        doc["sizes"] = [run_size(int(n), a.frames, a.orbit, a.light_turn, not a.no_progress)
-                        for n in a.sizes.split(",")]
+        sweep = {int(n) for n in a.sweep_sizes.split(",") if n}
+        doc["sizes"] = [run_size(int(n), a.frames, a.orbit, a.light_turn, not a.no_progress,
+                                 sweep=int(n) in sweep) for n in a.sizes.split(",")]
         doc["machine"]["loadavg_end"] = list(os.getloadavg())
         doc["checks"] = checks(doc)
         write_json(JSON, doc)

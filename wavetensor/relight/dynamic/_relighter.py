@@ -37,6 +37,9 @@ __all__ = ["ViewRelighter", "VIEW_METHODS", "view_directions"]
 VIEW_METHODS = ("entry", "haar", "basis", "tensor")
 
 _PRODUCT_BYTES = 64 << 20      # working products G of the grouped route, per pass
+#: The table's entries in pixels are kept (they do not change between frames) up to this
+#: size: 6 m^2 x 3 x 6 n^2 doubles, 0.23 GB at m = 16, n = 32 and 0.9 GB at n = 64.
+PIXEL_CACHE_BYTES = 1536 << 20
 
 
 def view_directions(points, camera):
@@ -289,7 +292,7 @@ class ViewRelighter:
             return table.entry_pixels
         cache = table._pixels
         key = "all"
-        if key not in cache and table.n_entries * 3 * self.N * 8 <= 4 * _PRODUCT_BYTES:
+        if key not in cache and table.n_entries * 3 * self.N * 8 <= PIXEL_CACHE_BYTES:
             cache[key] = table.entry_pixels(np.arange(table.n_entries))
         if key in cache:
             allpix = cache[key]
