@@ -54,7 +54,8 @@ py.install_sources(
 py.install_sources(
   ['cli/__init__.py', 'cli/__main__.py', 'cli/_common.py', 'cli/_scene_args.py', 'cli/_families.py',
    'cli/_build.py', 'cli/_tensor_args.py', 'cli/_cache.py', 'cli/_slice.py', 'cli/_relight.py',
-   'cli/_relight_report.py', 'cli/_relight_checks.py',
+   'cli/_relight_report.py', 'cli/_relight_checks.py', 'cli/_relight_dynamic.py',
+   'cli/_build_tables.py',
    'cli/_demo.py', 'cli/_bench.py', 'cli/_precompute.py', 'cli/_store.py'],
   subdir: 'wavetensor/cli')
 

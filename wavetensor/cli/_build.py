@@ -7,6 +7,7 @@ import time
 
 from wavetensor._database import MAX_SPEC_ENTRIES
 from wavetensor._engine import DEFAULT_TOL
+from wavetensor.cli._build_tables import spec_tables
 from wavetensor.cli._common import (
     CommandError,
     add_json_flag,
@@ -80,16 +81,11 @@ def _check_options(args):
 
 
 def run_spec(args):
-    from wavetensor._database import build_from_spec, read_spec_document
+    from wavetensor._database import build_from_spec
 
-    doc = read_spec_document(args.spec)
-    tables = None
-    if doc.get("brdf_table"):
-        tables = _spec_tables(args, doc)
-        if not doc.get("group"):
-            if args.json:
-                print_json({"spec": str(args.spec), "brdf_tables": tables})
-            return 0
+    tables, tensors = spec_tables(args)
+    if not tensors:
+        return 0
 
     def report(done, total, row):
         if args.json:
@@ -120,24 +116,6 @@ def run_spec(args):
           f"{res['entries']} entries: {res['built']} built, {res['skipped']} skipped, "
           f"{res['bytes'] / 2**20:.2f} MiB in {res['folder']}, {res['seconds']:.1f} s")
     return 0
-
-
-def _spec_tables(args, doc):
-    """Build the spec's [[brdf_table]] groups (the relighting application's tables)."""
-    try:
-        from wavetensor.relight.dynamic._spec import build_spec_tables, spec_tables
-    except ImportError as exc:
-        raise CommandError(f"[[brdf_table]] needs the relighting extras (pip install "
-                           f"'wavetensor[app]'): {exc}") from None
-    if args.dry_run:
-        return [{"table": repr(kw["brdf"]), "family": kw["family"], "n": kw["n"],
-                 "status": "planned"} for kw in spec_tables(doc)]
-
-    def report(done, total, row):
-        if not args.json:
-            print(f"[{done}/{total}] {row['status']:8s} {row['bytes'] / 2**20:7.2f} MiB  "
-                  f"{row['file']}", file=sys.stderr, flush=True)
-    return build_spec_tables(doc, args.out, cache_dir=args.cache_dir, progress=report)
 
 
 def run(args):

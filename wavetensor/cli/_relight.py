@@ -6,6 +6,7 @@ Parses the options, calls :func:`wavetensor.relight.relight` (or
 from __future__ import annotations
 
 from wavetensor.cli import _relight_checks as chk
+from wavetensor.cli import _relight_dynamic as dyn
 from wavetensor.cli._common import add_json_flag, positive_int, print_json
 from wavetensor.cli._relight_report import print_adaptive, print_relight, print_store
 from wavetensor.cli._scene_args import add_scene_arguments, angle_pair, budget, budget_list, family_triple
@@ -93,19 +94,7 @@ def register(subparsers):
                         help="with --store: keep the rows in memory after the first frame "
                              "(faster frames, D6 by the split route; memory grows with the "
                              "scene)")
-    parser.add_argument("--orbit", type=chk.finite_float, default=None, metavar="DEG",
-                        help="turn the camera DEG degrees per frame about the up axis (from "
-                             "--camera, default 25,35), with --rotate-env the map's turn per "
-                             "frame: light and camera change every frame, visibility is cast "
-                             "once and the transport comes from the BRDF's view-dependent "
-                             "table (routes haar, entry, basis, tensor)")
-    parser.add_argument("--lookup", choices=("smooth", "nearest", "exact"), default=None,
-                        help="with --orbit or several exponents: interpolation between the "
-                             "table's directions (default smooth)")
-    parser.add_argument("--table-resolution", type=chk.table_resolution, default=None,
-                        metavar="M",
-                        help="with --orbit or several exponents: side of the table's grid of "
-                             "mirror directions, a power of two 2..64 (default 16)")
+    dyn.add_dynamic_arguments(parser)
     parser.add_argument("--truth-sample", type=positive_int, default=1024, metavar="K",
                         help="with --store: vertices of the ground truth when the scene has "
                              "more (default %(default)s)")
@@ -122,34 +111,21 @@ def run(args):
         return _run_store(args) or 0
     kwargs = {"envmap": args.envmap, "families": args.families or ("haar", "db3", "db3"),
               "v_budget": args.v_budget, "t_budget": args.t_budget, "l_budget": args.l_budget,
-              "boundary": args.boundary,
-              "out": args.out}
+              "boundary": args.boundary, "out": args.out}
     scene_kw = {"scene": args.scene, "size": args.size, "up": args.up, "brdf": args.brdf,
                 "exponent": args.exponent, "n": args.n, "progress": not args.no_progress}
     if args.target_error is not None:
-        if len(args.exponent) > 1:
-            raise ValueError("--target-error searches models for one material: give one "
-                             "--exponent")
-        scene_kw["exponent"] = args.exponent[0]
+        scene_kw["exponent"] = dyn.single_exponent(args)
         doc = relight_adaptive(target_error=args.target_error, **scene_kw, **kwargs)
         if args.json:
             print_json(doc)
         else:
             print_adaptive(doc)
         return 0
-    dyn = {}
-    if args.orbit is not None or len(args.exponent) > 1 or args.method == "entry":
-        dyn = {"orbit": args.orbit, "lookup": args.lookup or "smooth",
-               "table_resolution": args.table_resolution}
-    else:
-        chk.refuse_given(args, ["lookup", "table_resolution"],
-                         "without --orbit, several --exponent values or --method entry "
-                         "(the fixed view uses no BRDF table)")
-        scene_kw["exponent"] = args.exponent[0]
     doc = relight(method=args.method, image_size=args.image_size, frames=args.frames,
                   camera=args.camera, rotate_env=args.rotate_env, exposure=args.exposure,
-                  subdivide=args.subdivide, sh_degree=args.sh_degree, **dyn, **scene_kw,
-                  **kwargs)
+                  subdivide=args.subdivide, sh_degree=args.sh_degree,
+                  **dyn.dynamic_kwargs(args, scene_kw), **scene_kw, **kwargs)
     if args.json:
         print_json(doc)
     else:
@@ -160,17 +136,12 @@ def run(args):
 def _run_store(args):
     from wavetensor.relight import relight_store
 
-    if args.method in ("double", "sh"):
-        raise ValueError(f"--method {args.method} (a fixed-view baseline) precomputes its own "
-                         f"V·T; it does not apply to --store")
-    orbit = {}
-    if args.orbit is not None:
-        orbit = {"orbit": args.orbit, "rotate_env": args.rotate_env, "camera": args.camera,
-                 "lookup": args.lookup or "smooth", "table_resolution": args.table_resolution}
+    dyn.check_store_orbit(args)
     doc = relight_store(args.store, args.envmap, families=args.families,
                         l_budget=args.l_budget, method=args.method, frames=args.frames,
                         truth_sample=args.truth_sample, keep_rows=args.keep_rows,
-                        out=args.out, progress=not args.no_progress, **orbit)
+                        out=args.out, progress=not args.no_progress,
+                        **dyn.store_orbit_kwargs(args))
     if args.json:
         print_json(doc)
     else:

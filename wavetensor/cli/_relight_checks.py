@@ -32,15 +32,6 @@ def frame_count(text):
     return _bounded_int(text, 1, MAX_FRAMES, "frames")
 
 
-def table_resolution(text):
-    """Side of a BRDF table's grid of mirror directions: a power of two, 2 to 64."""
-    v = _bounded_int(text, 2, 64, "table resolution")
-    if v & (v - 1):
-        raise argparse.ArgumentTypeError(f"table resolution {v}: give a power of two (2, 4, "
-                                         f"8, 16, 32 or 64)")
-    return v
-
-
 def knot_size(text):
     """Resolution of the built-in knot: 2 to MAX_KNOT_SIZE."""
     from wavetensor.relight._defaults import MAX_KNOT_SIZE
@@ -137,8 +128,6 @@ def check_scene_options(args):
 #: n, BRDF and budgets, and no views are rendered).
 _SCENE_ONLY = ["scene", "size", "up", "brdf", "exponent", "n", "image_size", "v_budget",
                "t_budget", "boundary", "exposure", "subdivide"]
-#: ... of which these apply to --store with --orbit (the changing view).
-_STORE_ORBIT = ["camera", "rotate_env", "lookup", "table_resolution"]
 #: ``relight`` options the model search of --target-error does not use.
 _NOT_ADAPTIVE = ["method", "image_size", "frames", "camera", "rotate_env", "exposure",
                  "subdivide", "orbit", "lookup", "table_resolution"]
@@ -153,13 +142,6 @@ def check_relight_modes(args):
                                "apply to --store (drop one of them)")
         refuse_given(args, _SCENE_ONLY, "to --store (the store holds the scene, n, BRDF and "
                                         "V/T budgets, and no views are rendered)")
-        if getattr(args, "orbit", None) is None:
-            refuse_given(args, _STORE_ORBIT, "to --store without --orbit (the store's "
-                                             "transport rows hold one view)")
-        elif not args.keep_rows:
-            raise CommandError("--orbit with --store needs --keep-rows (every visibility row "
-                               "in memory: the grouped route's per-frame products would be "
-                               "repeated per chunk)")
         return
     refuse_given(args, ["keep_rows", "truth_sample"], "without --store")
     if args.target_error is not None:

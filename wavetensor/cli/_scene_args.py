@@ -78,13 +78,11 @@ def image_size(text):
 
 def exponent_list(text):
     """``8,32,128`` -> [8.0, 32.0, 128.0]: one or more positive lobe exponents."""
+    from wavetensor.cli._relight_checks import finite_float
+
     out = []
     for part in str(text).split(","):
-        try:
-            v = float(part)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"exponent {part!r} is not a number; give e.g. "
-                                             f"32 or 8,32,128") from None
+        v = finite_float(part)
         if not (v > 0 and v < 1e6):
             raise argparse.ArgumentTypeError(f"exponent must be positive and below 1e6, "
                                              f"got {part!r}")
