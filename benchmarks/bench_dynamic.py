@@ -172,12 +172,15 @@ def run_size(n, frames, orbit, light_turn, progress, sweep=True):
             errs, times = [], []
             for k in range(frames):
                 T = transport(brdf, scene.normals, views[k], n)
-                full = WaveletRelighter(V, T, fams, BUDGET, BUDGET, boundary=bnd)
+                # the visibility rows are the same at every camera: only T is encoded again
+                Tc = encode_visibility(T, fams[1], BUDGET, bnd)
+                full = WaveletRelighter.from_coefficients(Vcs[bnd], Tc, (6, n, n), fams, BUDGET,
+                                                          BUDGET, boundary=bnd)
                 full.relight(lights[k], BUDGET, method=method)
                 B = full.relight(lights[k], BUDGET, method=method)
                 times.append(full.last_timing["total_s"])
                 errs.append(_rel(B, truths[k]))
-                del T, full
+                del T, Tc, full
             rec["full"][key] = {"errors": errs, "frame_s": times,
                                 "frame_median_s": statistics.median(times)}
         # the pixel domain with the exact transport at each frame's view
@@ -356,7 +359,7 @@ def main(argv=None):
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", default="32")
-    p.add_argument("--frames", type=int, default=6)
+    p.add_argument("--frames", type=int, default=4)
     p.add_argument("--orbit", type=float, default=30.0)
     p.add_argument("--light-turn", type=float, default=15.0)
     p.add_argument("--sweep-sizes", default="32",

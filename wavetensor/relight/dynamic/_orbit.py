@@ -45,10 +45,10 @@ def orbit_sequence(scene, Vc, brdf, L, n, l_budget, t_budget, out, *, frames=12,
     """Relight ``frames`` frames with the camera and the map turning; returns the record."""
     from wavetensor.relight._outputs import write_view
     from wavetensor.relight._precompute import Imager
-    from wavetensor.relight._view import rotated_envmap, set_camera
+    from wavetensor.relight._view import set_camera
     from wavetensor.relight._visibility import visibility
     from wavetensor.relight.dynamic._relighter import ViewRelighter, view_directions
-    from wavetensor.relight.dynamic._run import orbit_cameras
+    from wavetensor.relight.dynamic._run import orbit_cameras, orbit_frames
     from wavetensor.relight.dynamic._table import DEFAULT_RESOLUTION
     from wavetensor.relight.dynamic._table_cache import load_or_build_table
     from wavetensor.relight.dynamic._truth import view_truth
@@ -65,11 +65,8 @@ def orbit_sequence(scene, Vc, brdf, L, n, l_budget, t_budget, out, *, frames=12,
     os.makedirs(folder, exist_ok=True)
     rl.relight(L, l_budget, camera=set_camera(scene, cams[0]).camera)   # warm-up
     recs, paths, labels = [], [], []
-    for k, cam in enumerate(cams):
-        sc = set_camera(scene, cam)
-        Lk = rotated_envmap(L, light_turn * k)
-        B = rl.relight(Lk, l_budget, camera=sc.camera)
-        t = rl.last_timing["total_s"]
+    for k, cam, sc, Lk, B, tim in orbit_frames(rl, scene, L, l_budget, cams, light_turn):
+        t = tim["total_s"]
         views = view_directions(scene.vertices[idx], sc.camera)
         truth = view_truth(Vs, scene.normals[idx], views, brdf, Lk)
         err = float(np.linalg.norm(B[idx] - truth) / np.linalg.norm(truth))

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-__all__ = ["relight_orbit", "orbit_cameras"]
+__all__ = ["relight_orbit", "relight_store_orbit", "orbit_cameras", "orbit_frames"]
 
 
 def orbit_cameras(start, orbit, frames):
@@ -17,6 +17,18 @@ def orbit_cameras(start, orbit, frames):
     frame about the up axis, from ``start`` (default: the scene camera's (25, 35))."""
     elevation, azimuth = (25.0, 35.0) if start is None else (float(c) for c in start)
     return [[elevation, (azimuth + k * float(orbit)) % 360.0] for k in range(frames)]
+
+
+def orbit_frames(rl, scene, L, l_budget, cams, light_turn, method="auto"):
+    """Relight the frames of an orbit: yields ``(k, camera, scene at it, lighting, B, timing)``
+    with the map turned ``light_turn`` degrees per frame (the frame's time in ``timing``)."""
+    from wavetensor.relight._view import rotated_envmap, set_camera
+
+    for k, cam in enumerate(cams):
+        sc = set_camera(scene, cam)
+        Lk = rotated_envmap(L, float(light_turn) * k)
+        B = rl.relight(Lk, l_budget, camera=sc.camera, method=method)
+        yield k, cam, sc, Lk, B, dict(rl.last_timing)
 
 
 def relight_orbit(scene, envmap, *, n, families, v_budget, t_budget, l_budget, boundary,
@@ -38,7 +50,7 @@ def relight_orbit(scene, envmap, *, n, families, v_budget, t_budget, l_budget, b
     from wavetensor.relight._outputs import staged_folder, write_json, write_view
     from wavetensor.relight._precompute import Imager, image_record
     from wavetensor.relight._run_relight import _light
-    from wavetensor.relight._view import check_mesh_detail, rotated_envmap, set_camera, subdivide_scene
+    from wavetensor.relight._view import check_mesh_detail, set_camera, subdivide_scene
     from wavetensor.relight._visibility import visibility
     from wavetensor.relight.dynamic._relighter import VIEW_METHODS, ViewRelighter, view_directions
     from wavetensor.relight.dynamic._table import DEFAULT_RESOLUTION
@@ -92,11 +104,8 @@ def relight_orbit(scene, envmap, *, n, families, v_budget, t_budget, l_budget, b
             for lb in tqdm(l_budget, desc=f"relight s={s:g}", unit="budget", file=sys.stderr,
                            disable=not progress, leave=False):
                 recs, times = [], []
-                for k, cam in enumerate(cams):
-                    sc = set_camera(base, cam)
-                    Lk = rotated_envmap(L0, float(rotate_env) * k)
-                    B = rl.relight(Lk, lb, camera=sc.camera, method=method)
-                    tim = dict(rl.last_timing)
+                for k, cam, sc, Lk, B, tim in orbit_frames(rl, base, L0, lb, cams, rotate_env,
+                                                           method):
                     times.append(tim["total_s"])
                     vdirs = view_directions(base.vertices, sc.camera)
                     truth = view_truth(V, base.normals, vdirs, br, Lk)
@@ -183,7 +192,7 @@ def relight_store_orbit(store, envmap="sky", *, families=None, l_budget=(128,), 
     from wavetensor.relight._precompute import encode_batches
     from wavetensor.relight._run_store import _chunk_rows, _save_npy, _store_brdf
     from wavetensor.relight._store import _keys, _peak_rss, family_triples, open_store
-    from wavetensor.relight._view import rotated_envmap, set_camera
+    from wavetensor.relight._view import set_camera
     from wavetensor.relight.dynamic._relighter import VIEW_METHODS, ViewRelighter, view_directions
     from wavetensor.relight.dynamic._table import DEFAULT_RESOLUTION
     from wavetensor.relight.dynamic._table_cache import load_or_build_table
@@ -242,11 +251,7 @@ def relight_store_orbit(store, envmap="sky", *, families=None, l_budget=(128,), 
     for lb in list(l_budget):
         rl.relight(L0, lb, camera=set_camera(scene, cams[0]).camera, method=method)
         recs, times = [], []
-        for k, cam in enumerate(cams):
-            sc = set_camera(scene, cam)
-            Lk = rotated_envmap(L0, float(rotate_env) * k)
-            B = rl.relight(Lk, lb, camera=sc.camera, method=method)
-            tim = dict(rl.last_timing)
+        for k, cam, sc, Lk, B, tim in orbit_frames(rl, scene, L0, lb, cams, rotate_env, method):
             times.append(tim["total_s"])
             views = view_directions(scene.vertices[sample], sc.camera)
             truth = view_truth(Vs, scene.normals[sample], views, brdf, Lk)
