@@ -101,8 +101,9 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         that builds the route's cached structure), and the peak RSS of this process.
 
     orbit, rotate_env, camera, lookup, table_resolution
-        With ``orbit`` (degrees per frame): the changing view
-        (:func:`wavetensor.relight.dynamic._run.relight_store_orbit`; needs ``keep_rows``).
+        With ``orbit`` (degrees per frame): the changing view of docs/dynamic.md (the
+        store's visibility rows, the transport from the BRDF table at each frame's camera;
+        needs ``keep_rows``).
 
     Raises
     ------
