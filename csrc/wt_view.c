@@ -2,6 +2,7 @@
 #include "wt_view.h"
 
 #include <stdlib.h>
+#include <string.h>
 
 #include "wt_status.h"
 
@@ -141,7 +142,8 @@ int wt_entry_products_haar(size_t U, size_t C, size_t H, size_t n, const double 
 }
 
 int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t U,
-                        size_t Q, const int64_t *ent, const double *E, const double *L,
+                        size_t Q, const int64_t *ent, const uint8_t *faces, const double *E,
+                        const double *L,
                         const int64_t *sptr, const int64_t *slist, const int64_t *vp,
                         const int64_t *vi, const double *vd, const double *w,
                         const double *a, double *out, int num_threads)
@@ -176,6 +178,11 @@ int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t
                 }
                 const double *e = E + (size_t)q * C * N;
                 for (size_t f = 0; f < 6; ++f) {
+                    if (!faces[u * 6 + f]) {
+                        /* no kept coefficient on this face: the entry is zero there */
+                        memset(g + f * F * S, 0, F * S * sizeof(double));
+                        continue;
+                    }
                     const double *l = L + f * F;
                     for (size_t x = 0; x < F; ++x)
                         for (size_t c = 0; c < C; ++c)

@@ -43,12 +43,14 @@ int wt_entry_products_haar(size_t U, size_t C, size_t H, size_t n, const double 
 /* wt_entry_route_haar is the whole grouped route for Haar visibility without forming G for all
  * entries: for each entry in use u (table row ent[u] of E, Q rows of C x N pixels), its products
  * G_u = Haar(E[ent[u], c] L[h]) are made in a per-thread buffer (N x C x H, small enough to
- * stay in cache) and at once gathered by the vertex slots that use it, slist[sptr[u] ..
+ * stay in cache; a face whose faces[u * 6 + f] is 0 holds no coefficient of the entry and is
+ * zero) and at once gathered by the vertex slots that use it, slist[sptr[u] ..
  * sptr[u + 1]] (each p * K + k): out[p, h] = sum_k w[p k] sum_c a[p, c] <V_p, G_u[:, c, h]>.
  * out is overwritten; each slot is summed by one thread and a vertex's K slots in k order, so
  * the numbers do not depend on the thread count. */
 int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t U,
-                        size_t Q, const int64_t *ent, const double *E, const double *L,
+                        size_t Q, const int64_t *ent, const uint8_t *faces, const double *E,
+                        const double *L,
                         const int64_t *sptr, const int64_t *slist, const int64_t *vp,
                         const int64_t *vi, const double *vd, const double *w,
                         const double *a, double *out, int num_threads);

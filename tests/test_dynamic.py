@@ -79,7 +79,7 @@ def test_nodes_of_the_table_are_looked_up_exactly(scene_data):
     brdf = make_brdf("glossy", exponent=16.0)
     table = build_table(brdf, "haar", n=N_SIDE, resolution=4, budget=20, progress=False)
     rng = np.random.default_rng(3)
-    q = rng.integers(0, table.n_entries, scene.n_vertices)
+    q = rng.integers(0, table.shared, scene.n_vertices)      # the specular entries
     r = table.axes[q]
     views = reflect(scene.normals, r)        # reflection is an involution: reflect(v) = r
     Vc = encode_visibility(V, "haar", 24)
@@ -90,6 +90,8 @@ def test_nodes_of_the_table_are_looked_up_exactly(scene_data):
         out[lookup] = rl.relight(L, 32, views=views)
         if lookup != "exact":
             _, e, w, _ = table.lookup(scene.normals, views, lookup)
+            assert np.all(e[:, -1] == table.shared) and np.all(w[:, -1] == 1.0)
+            e, w = e[:, :-1], w[:, :-1]                         # the lobes around r
             assert np.array_equal(e[np.arange(len(e)), np.argmax(w, axis=1)], q)
     assert _rel(out["nearest"], out["exact"]) < 1e-12
     assert _rel(out["smooth"], out["exact"]) < 1e-12

@@ -29,7 +29,7 @@ cdef extern from "wt_dwt.h" nogil:
     int wt_dwt2_f(const float *inp, float *out, size_t batch, size_t n, const double *lo, const double *hi, size_t flen, int levels, int layout) noexcept
     int wt_idwt2_f(const float *inp, float *out, size_t batch, size_t n, const double *lo, const double *hi, size_t flen, int levels, int layout) noexcept
 
-from libc.stdint cimport int32_t, int64_t, uint64_t
+from libc.stdint cimport int32_t, int64_t, uint8_t, uint64_t
 
 cdef extern from "wt_interval.h" nogil:
     int wt_istep1_d(double *a, size_t batch, size_t n, size_t m, const int64_t *indptr, const int64_t *indices, const double *vals, int inverse) noexcept
@@ -104,7 +104,7 @@ cdef extern from "wt_relight.h" nogil:
 cdef extern from "wt_view.h" nogil:
     int wt_table_rows(size_t P, size_t K, size_t B, size_t C, size_t Q, const int64_t *e, const double *w, const double *a, const int32_t *tidx, const double *tval, int64_t *out_idx, double *out_val, int num_threads) noexcept
     int wt_entry_products_haar(size_t U, size_t C, size_t H, size_t n, const double *E, const double *L, double *G, int num_threads) noexcept
-    int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t U, size_t Q, const int64_t *ent, const double *E, const double *L, const int64_t *sptr, const int64_t *slist, const int64_t *vp, const int64_t *vi, const double *vd, const double *w, const double *a, double *out, int num_threads) noexcept
+    int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t U, size_t Q, const int64_t *ent, const uint8_t *faces, const double *E, const double *L, const int64_t *sptr, const int64_t *slist, const int64_t *vp, const int64_t *vi, const double *vd, const double *w, const double *a, double *out, int num_threads) noexcept
     int wt_entry_gather(size_t P, size_t K, size_t C, size_t H, size_t N, size_t U, const int64_t *vp, const int64_t *vi, const double *vd, const int64_t *slot, const double *w, const double *a, const double *G, double *out, int num_threads) noexcept
 
 cdef extern from "wt_threads.h" nogil:

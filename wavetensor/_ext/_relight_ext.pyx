@@ -3,7 +3,7 @@
 wavetensor.relight._relighter validates shapes and index ranges and passes int64 CSR
 indices (int32 column indices for M); this wrapper releases the GIL.
 """
-from libc.stdint cimport int32_t, int64_t
+from libc.stdint cimport int32_t, int64_t, uint8_t
 from cython cimport floating
 from wavetensor._ext cimport _ckernels as ck
 from wavetensor._ext._status cimport check_status
@@ -170,7 +170,8 @@ def entry_products_haar(const double[:, :, ::1] E, const double[:, ::1] L, int n
     check_status(st, "grouped relighting route: Haar products")
 
 
-def entry_route_haar(const int64_t[::1] ent, const double[:, :, ::1] E, const double[:, ::1] L,
+def entry_route_haar(const int64_t[::1] ent, const uint8_t[:, ::1] faces,
+                     const double[:, :, ::1] E, const double[:, ::1] L,
                      int n, const int64_t[::1] sptr, const int64_t[::1] slist,
                      const int64_t[::1] vp, const int64_t[::1] vi, const double[::1] vd,
                      const double[:, ::1] w, const double[:, ::1] a, double[:, ::1] out,
@@ -185,7 +186,7 @@ def entry_route_haar(const int64_t[::1] ent, const double[:, :, ::1] E, const do
         raise ValueError(f"entry_route_haar: n = {n} is not a power of two >= 2")
     if E.shape[2] != N or L.shape[0] != H or L.shape[1] != N or sptr.shape[0] != U + 1 \
             or w.shape[0] != P or a.shape[0] != P or a.shape[1] != C or vp.shape[0] != P + 1 \
-            or slist.shape[0] != P * K:
+            or slist.shape[0] != P * K or faces.shape[0] != U or faces.shape[1] != 6:
         raise ValueError("entry_route_haar: inconsistent shapes")
     if C * H > 48:
         raise ValueError(f"entry_route_haar: at most 48 component x channel lanes, got {C * H}")
@@ -195,7 +196,8 @@ def entry_route_haar(const int64_t[::1] ent, const double[:, :, ::1] E, const do
         out[:, :] = 0.0
         return
     with nogil:
-        st = ck.wt_entry_route_haar(P, K, C, H, n, U, Q, &ent[0], &E[0, 0, 0], &L[0, 0],
+        st = ck.wt_entry_route_haar(P, K, C, H, n, U, Q, &ent[0], &faces[0, 0], &E[0, 0, 0],
+                                    &L[0, 0],
                                     &sptr[0], &slist[0], &vp[0],
                                     &vi[0] if vi.shape[0] else NULL,
                                     &vd[0] if vd.shape[0] else &dummy, &w[0, 0], &a[0, 0],

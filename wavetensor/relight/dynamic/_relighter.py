@@ -252,7 +252,8 @@ class ViewRelighter:
             sptr = np.zeros(len(used) + 1, dtype=np.int64)
             np.cumsum(np.bincount(slots.ravel(), minlength=len(used)), out=sptr[1:])
             ta = time.perf_counter()
-            _relight_ext.entry_route_haar(used.astype(np.int64), allpix, Lpix, self.n, sptr,
+            _relight_ext.entry_route_haar(used.astype(np.int64), table.face_mask(used), allpix,
+                                          Lpix, self.n, sptr,
                                           order, *self._vrows,
                                           np.ascontiguousarray(weights, np.float64),
                                           np.ascontiguousarray(factors, np.float64), out,

@@ -19,7 +19,10 @@ For the two BRDFs of the tables rho does not depend on n_p once its lobe axis is
   bilinear on the face grid, 4 entries), or, ``"exact"``, gets entries made at its own r
   (the table at full resolution: the exactness check of the routes).
 
-Each entry keeps ``budget`` coefficients (the largest by their norm over the 3 components,
+The diffuse term is the same function for every lobe axis, so it is one entry of its own (the
+last, with a zero axis) that every vertex adds with weight 1; a specular entry holds the lobe
+alone, which is confined to the faces around its axis (the grouped route skips a face without
+coefficients).  Each entry keeps ``budget`` coefficients (the largest by their norm over the 3 components,
 one index set per entry; the deterministic rule of
 :func:`~wavetensor.relight._relighter.keep_largest`) in the transport basis.  Blinn-Phong's
 lobe depends on n and omega_o jointly (its half vector), which this parameterisation does not
@@ -43,7 +46,7 @@ __all__ = ["BRDFTable", "build_table", "table_params", "LOOKUPS", "TABLE_VERSION
            "DEFAULT_RESOLUTION", "reflect"]
 
 #: Format/definition version of the tables (part of every cache key).
-TABLE_VERSION = 1
+TABLE_VERSION = 2
 
 #: Interpolation between table directions.
 LOOKUPS = ("nearest", "smooth", "exact")
@@ -96,14 +99,19 @@ def table_params(brdf):
 
 
 def _lobe_functions(params, axes, n):
-    """F_c(omega) = rho(omega; r) omega_c d omega for lobe axes ``axes`` (q, 3): (q, 3, N)."""
+    """F_c(omega) = rho(omega) omega_c d omega for the entries' ``axes`` (q, 3): (q, 3, N).
+
+    A unit axis r is a specular entry (the lobe alone, specular (s + 2) / (2 pi)
+    max(0, r . omega)^s); the zero axis is the shared diffuse entry (diffuse / pi)."""
+    axes = np.asarray(axes, dtype=np.float64)
     dirs = cube_directions(n).reshape(-1, 3)
     dw = cube_solid_angles(n).reshape(-1)
-    rho = np.full((len(axes), dirs.shape[0]), params["diffuse"] / np.pi)
-    if params["specular"] > 0:
+    diffuse = ~np.any(axes != 0, axis=1)
+    rho = np.where(diffuse[:, None], params["diffuse"] / np.pi, 0.0) * np.ones(dirs.shape[0])
+    if params["specular"] > 0 and not diffuse.all():
         s = params["exponent"]
-        c = np.maximum(axes @ dirs.T, 0.0)
-        rho += params["specular"] * (s + 2.0) / (2.0 * np.pi) * c ** s
+        c = np.maximum(axes[~diffuse] @ dirs.T, 0.0)
+        rho[~diffuse] = params["specular"] * (s + 2.0) / (2.0 * np.pi) * c ** s
     return rho[:, None, :] * (dirs.T * dw)[None, :, :]
 
 
@@ -124,7 +132,8 @@ class BRDFTable:
     budget : int or None
         Coefficients kept per entry (None: all N).
     axes : (Q, 3) array
-        The entries' lobe axes (mirror directions r_q; Lambert: one zero row).
+        The entries' lobe axes (mirror directions r_q), then a zero row: the shared diffuse
+        entry (Lambert: that row alone).
     indices : (Q, B) int32
         Kept coefficient indices per entry, ascending.
     values : (Q, B, 3) float64
@@ -150,6 +159,19 @@ class BRDFTable:
     @property
     def n_entries(self):
         return int(self.indices.shape[0])
+
+    @property
+    def shared(self):
+        """Index of the diffuse entry every vertex adds (the last; zero axis)."""
+        return self.n_entries - 1
+
+    def face_mask(self, entries):
+        """(len(entries), 6) uint8: which cube faces hold kept coefficients of each entry
+        (a face without any is zero in pixels: the grouped route skips it)."""
+        faces = self.indices[np.asarray(entries, dtype=np.int64)] // (self.n * self.n)
+        mask = np.zeros((len(faces), 6), dtype=np.uint8)
+        np.put_along_axis(mask, faces.astype(np.int64), 1, axis=1)
+        return mask
 
     @property
     def nbytes(self):
@@ -195,19 +217,23 @@ class BRDFTable:
         normals = np.ascontiguousarray(normals, dtype=np.float64)
         P = len(normals)
         if not self.view_dependent:
-            return self, np.zeros((P, 1), np.int64), np.ones((P, 1)), normals
+            return self, np.full((P, 1), self.shared, np.int64), np.ones((P, 1)), normals
         r = reflect(normals, views)
+        shared = np.full((P, 1), self.shared, dtype=np.int64)
+        one = np.ones((P, 1))
         if mode == "exact":
-            table = _make(self.params, r / np.linalg.norm(r, axis=1, keepdims=True),
-                          self.family, self.boundary, self.n, 0, self.budget, self.levels,
-                          self.layout)
-            return table, np.arange(P, dtype=np.int64)[:, None], np.ones((P, 1)), normals
+            axes = np.vstack([r / np.linalg.norm(r, axis=1, keepdims=True), np.zeros((1, 3))])
+            table = _make(self.params, axes, self.family, self.boundary, self.n, 0, self.budget,
+                          self.levels, self.layout)
+            return (table, np.hstack([np.arange(P, dtype=np.int64)[:, None], shared + P - self.shared]),
+                    np.hstack([one, one]), normals)
         m = self.resolution
         face, u, v = direction_to_cube(r)
         if mode == "nearest":
             col = np.clip(np.floor((u + 1.0) * 0.5 * m), 0, m - 1).astype(np.int64)
             row = np.clip(np.floor((v + 1.0) * 0.5 * m), 0, m - 1).astype(np.int64)
-            return self, ((face * m + row) * m + col)[:, None], np.ones((P, 1)), normals
+            return (self, np.hstack([((face * m + row) * m + col)[:, None], shared]),
+                    np.hstack([one, one]), normals)
         x = (u + 1.0) * 0.5 * m - 0.5
         y = (v + 1.0) * 0.5 * m - 0.5
         x0, y0 = np.floor(x), np.floor(y)
@@ -216,7 +242,8 @@ class BRDFTable:
         cols = np.clip(np.stack([x0, x0 + 1, x0, x0 + 1], axis=1), 0, m - 1)
         rows = np.clip(np.stack([y0, y0, y0 + 1, y0 + 1], axis=1), 0, m - 1)
         w = np.stack([(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty], axis=1)
-        return self, (face[:, None] * m + rows) * m + cols, w, normals
+        return (self, np.hstack([(face[:, None] * m + rows) * m + cols, shared]),
+                np.hstack([w, one]), normals)
 
     # -- pixel values of the entries (the grouped route) ------------------------------------
     def entry_pixels(self, entries):
@@ -294,8 +321,8 @@ def build_table(brdf, family="db3", n=32, resolution=DEFAULT_RESOLUTION, budget=
     --------
     >>> from wavetensor.relight.dynamic import build_table
     >>> t = build_table("glossy", "haar", n=4, resolution=2, budget=8, progress=False)
-    >>> t.n_entries, t.indices.shape, t.values.shape
-    (24, (24, 8), (24, 8, 3))
+    >>> t.n_entries, t.indices.shape, t.values.shape     # 6 x 2 x 2 lobes + the diffuse entry
+    (25, (25, 8), (25, 8, 3))
     """
     params = table_params(brdf)
     family = canonical(family)
@@ -307,7 +334,8 @@ def build_table(brdf, family="db3", n=32, resolution=DEFAULT_RESOLUTION, budget=
         axes, resolution = np.zeros((1, 3)), 0
     else:
         log2_exact(resolution, "resolution")
-        axes = cube_directions(resolution).reshape(-1, 3)
+        # the specular lobes at the grid's mirror directions, then the shared diffuse entry
+        axes = np.vstack([cube_directions(resolution).reshape(-1, 3), np.zeros((1, 3))])
     if budget is not None:
         if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 1:
             raise ValueError(f"budget = {budget!r}: keep at least one coefficient per entry "
