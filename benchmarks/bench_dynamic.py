@@ -121,6 +121,7 @@ def run_size(n, frames, orbit, light_turn, progress, sweep=True):
     cams = [set_camera(scene, c).camera for c in orbit_cameras(None, orbit, frames)]
     views = [view_directions(scene.vertices, c) for c in cams]
     doc = {"n": n, "vertices": scene.n_vertices, "visibility_s": vis_s,
+           "loadavg_start": list(os.getloadavg()),
            "rays": scene.n_vertices * 6 * n * n, "maps": {}}
     Vcs = {bnd: encode_visibility(V, "haar", BUDGET, bnd) for bnd in ("periodic", "interval")}
     tables, table_info = {}, []
@@ -220,6 +221,7 @@ def run_size(n, frames, orbit, light_turn, progress, sweep=True):
                                          "errors": errs, "table_errors": terrs or None,
                                          "frame_median_s": statistics.median(times)})
         doc["maps"][mp] = rec
+    doc["loadavg_end"] = list(os.getloadavg())
     return doc
 
 
@@ -289,6 +291,9 @@ def render_doc(doc):
              f"one thread). knot-64, Phong s = 32, V = T = L = {BUDGET} coefficients, orbit "
              f"{doc['orbit']}°/frame with the map turning {doc['light_turn']}°/frame, "
              f"median of {doc['frames']} frames.", ""]
+    lines += ["Each size's load average: " + "; ".join(
+        f"n = {sz['n']}: {sz['loadavg_start'][0]:.1f} → {sz['loadavg_end'][0]:.1f}"
+        for sz in doc["sizes"] if "loadavg_start" in sz) + ".", ""]
     lines += ["| n | map | route | changing view, s/frame | fixed view, same route | ratio | "
               "error (median) | worst error / full precompute |", "|---|---|---|---|---|---|---|---|"]
     ck = {(c["n"], c["map"], c["route"]): c for c in doc["checks"]
@@ -365,6 +370,9 @@ def main(argv=None):
     p.add_argument("--sweep-sizes", default="32",
                    help="sizes at which the table sweep (m = 8, 16, 32) and D6 basis run")
     p.add_argument("--doc-only", action="store_true")
+    p.add_argument("--merge", action="store_true",
+                   help="keep the other sizes of the existing JSON (each size records its own "
+                        "load average)")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
     os.chdir(ROOT)
@@ -383,6 +391,12 @@ def main(argv=None):
         sweep = {int(n) for n in a.sweep_sizes.split(",") if n}
         doc["sizes"] = [run_size(int(n), a.frames, a.orbit, a.light_turn, not a.no_progress,
                                  sweep=int(n) in sweep) for n in a.sizes.split(",")]
+        if a.merge and os.path.exists(JSON):
+            with open(JSON) as fh:
+                old = json.load(fh)
+            done = {s_["n"] for s_ in doc["sizes"]}
+            doc["sizes"] = sorted(doc["sizes"] + [s_ for s_ in old.get("sizes", [])
+                                                  if s_["n"] not in done], key=lambda s_: s_["n"])
         doc["machine"]["loadavg_end"] = list(os.getloadavg())
         doc["checks"] = checks(doc)
         write_json(JSON, doc)
