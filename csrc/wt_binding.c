@@ -66,6 +66,26 @@ static double branch_value(const wt_branch_spec *s, const int64_t *t, uint64_t *
             base[q] = lq - lnar - (t[q] << s->scale[q]);
         }
         double acc = 0.0;
+        /* Where no factor's samples wrap around the period, read them through plain
+         * pointers: the same products summed in the same order (bit-identical), without
+         * the index masking that made this loop twice as slow. */
+        int flat = 1;
+        const double *p[WT_MAX_ORDER];
+        for (int q = 0; q < d && flat; ++q) {
+            const int64_t lo = (y0 + base[q]) & mask;
+            flat = lo + ylen <= n;
+            p[q] = g[q] + lo;
+        }
+        if (flat && d == 3) {
+            for (int64_t y = 0; y < ylen; ++y) acc += p[0][y] * p[1][y] * p[2][y];
+            total += s->st_w[k] * acc;
+            continue;
+        }
+        if (flat && d == 2) {
+            for (int64_t y = 0; y < ylen; ++y) acc += p[0][y] * p[1][y];
+            total += s->st_w[k] * acc;
+            continue;
+        }
         switch (d) {
         case 2:
             for (int64_t y = y0; y < y0 + ylen; ++y)

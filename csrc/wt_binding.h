@@ -112,6 +112,16 @@ int wt_emit_sorted_first(const wt_branch_store *st, const wt_combos *cb, int log
                          const wt_residue_index *rix, const int64_t *pptr,
                          const int64_t *pair_combo, size_t count, int64_t *coords, double *data);
 
+/* Sorted COO without sorting (csrc/wt_runs.c), for d = 2, 3 and layouts whose blocks are
+ * contiguous index ranges (1-D, 2-D nonstandard): block blk covers face-local indices
+ * [bfirst[blk], bfirst[blk + 1]) (bfirst[nblocks] = 2^logN); the combinations whose first
+ * factor lies in it are bcombo[bptr[blk] .. bptr[blk + 1]), in increasing block of the last
+ * factor.  count is one face's wt_emit_count total; coords (d x nfaces*count) and data get
+ * nfaces faces, face f's indices offset by f 2^logN. */
+int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_t nblocks,
+                 const int64_t *bfirst, const int64_t *bptr, const int64_t *bcombo, int nfaces,
+                 size_t count, int64_t *coords, double *data);
+
 int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
                   const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index,
                   const double *pair_weight, size_t limit, uint64_t **keys_out,

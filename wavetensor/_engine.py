@@ -405,12 +405,86 @@ class Combos:
                 take(self.cstart, np.int64, True))
 
 
+def _branch_ids(table, item_keys, uniq):
+    """Branch ids of many sorted keys (rows of item codes into ``uniq``), asking the table once
+    per distinct key and in order of first appearance, as a loop over the keys would."""
+    base = len(uniq)
+    code = np.zeros(item_keys.shape[0], dtype=np.int64)
+    for q in range(item_keys.shape[1]):
+        code = code * base + item_keys[:, q]
+    distinct, first, inverse = np.unique(code, return_index=True, return_inverse=True)
+    ids = np.empty(distinct.size, dtype=np.int64)
+    for u in np.argsort(first, kind="stable"):
+        ids[u] = table.branch_id(tuple(uniq[c] for c in item_keys[first[u]]))
+    return ids[inverse.ravel()]
+
+
+def _canonical_many(codes):
+    """Vectorised :func:`_canonical` over rows of item codes (codes sort as the items do):
+    the sorted rows and each row's factor -> canonical position map."""
+    order = np.argsort(codes, axis=1, kind="stable")       # stable, as sorted() is
+    keys = np.take_along_axis(codes, order, axis=1)
+    perm = np.empty_like(order)
+    np.put_along_axis(perm, order, np.broadcast_to(np.arange(codes.shape[1]), codes.shape), axis=1)
+    return keys, perm
+
+
+def _build_combos_arrays(table, families, grid_kind, n, levels):
+    """:func:`build_combos` for 1-D and 2-D nonstandard grids, with array operations instead
+    of a Python loop per combination (4,096 of them for a 32 x 32 triple tensor): the same
+    combinations in the same order, the same branches registered in the same order."""
+    d = len(families)
+    if grid_kind == 1:
+        blocks = blocks_1d(levels, n)
+        parts = [[(kind, lev) for kind, lev, _, _ in blocks]]
+        starts = np.array([b[2] for b in blocks], dtype=np.int64)
+    else:
+        blocks = blocks_2d_nonstandard(levels, n)
+        parts = [[(b.row_kind, b.level) for b in blocks], [(b.col_kind, b.level) for b in blocks]]
+        starts = np.array([b.start for b in blocks], dtype=np.int64)
+    nb = len(blocks)
+    combo = np.indices((nb,) * d).reshape(d, -1).T            # itertools.product order
+    items = sorted({(f, k, lev) for f in families for part in parts for k, lev in part})
+    code_of = {it: c for c, it in enumerate(items)}
+    keys, perms = [], []
+    for part in parts:
+        table_f = np.array([[code_of[(f, k, lev)] for k, lev in part] for f in families],
+                           dtype=np.int64)
+        key, perm = _canonical_many(table_f[np.arange(d), combo])
+        keys.append(key)
+        perms.append(perm)
+    # a loop asks for the row key, then the column key, combination by combination
+    ids = _branch_ids(table, np.stack(keys, axis=1).reshape(-1, d), items).reshape(-1, len(parts))
+    m = combo.shape[0]
+    fields = {"blocks": combo, "rbranch": ids[:, 0], "rperm": perms[0]}
+    if grid_kind == 1:
+        fields.update(cbranch=np.full(m, -1, dtype=np.int64), cperm=np.zeros((m, d), np.int64),
+                      rstart=starts[combo], mult=np.ones((m, d), np.int64),
+                      cstart=np.zeros((m, d), np.int64))
+    else:
+        side = np.array([b.side for b in blocks], dtype=np.int64)
+        fields.update(cbranch=ids[:, 1], cperm=perms[1], rstart=np.zeros((m, d), np.int64),
+                      mult=side[combo], cstart=starts[combo])
+    combos = Combos(d)
+    for name, a in fields.items():
+        setattr(combos, name, np.ascontiguousarray(a, dtype=np.int64))
+    return combos, [int(s) for s in starts]
+
+
 def build_combos(table, families, grid_kind, n, levels, layout):
     """All block combinations of a tensor; computes the branches they need.
 
     Returns (combos, block_starts): block ids index the canonical block list of
     one face (for the standard layout, pairs of 1-D blocks, id = row * nb + col).
     """
+    if grid_kind == 1 or layout != "standard":
+        return _build_combos_arrays(table, families, grid_kind, n, levels)
+    return _build_combos_loop(table, families, grid_kind, n, levels, layout)
+
+
+def _build_combos_loop(table, families, grid_kind, n, levels, layout):
+    """:func:`build_combos` one combination at a time (the standard layout; for the others the
+    reference that tests/test_engine.py holds the array version to)."""
     d = len(families)
     combos = Combos(d)
     if grid_kind == 1:

@@ -112,6 +112,10 @@ class BindingTensor:
                 # sized by the face, not by the budget)
                 if self.nnz > limit * self._faces:
                     raise MemoryError
+                if self._runs_apply():
+                    # in order by construction, every face at once: nothing left to do here
+                    return _binding_ext.emit_runs(d, t.J, face_logN, *self._store_args(), *combos,
+                                                  *self._run_blocks(), self._faces, limit)
                 coords, data = self._emit_sorted_first(face_logN, combos, limit)
             else:
                 coords, data = _binding_ext.emit(d, t.J, face_logN, sort, *self._store_args(),
@@ -128,6 +132,21 @@ class BindingTensor:
             coords = np.concatenate([coords + f * self._face_size for f in range(6)], axis=1)
             data = np.tile(data, 6)
         return coords, data
+
+    def _runs_apply(self):
+        """Whether wt_emit_runs builds the whole sorted COO: orders 2 and 3, and layouts whose
+        blocks are contiguous index ranges (1-D, 2-D nonstandard; not the standard layout)."""
+        return self.order in (2, 3) and (len(self.grid) == 1 or self.layout == "nonstandard")
+
+    def _run_blocks(self):
+        """(bfirst, bptr, bcombo) for wt_emit_runs: each block's first face-local index, and
+        the combinations by block of the first factor, in increasing block of the last."""
+        blocks = np.asarray(self._combos.blocks, dtype=np.int64).reshape(-1, self.order)
+        order = np.lexsort((blocks[:, -1], blocks[:, 0]))
+        nb = self._block_starts.size
+        bptr = np.searchsorted(blocks[order, 0], np.arange(nb + 1)).astype(np.int64)
+        bfirst = np.append(self._block_starts, self._face_size).astype(np.int64)
+        return bfirst, bptr, order.astype(np.int64)
 
     def _emit_sorted_first(self, face_logN, combos, limit):
         """The whole face's sorted COO, one first index at a time (csrc/wt_sort.c).

@@ -146,6 +146,48 @@ def emit_sorted_first(int d, int log2n, int logN, bstart, bcount, bscale, bancho
     return coords, data
 
 
+def emit_runs(int d, int log2n, int logN, bstart, bcount, bscale, banchor, trans, vals,
+              rbranch, rperm, cbranch, cperm, rstart, mult, cstart,
+              const int64_t[::1] bfirst, const int64_t[::1] bptr, const int64_t[::1] bcombo,
+              int nfaces, uint64_t limit):
+    """Sorted COO (coords (d, nfaces * nnz) int64, data) built in order, no sort (wt_emit_runs).
+
+    Block ``blk`` covers the face-local indices ``bfirst[blk] .. bfirst[blk + 1]``; the
+    combinations whose first factor lies in it are ``bcombo[bptr[blk] .. bptr[blk + 1]]``, in
+    increasing block of the last factor.  Raises MemoryError (before allocating) when more
+    than ``limit`` entries per face would result.
+    """
+    cdef ck.wt_branch_store store
+    cdef ck.wt_combos cb
+    cdef uint64_t total = 0
+    cdef int st
+    cdef size_t nblocks = bptr.shape[0] - 1
+    if len(rbranch) == 0:
+        return np.empty((d, 0), dtype=np.int64), np.empty(0, dtype=np.float64)
+    if bfirst.shape[0] != bptr.shape[0] or bptr.shape[0] < 2 or nfaces < 1:
+        raise ValueError("bfirst and bptr must both have one entry per block plus one")
+    if bptr[nblocks] > bcombo.shape[0]:
+        raise ValueError("bptr points past bcombo")
+    _fill(&store, &cb, d, log2n, bstart, bcount, bscale, banchor, trans, vals,
+          rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
+    st = ck.wt_emit_count(&store, &cb, &total)
+    check_status(st, "tensor emission")
+    if total > limit:
+        raise MemoryError(f"{total} entries exceed the limit {limit}")
+    coords = np.empty((d, total * nfaces), dtype=np.int64)
+    data = np.empty(total * nfaces, dtype=np.float64)
+    if total == 0:
+        return coords, data
+    cdef int64_t[:, ::1] cv = coords
+    cdef double[::1] dv = data
+    cdef const int64_t *pc = &bcombo[0] if bcombo.shape[0] else NULL
+    with nogil:
+        st = ck.wt_emit_runs(&store, &cb, logN, nblocks, &bfirst[0], &bptr[0], pc, nfaces, total,
+                             &cv[0, 0], &dv[0])
+    check_status(st, "sorted tensor emission")
+    return coords, data
+
+
 cdef _emit_raw(ck.wt_branch_store *store, ck.wt_combos *cb, int logN, uint64_t[::1] kv,
                double[::1] vv):
     cdef int st

@@ -90,6 +90,7 @@ cdef extern from "wt_binding.h" nogil:
         const int32_t *rorder
     int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis, const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index, const double *pair_weight, size_t limit, uint64_t **keys_out, double **vals_out, size_t *count_out) noexcept
     int wt_emit_sorted_first(const wt_branch_store *st, const wt_combos *cb, int logN, const wt_residue_index *rix, const int64_t *pptr, const int64_t *pair_combo, size_t count, int64_t *coords, double *data) noexcept
+    int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_t nblocks, const int64_t *bfirst, const int64_t *bptr, const int64_t *bcombo, int nfaces, size_t count, int64_t *coords, double *data) noexcept
     void wt_free(void *p) noexcept
     int wt_contract_dense(const wt_branch_store *st, const wt_combos *cb, int logN, int axis, const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index, const double *pair_weight, size_t C, double *dense) noexcept
     int wt_product_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis, const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index, const double *pair_weight, const double *const *vecs, double *out) noexcept

@@ -1,0 +1,433 @@
+/* Sorted COO by construction (issue 24): no sort of the tensor's entries at all.
+ *
+ * Why it works.  Hold factor 0 at translation t = r + m * lift_a of a sliding branch (r the
+ * residue, m the anchor step).  A branch entry e with t_e[ca] = r + q_e * lift_a slides onto t
+ * by u = (m - q_e) mod nA, and every other factor f moves to
+ *     t_f = (t_e[f] + u lift_f) mod n_f = (c_f + m lift_f) mod n_f,
+ *     c_f = (t_e[f] - q_e lift_f) mod n_f          (n_f = nA lift_f),
+ * so c_f depends on the entry only: the whole residue class moves by the same shift m lift_f.
+ * Sorting each class once by (c_j, c_k) (the *run index* below, per branch entry, not per
+ * tensor entry) therefore gives, for any t: one *group* per second index j, and within it the
+ * third indices in sorted order up to one rotation (the entries with c_k >= n_k - shift come
+ * first).  Explicit (interval) branches are the case nA = 1, m = 0: no rotation.
+ *
+ * Emission of the entries of one first index i (one task; threads take them in turn):
+ *   1. over the combinations whose first block holds i: add each group's length to cnt[j]
+ *      and mark j in a bitmap (2-D: a group is a row group times a column group);
+ *   2. walk the bitmap in increasing j: j's entries go to [off[j], off[j] + cnt[j]) of i's
+ *      output range, and the first two coordinate rows are written there sequentially;
+ *   3. over the same combinations, in increasing block of the third factor (their k ranges
+ *      are disjoint and increasing: 1-D and 2-D nonstandard blocks are contiguous), copy
+ *      each group's run (rotated; 2-D: the outer product of a row and a column run, which is
+ *      k-sorted because k = start + t_row side + t_col) to off[j] and advance it.
+ * Each entry is written once, at its final place in the caller's coords and data.  Values
+ * are the branch values (1-D) or the same row x column products as wt_emit_sorted_first,
+ * so the result is bit-identical to it.
+ */
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+#include <stdlib.h>
+#include <string.h>
+#include "wt_binding.h"
+#include "wt_status.h"
+#include "wt_threads.h"
+
+/* The run index of one (branch, held canonical position ca, second canonical position cj). */
+typedef struct {
+    int la;                    /* log2 lift of ca: residue classes 0 .. 2^la - 1 */
+    int lj, lk;                /* log2 lift of cj, ck (ck unused for d = 2) */
+    int64_t mj, mk;            /* n_j - 1, n_k - 1 */
+    int64_t *sptr;             /* groups of class r: [sptr[r], sptr[r + 1]) */
+    int32_t *gj;               /* group -> c_j */
+    int64_t *gptr;             /* group -> entries [gptr[g], gptr[g + 1]) */
+    int32_t *ek;               /* entry -> c_k (d = 3) */
+    double *ev;                /* entry -> value */
+} run_index;
+
+static void run_free(run_index *x)
+{
+    free(x->sptr); free(x->gj); free(x->gptr); free(x->ek); free(x->ev);
+}
+
+static int slide_log(const wt_branch_store *st, int64_t b)
+{
+    const int32_t a = st->banchor[b];
+    return a < 0 ? st->log2n : st->bscale[b * st->d + a];
+}
+
+typedef struct { uint64_t key; int64_t e; } keyed;
+
+/* Sorts a[0..n) by key (stable LSD radix on the low `bits` bits, 8 per pass; insertion sort
+ * for short arrays): a branch's entries, so this runs once per branch and ordering, and must
+ * stay cheap next to the tensor's emission (qsort here cost as much as the emission). */
+static void sort_keyed(keyed *a, keyed *tmp, size_t n, int bits)
+{
+    if (n <= 48) {
+        for (size_t i = 1; i < n; ++i) {
+            keyed x = a[i];
+            size_t j = i;
+            while (j > 0 && a[j - 1].key > x.key) { a[j] = a[j - 1]; --j; }
+            a[j] = x;
+        }
+        return;
+    }
+    keyed *src = a, *dst = tmp;
+    size_t h[256];
+    for (int sh = 0; sh < bits; sh += 8) {
+        memset(h, 0, sizeof h);
+        for (size_t i = 0; i < n; ++i) h[(src[i].key >> sh) & 255]++;
+        if (h[(src[0].key >> sh) & 255] == n) continue;      /* one bucket: nothing moves */
+        size_t sum = 0;
+        for (int b = 0; b < 256; ++b) { size_t c = h[b]; h[b] = sum; sum += c; }
+        for (size_t i = 0; i < n; ++i) dst[h[(src[i].key >> sh) & 255]++] = src[i];
+        keyed *t = src; src = dst; dst = t;
+    }
+    if (src != a) memcpy(a, src, n * sizeof(keyed));
+}
+
+static int run_build(const wt_branch_store *st, int64_t b, int ca, int cj, run_index *x)
+{
+    const int d = st->d, J = st->log2n;
+    const int ck = d == 3 ? 3 - ca - cj : cj;
+    const int32_t *sc = st->bscale + b * d;
+    const int sA = slide_log(st, b);
+    memset(x, 0, sizeof(*x));
+    x->la = sA - sc[ca];
+    x->lj = sA - sc[cj];
+    x->lk = sA - sc[ck];
+    x->mj = ((int64_t)1 << (J - sc[cj])) - 1;
+    x->mk = ((int64_t)1 << (J - sc[ck])) - 1;
+    const int bj = J - sc[cj], bk = d == 3 ? J - sc[ck] : 0;
+    const int64_t E = st->bcount[b], nres = (int64_t)1 << x->la;
+    const int32_t *tr = st->trans + st->bstart[b] * d;
+    const double *v = st->vals + st->bstart[b];
+    keyed *ke = malloc((size_t)(E ? 2 * E : 1) * sizeof(keyed));
+    x->sptr = malloc((size_t)(nres + 1) * sizeof(int64_t));
+    x->gj = malloc((size_t)(E ? E : 1) * sizeof(int32_t));
+    x->gptr = malloc((size_t)(E + 1) * sizeof(int64_t));
+    x->ek = malloc((size_t)(E ? E : 1) * sizeof(int32_t));
+    x->ev = malloc((size_t)(E ? E : 1) * sizeof(double));
+    if (!ke || !x->sptr || !x->gj || !x->gptr || !x->ek || !x->ev) {
+        free(ke); run_free(x); return WT_ERR_NOMEM;
+    }
+    for (int64_t e = 0; e < E; ++e) {
+        const int32_t *t = tr + e * d;
+        const int64_t r = t[ca] & (nres - 1), q = t[ca] >> x->la;
+        const uint64_t vj = (uint64_t)((t[cj] - (q << x->lj)) & x->mj);
+        const uint64_t vk = d == 3 ? (uint64_t)((t[ck] - (q << x->lk)) & x->mk) : 0;
+        ke[e].key = ((uint64_t)r << (bj + bk)) | (vj << bk) | vk;
+        ke[e].e = e;
+    }
+    sort_keyed(ke, ke + E, (size_t)E, x->la + bj + bk);
+    int64_t ng = 0, r = 0;
+    x->sptr[0] = 0;
+    for (int64_t e = 0; e < E; ++e) {
+        const uint64_t key = ke[e].key;
+        const int64_t re = (int64_t)(key >> (bj + bk));
+        const int32_t vj = (int32_t)((key >> bk) & (uint64_t)x->mj);
+        while (r < re) x->sptr[++r] = ng;
+        if (e == 0 || ng == x->sptr[r] || x->gj[ng - 1] != vj) {
+            x->gj[ng] = vj;
+            x->gptr[ng++] = e;
+        }
+        x->ek[e] = (int32_t)(key & ((uint64_t)x->mk));
+        x->ev[e] = v[ke[e].e];
+    }
+    while (r < nres) x->sptr[++r] = ng;
+    x->gptr[ng] = E;
+    free(ke);
+    return WT_OK;
+}
+
+/* One part (row or column) of a combination with its held factor at translation t. */
+typedef struct {
+    const run_index *x;
+    int64_t g0, g1;            /* groups of t's residue class */
+    int64_t sj, sk;            /* shifts of c_j, c_k */
+} part;
+
+static inline void part_at(const run_index *x, int64_t t, part *p)
+{
+    const int64_t r = t & (((int64_t)1 << x->la) - 1), m = t >> x->la;
+    p->x = x;
+    p->g0 = x->sptr[r];
+    p->g1 = x->sptr[r + 1];
+    p->sj = (m << x->lj) & x->mj;
+    p->sk = (m << x->lk) & x->mk;
+}
+
+static inline int64_t part_count(const part *p)
+{
+    return p->x->gptr[p->g1] - p->x->gptr[p->g0];
+}
+
+/* First entry of group g that wraps (c_k + sk > n_k - 1): the rotated order starts there. */
+static inline int64_t run_split(const run_index *x, int64_t g, int64_t sk)
+{
+    int64_t e = x->gptr[g];
+    const int64_t e1 = x->gptr[g + 1], lim = x->mk + 1 - sk;
+    if (sk == 0) return e1;
+    while (e < e1 && x->ek[e] < lim) ++e;
+    return e;
+}
+
+typedef struct {
+    int64_t r1, m1, c1;        /* factor 1: rstart, mult, cstart */
+    int64_t r2, m2, c2;        /* factor 2 */
+    part row, col;
+    int has_col;
+} combo_at;
+
+static inline int64_t group_j(const combo_at *z, int64_t gr, int64_t gc)
+{
+    const int64_t tr = (z->row.x->gj[gr] + z->row.sj) & z->row.x->mj;
+    const int64_t tc = z->has_col ? ((z->col.x->gj[gc] + z->col.sj) & z->col.x->mj) : 0;
+    return (z->r1 + tr) * z->m1 + z->c1 + tc;
+}
+
+int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_t nblocks,
+                 const int64_t *bfirst, const int64_t *bptr, const int64_t *bcombo, int nfaces,
+                 size_t count, int64_t *coords, double *data)
+{
+    const int d = st->d;
+    if (d != 2 && d != 3) return WT_ERR_ORDER;
+    if (nfaces < 1) return WT_ERR_BLOCK;
+    const size_t N = (size_t)1 << logN, nc = cb->ncombo, total = count * (size_t)nfaces;
+    if (bfirst[0] != 0 || (size_t)bfirst[nblocks] != N || (size_t)bptr[nblocks] > nc)
+        return WT_ERR_BLOCK;
+    /* Run indices: one per (branch, ca, cj) that a row or column part uses. */
+    int64_t nbr = 0;
+    for (size_t c = 0; c < nc; ++c) {
+        if (cb->rbranch[c] + 1 > nbr) nbr = cb->rbranch[c] + 1;
+        if (cb->cbranch[c] + 1 > nbr) nbr = cb->cbranch[c] + 1;
+    }
+    int64_t *slot = malloc((size_t)(nbr * d * d + 1) * sizeof(int64_t));
+    int64_t *rx = malloc(2 * (nc ? nc : 1) * sizeof(int64_t));   /* combo -> row, col index */
+    if (!slot || !rx) { free(slot); free(rx); return WT_ERR_NOMEM; }
+    for (int64_t s = 0; s < nbr * d * d; ++s) slot[s] = -1;
+    int64_t nx = 0;
+    for (size_t c = 0; c < nc; ++c) {
+        for (int part_no = 0; part_no < 2; ++part_no) {
+            const int64_t b = part_no ? cb->cbranch[c] : cb->rbranch[c];
+            const int32_t *pm = (part_no ? cb->cperm : cb->rperm) + c * d;
+            if (b < 0) { rx[2 * c + 1] = -1; continue; }
+            int64_t *s = slot + (b * d + pm[0]) * d + pm[1];
+            if (*s < 0) *s = nx++;
+            rx[2 * c + part_no] = *s;
+        }
+    }
+    run_index *xs = calloc((size_t)(nx ? nx : 1), sizeof(run_index));
+    int64_t *which = malloc((size_t)(nx ? nx : 1) * 3 * sizeof(int64_t));
+    size_t *start = malloc((N + 1) * sizeof(size_t));
+    int64_t *order = malloc(N * sizeof(int64_t));
+    if (!xs || !which || !start || !order) {
+        free(slot); free(rx); free(xs); free(which); free(start); free(order);
+        return WT_ERR_NOMEM;
+    }
+    for (int64_t b = 0; b < nbr; ++b)
+        for (int a = 0; a < d; ++a)
+            for (int j = 0; j < d; ++j) {
+                const int64_t s = slot[(b * d + a) * d + j];
+                if (s >= 0) { which[3 * s] = b; which[3 * s + 1] = a; which[3 * s + 2] = j; }
+            }
+    free(slot);
+    const int nt = total > WT_PARALLEL_MIN ? wt_get_threads() : 1;
+    int status = WT_OK;
+    #pragma omp parallel for num_threads(nt) schedule(dynamic, 8)
+    for (int64_t s = 0; s < nx; ++s) {
+        int s2 = run_build(st, which[3 * s], (int)which[3 * s + 1], (int)which[3 * s + 2], xs + s);
+        if (s2 != WT_OK) {
+            #pragma omp atomic write
+            status = s2;
+        }
+    }
+    free(which);
+    if (status != WT_OK) goto done;
+    /* Entries of each first index: sum over its combinations of |row class| x |column class|. */
+    #pragma omp parallel for num_threads(nt) schedule(static)
+    for (size_t blk = 0; blk < nblocks; ++blk) {
+        for (int64_t i = bfirst[blk]; i < bfirst[blk + 1]; ++i) {
+            size_t n = 0;
+            for (int64_t p = bptr[blk]; p < bptr[blk + 1]; ++p) {
+                const size_t c = (size_t)bcombo[p];
+                const int has_col = cb->cbranch[c] >= 0;
+                const int64_t rs = cb->rstart[c * d], mu = cb->mult[c * d];
+                const int64_t cs = has_col ? cb->cstart[c * d] : 0;
+                part pr, pc;
+                part_at(xs + rx[2 * c], (i - cs) / mu - rs, &pr);
+                size_t k = (size_t)part_count(&pr);
+                if (has_col) {
+                    part_at(xs + rx[2 * c + 1], (i - cs) % mu, &pc);
+                    k *= (size_t)part_count(&pc);
+                }
+                n += k;
+            }
+            start[i + 1] = n;
+        }
+    }
+    start[0] = 0;
+    for (size_t i = 0; i < N; ++i) start[i + 1] += start[i];
+    if (start[N] != count) { status = WT_ERR_BLOCK; goto done; }
+    /* Task order: within each block, translations in bit-reversed order (separately for the
+     * row and the column translation in 2-D), so that consecutive tasks hold t in the same
+     * residue class modulo every lift and read the same part of the run indices, which do
+     * not fit in cache (1-D n = 1024: ~17 MB). */
+    for (size_t blk = 0; blk < nblocks; ++blk) {
+        const int64_t f0 = bfirst[blk], nb = bfirst[blk + 1] - f0;
+        const int64_t side = bptr[blk + 1] > bptr[blk] ? cb->mult[(size_t)bcombo[bptr[blk]] * d] : 1;
+        int ls = 0, lb = 0;
+        while (((int64_t)1 << ls) < side) ++ls;
+        while (((int64_t)1 << lb) < nb) ++lb;
+        const int lr = lb - ls;
+        for (int64_t q = 0; q < nb; ++q) {
+            const int64_t a = q >> ls, b = q & (((int64_t)1 << ls) - 1);
+            int64_t ra = 0, rb = 0;
+            for (int k = 0; k < lr; ++k) ra |= ((a >> k) & 1) << (lr - 1 - k);
+            for (int k = 0; k < ls; ++k) rb |= ((b >> k) & 1) << (ls - 1 - k);
+            order[f0 + q] = f0 + ((ra << ls) | rb);
+        }
+    }
+    #pragma omp parallel num_threads(nt)
+    {
+        size_t *cnt = calloc(N, sizeof(size_t)), *off = malloc(N * sizeof(size_t));
+        uint64_t *bits = calloc(N / 64 + 1, sizeof(uint64_t));
+        combo_at *zs = malloc((size_t)(bptr[nblocks] > 0 ? bptr[nblocks] : 1) * sizeof(combo_at));
+        if (!cnt || !off || !bits || !zs) {
+            #pragma omp atomic write
+            status = WT_ERR_NOMEM;
+        } else {
+            #pragma omp for schedule(dynamic, 4)
+            for (size_t task = 0; task < N; ++task) {
+                const size_t i = (size_t)order[task];
+                const size_t s0 = start[i], n = start[i + 1] - s0;
+                if (n == 0) continue;
+                size_t blk = 0;
+                while ((size_t)bfirst[blk + 1] <= i) ++blk;
+                const int64_t p0 = bptr[blk], p1 = bptr[blk + 1];
+                /* 1. group sizes per second index */
+                for (int64_t p = p0; p < p1; ++p) {
+                    const size_t c = (size_t)bcombo[p];
+                    combo_at *z = zs + (p - p0);
+                    const int64_t *rs = cb->rstart + c * d, *mu = cb->mult + c * d;
+                    const int64_t *cs = cb->cstart + c * d;
+                    z->has_col = cb->cbranch[c] >= 0;
+                    const int64_t c0 = z->has_col ? cs[0] : 0;
+                    z->r1 = rs[1]; z->m1 = mu[1]; z->c1 = z->has_col ? cs[1] : 0;
+                    if (d == 3) { z->r2 = rs[2]; z->m2 = mu[2]; z->c2 = z->has_col ? cs[2] : 0; }
+                    part_at(xs + rx[2 * c], ((int64_t)i - c0) / mu[0] - rs[0], &z->row);
+                    if (z->has_col)
+                        part_at(xs + rx[2 * c + 1], ((int64_t)i - c0) % mu[0], &z->col);
+                    const run_index *X = z->row.x;
+                    for (int64_t gr = z->row.g0; gr < z->row.g1; ++gr) {
+                        const size_t lr = (size_t)(X->gptr[gr + 1] - X->gptr[gr]);
+                        if (!z->has_col) {
+                            const int64_t j = group_j(z, gr, 0);
+                            cnt[j] += lr;
+                            bits[j >> 6] |= (uint64_t)1 << (j & 63);
+                            continue;
+                        }
+                        const run_index *Y = z->col.x;
+                        for (int64_t gc = z->col.g0; gc < z->col.g1; ++gc) {
+                            const int64_t j = group_j(z, gr, gc);
+                            cnt[j] += lr * (size_t)(Y->gptr[gc + 1] - Y->gptr[gc]);
+                            bits[j >> 6] |= (uint64_t)1 << (j & 63);
+                        }
+                    }
+                }
+                /* 2. ranges in increasing j; the first two coordinate rows */
+                int64_t *c0 = coords + s0, *c1 = coords + total + s0;
+                for (size_t e = 0; e < n; ++e) c0[e] = (int64_t)i;
+                size_t pos = 0;
+                for (size_t w = 0; w <= (N - 1) / 64; ++w) {
+                    uint64_t word = bits[w];
+                    bits[w] = 0;
+                    while (word) {
+                        const size_t j = w * 64 + (size_t)__builtin_ctzll(word);
+                        word &= word - 1;
+                        const size_t m = cnt[j];
+                        off[j] = s0 + pos;
+                        for (size_t e = 0; e < m; ++e) c1[pos + e] = (int64_t)j;
+                        pos += m;
+                        cnt[j] = 0;
+                    }
+                }
+                if (pos != n) {
+                    #pragma omp atomic write
+                    status = WT_ERR_BLOCK;
+                    continue;
+                }
+                /* 3. the runs, in increasing block of the last factor for each j */
+                int64_t *ck_out = d == 3 ? coords + 2 * total : NULL;
+                for (int64_t p = p0; p < p1; ++p) {
+                    const combo_at *z = zs + (p - p0);
+                    const run_index *X = z->row.x;
+                    for (int64_t gr = z->row.g0; gr < z->row.g1; ++gr) {
+                        const int64_t a0 = X->gptr[gr], a1 = X->gptr[gr + 1];
+                        const int64_t asp = d == 3 ? run_split(X, gr, z->row.sk) : a1;
+                        if (!z->has_col) {
+                            const int64_t j = group_j(z, gr, 0);
+                            size_t o = off[j];
+                            if (d == 2) { data[o] = X->ev[a0]; off[j] = o + 1; continue; }
+                            /* rotated run: [asp, a1) then [a0, asp) */
+                            for (int half = 0; half < 2; ++half) {
+                                const int64_t e0 = half ? a0 : asp, e1 = half ? asp : a1;
+                                for (int64_t e = e0; e < e1; ++e, ++o) {
+                                    ck_out[o] = (z->r2 + ((X->ek[e] + z->row.sk) & X->mk)) * z->m2
+                                                + z->c2;
+                                    data[o] = X->ev[e];
+                                }
+                            }
+                            off[j] = o;
+                            continue;
+                        }
+                        const run_index *Y = z->col.x;
+                        for (int64_t gc = z->col.g0; gc < z->col.g1; ++gc) {
+                            const int64_t j = group_j(z, gr, gc);
+                            const int64_t b0 = Y->gptr[gc], b1 = Y->gptr[gc + 1];
+                            size_t o = off[j];
+                            if (d == 2) {
+                                data[o] = X->ev[a0] * Y->ev[b0];
+                                off[j] = o + 1;
+                                continue;
+                            }
+                            const int64_t bsp = run_split(Y, gc, z->col.sk);
+                            for (int ha = 0; ha < 2; ++ha) {
+                                const int64_t e0 = ha ? a0 : asp, e1 = ha ? asp : a1;
+                                for (int64_t e = e0; e < e1; ++e) {
+                                    const int64_t krow = (z->r2 + ((X->ek[e] + z->row.sk) & X->mk))
+                                                         * z->m2 + z->c2;
+                                    const double av = X->ev[e];
+                                    for (int hb = 0; hb < 2; ++hb) {
+                                        const int64_t f0 = hb ? b0 : bsp, f1 = hb ? bsp : b1;
+                                        for (int64_t f = f0; f < f1; ++f, ++o) {
+                                            ck_out[o] = krow + ((Y->ek[f] + z->col.sk) & Y->mk);
+                                            data[o] = av * Y->ev[f];
+                                        }
+                                    }
+                                }
+                            }
+                            off[j] = o;
+                        }
+                    }
+                }
+                /* Other cube faces: the same entries, indices offset by face * N. */
+                for (int f = 1; f < nfaces; ++f) {
+                    const size_t fo = (size_t)f * count;
+                    const int64_t add = (int64_t)((size_t)f * N);
+                    for (int q = 0; q < d; ++q) {
+                        const int64_t *src = coords + (size_t)q * total + s0;
+                        int64_t *dst = coords + (size_t)q * total + fo + s0;
+                        for (size_t e = 0; e < n; ++e) dst[e] = src[e] + add;
+                    }
+                    memcpy(data + fo + s0, data + s0, n * sizeof(double));
+                }
+            }
+        }
+        free(cnt); free(off); free(bits); free(zs);
+    }
+done:
+    for (int64_t s = 0; s < nx; ++s) run_free(xs + s);
+    free(xs); free(rx); free(start); free(order);
+    return status;
+}
