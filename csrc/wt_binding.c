@@ -6,8 +6,11 @@
 #include "wt_combo_private.h"
 #include "wt_status.h"
 
-static int64_t floordiv(int64_t a, int64_t b) { int64_t q = a / b; return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q; }
-static int64_t posmod(int64_t a, int64_t m) { int64_t r = a % m; return r < 0 ? r + m : r; }
+/* Every modulus here is the grid size or a block size and every divisor a translation step:
+ * powers of two, so the residue is a mask and the floor division an arithmetic shift (the
+ * 64-bit divisions they replace were most of the overlap walk's time). */
+static inline int64_t posmod(int64_t a, int64_t m) { return a & (m - 1); }
+static inline int64_t floorshift(int64_t a, int sh) { return a >> sh; }
 
 /* Arc [start, start + len) on the circle of n points (len <= n). */
 typedef struct { int64_t start, len; } arc;
@@ -66,41 +69,38 @@ static double branch_value(const wt_branch_spec *s, const int64_t *t, uint64_t *
             base[q] = lq - lnar - (t[q] << s->scale[q]);
         }
         double acc = 0.0;
-        /* Where no factor's samples wrap around the period, read them through plain
-         * pointers: the same products summed in the same order (bit-identical), without
-         * the index masking that made this loop twice as slow. */
-        int flat = 1;
-        const double *p[WT_MAX_ORDER];
-        for (int q = 0; q < d && flat; ++q) {
-            const int64_t lo = (y0 + base[q]) & mask;
-            flat = lo + ylen <= n;
-            p[q] = g[q] + lo;
+        /* The sum runs over y in order, in segments between the points where one factor's
+         * samples wrap around the period (at most one per factor, as ylen <= n), each read
+         * through plain pointers: the same products added in the same order as a masked
+         * index per sample (bit-identical), at half the cost. */
+        int64_t cut[WT_MAX_ORDER + 2];
+        int ncut = 0;
+        cut[ncut++] = 0;
+        for (int q = 0; q < d; ++q) {
+            const int64_t w = n - ((y0 + base[q]) & mask);
+            if (w < ylen) cut[ncut++] = w;
         }
-        if (flat && d == 3) {
-            for (int64_t y = 0; y < ylen; ++y) acc += p[0][y] * p[1][y] * p[2][y];
-            total += s->st_w[k] * acc;
-            continue;
-        }
-        if (flat && d == 2) {
-            for (int64_t y = 0; y < ylen; ++y) acc += p[0][y] * p[1][y];
-            total += s->st_w[k] * acc;
-            continue;
-        }
-        switch (d) {
-        case 2:
-            for (int64_t y = y0; y < y0 + ylen; ++y)
-                acc += g[0][(y + base[0]) & mask] * g[1][(y + base[1]) & mask];
-            break;
-        case 3:
-            for (int64_t y = y0; y < y0 + ylen; ++y)
-                acc += g[0][(y + base[0]) & mask] * g[1][(y + base[1]) & mask]
-                     * g[2][(y + base[2]) & mask];
-            break;
-        default:
-            for (int64_t y = y0; y < y0 + ylen; ++y)
-                acc += g[0][(y + base[0]) & mask] * g[1][(y + base[1]) & mask]
-                     * g[2][(y + base[2]) & mask] * g[3][(y + base[3]) & mask];
-            break;
+        cut[ncut++] = ylen;
+        for (int a = 1; a < ncut; ++a)         /* insertion sort of <= 6 cut points */
+            for (int b = a; b > 0 && cut[b - 1] > cut[b]; --b) {
+                const int64_t tmp = cut[b]; cut[b] = cut[b - 1]; cut[b - 1] = tmp;
+            }
+        for (int c = 0; c + 1 < ncut; ++c) {
+            const int64_t a0 = cut[c], len = cut[c + 1] - a0;
+            if (len <= 0) continue;
+            const double *p[WT_MAX_ORDER];
+            for (int q = 0; q < d; ++q) p[q] = g[q] + ((y0 + a0 + base[q]) & mask);
+            switch (d) {
+            case 2:
+                for (int64_t y = 0; y < len; ++y) acc += p[0][y] * p[1][y];
+                break;
+            case 3:
+                for (int64_t y = 0; y < len; ++y) acc += p[0][y] * p[1][y] * p[2][y];
+                break;
+            default:
+                for (int64_t y = 0; y < len; ++y) acc += p[0][y] * p[1][y] * p[2][y] * p[3][y];
+                break;
+            }
         }
         total += s->st_w[k] * acc;
     }
@@ -140,7 +140,7 @@ static int walk(walker *w, int depth)
         return WT_OK;
     }
     const int q = w->order[depth];
-    const int64_t step = 1L << s->scale[q], nq = n >> s->scale[q];
+    const int64_t nq = n >> s->scale[q];
     /* Enumerate translations of q whose arc meets the narrowest placed arc. */
     int ref = w->order[0];
     for (int k = 1; k < depth; ++k)
@@ -149,8 +149,8 @@ static int walk(walker *w, int depth)
     int64_t qlen = s->sup_len[q] + 2 * s->st_radius;
     if (qlen > n) qlen = n;
     const int64_t qoff = s->sup_lo[q] - s->st_radius;
-    int64_t tmin = floordiv(P.start - qlen - qoff, step) + 1;
-    int64_t tmax = -floordiv(-(P.start + P.len - qoff), step) - 1;  /* ceil(...) - 1 */
+    int64_t tmin = floorshift(P.start - qlen - qoff, s->scale[q]) + 1;
+    int64_t tmax = -floorshift(-(P.start + P.len - qoff), s->scale[q]) - 1;  /* ceil(...) - 1 */
     if (tmax - tmin + 1 >= nq) { tmin = 0; tmax = nq - 1; }
     for (int64_t tt = tmin; tt <= tmax; ++tt) {
         const int64_t tq = posmod(tt, nq);

@@ -148,3 +148,45 @@ def test_contract_channels_equals_per_channel_contractions():
                 assert np.abs(M.toarray() - ref).max() < 1e-12
     with pytest.raises(ValueError, match="shape"):
         T.contract_channels(np.ones(T.shape[0]), axis=2)
+
+
+_RUN_CASES = [
+    (("db3",) * 3, (256,), "periodic"),
+    (("db3", "haar", "db2"), (64,), "periodic"),
+    (("db2", "db3"), (64,), "periodic"),
+    (("db2", "db3", "haar"), (16, 16), "periodic"),
+    (("db2", "db2"), (16, 16), "periodic"),
+    (("db3",) * 3, (6, 8, 8), "periodic"),
+    (("db2", "db3", "db3"), (64,), "interval"),
+    (("db2", "db3", "db3"), (8, 8), "interval"),
+    (("sym3", "coif1", "db4"), (128,), "periodic"),
+]
+
+
+@pytest.mark.parametrize("fams, shape, boundary", _RUN_CASES)
+def test_sorted_runs_equal_the_sorted_emission_bit_for_bit(fams, shape, boundary):
+    # wt_emit_runs (in order by construction) against wt_emit_sorted_first (sorted in cache)
+    T = wt.binding_tensor(fams, shape, cache=False, boundary=boundary)
+    assert T._runs_apply()
+    ref = wt.binding_tensor(fams, shape, cache=False, boundary=boundary)
+    ref._runs_apply = lambda: False
+    np.testing.assert_array_equal(T.coords, ref.coords)
+    np.testing.assert_array_equal(T.data, ref.data)
+    assert T.coords.dtype == np.int64
+
+
+@pytest.mark.parametrize("fams, grid_kind, n, levels", [
+    (("db3",) * 3, 1, 64, 6), (("db2",) * 3, 2, 32, 5), (("db2", "db3", "haar"), 2, 16, 4),
+    (("haar", "db2"), 1, 32, 5), (("db2", "db3:interval", "db3:interval"), 1, 64, 6),
+    (("db2:interval",) * 3, 2, 16, 4), (("db4", "db2", "db3", "haar"), 1, 16, 3),
+    (("db2", "db2", "db3"), 2, 16, 2)])
+def test_array_combinations_equal_the_loop(fams, grid_kind, n, levels):
+    from wavetensor import _engine
+    from wavetensor._cache import _RecordingTable
+    r1, r2 = _RecordingTable(), _RecordingTable()
+    a, sa = _engine._build_combos_loop(r1, fams, grid_kind, n, levels, "nonstandard")
+    b, sb = _engine._build_combos_arrays(r2, fams, grid_kind, n, levels)
+    assert list(r1.ids) == list(r2.ids) and sa == sb       # same branches, same order
+    for name in _engine.Combos._FIELDS:
+        np.testing.assert_array_equal(np.asarray(getattr(a, name), dtype=np.int64),
+                                      np.asarray(getattr(b, name), dtype=np.int64))
