@@ -5,6 +5,7 @@
 #include "wt_binding.h"
 #include "wt_combo_private.h"
 #include "wt_status.h"
+#include "wt_threads.h"
 
 /* Every modulus here is the grid size or a block size and every divisor a translation step:
  * powers of two, so the residue is a mask and the floor division an arithmetic shift (the
@@ -117,6 +118,14 @@ static arc placed_arc(const wt_branch_spec *s, int q, int64_t t, int64_t n)
     return a;
 }
 
+/* Discrete-mode configurations are evaluated BATCH at a time: the products of each are
+ * formed first (no dependency between samples, so they vectorise), then the BATCH sums are
+ * accumulated interleaved, each in its own accumulator in sample order.  Every value is the
+ * same sum of the same products in the same order as branch_value's (bit-identical), but
+ * the additions of BATCH independent chains overlap instead of each waiting for the last
+ * (the latency of one chain of additions bounded most of a 1-D build). */
+#define BATCH 4
+
 typedef struct {
     const wt_branch_spec *s;
     growbuf *out;
@@ -124,20 +133,96 @@ typedef struct {
     int order[WT_MAX_ORDER];   /* functions in placement order; order[0] = anchor */
     int64_t t[WT_MAX_ORDER];
     arc arcs[WT_MAX_ORDER];
+    int nbatch;                /* configurations waiting in bt (discrete mode only) */
+    int64_t bt[BATCH][WT_MAX_ORDER];
+    double *prod;              /* BATCH x ylen products, or NULL: evaluate one at a time */
+    int nar;                   /* the narrowest function: every sum runs over its support */
 } walker;
+
+static int keep_value(walker *w, const int64_t *t, double v)
+{
+    const wt_branch_spec *s = w->s;
+    w->res->computed++;
+    double a = fabs(v);
+    if (a > s->drop) return grow_push(w->out, t, v);
+    if (a > w->res->max_dropped) w->res->max_dropped = a;
+    w->res->sumsq_dropped += v * v;
+    return WT_OK;
+}
+
+/* Products of configuration t over the narrowest support, in sample order, into out. */
+static void batch_products(const wt_branch_spec *s, int nar, const int64_t *t, double *out)
+{
+    const int d = s->d;
+    const int64_t n = (int64_t)s->n, mask = n - 1;
+    const int64_t y0 = s->sup_lo[nar] + (t[nar] << s->scale[nar]), ylen = s->sup_len[nar];
+    int64_t base[WT_MAX_ORDER], cut[WT_MAX_ORDER + 2];
+    int ncut = 0;
+    for (int q = 0; q < d; ++q) base[q] = -(t[q] << s->scale[q]);
+    cut[ncut++] = 0;
+    for (int q = 0; q < d; ++q) {
+        const int64_t wq = n - ((y0 + base[q]) & mask);
+        if (wq < ylen) cut[ncut++] = wq;
+    }
+    cut[ncut++] = ylen;
+    for (int a = 1; a < ncut; ++a)
+        for (int b = a; b > 0 && cut[b - 1] > cut[b]; --b) {
+            const int64_t tmp = cut[b]; cut[b] = cut[b - 1]; cut[b - 1] = tmp;
+        }
+    for (int c = 0; c + 1 < ncut; ++c) {
+        const int64_t a0 = cut[c], len = cut[c + 1] - a0;
+        if (len <= 0) continue;
+        const double *p[WT_MAX_ORDER];
+        for (int q = 0; q < d; ++q) p[q] = s->protos + (size_t)q * s->n + ((y0 + a0 + base[q]) & mask);
+        double *o = out + a0;
+        switch (d) {
+        case 2: for (int64_t y = 0; y < len; ++y) o[y] = p[0][y] * p[1][y]; break;
+        case 3: for (int64_t y = 0; y < len; ++y) o[y] = p[0][y] * p[1][y] * p[2][y]; break;
+        default:
+            for (int64_t y = 0; y < len; ++y) o[y] = p[0][y] * p[1][y] * p[2][y] * p[3][y];
+            break;
+        }
+    }
+}
+
+static int flush_batch(walker *w)
+{
+    const wt_branch_spec *s = w->s;
+    const int64_t ylen = s->sup_len[w->nar];
+    const int m = w->nbatch;
+    for (int k = 0; k < m; ++k) batch_products(s, w->nar, w->bt[k], w->prod + (size_t)k * ylen);
+    for (int k = m; k < BATCH; ++k) memset(w->prod + (size_t)k * ylen, 0, ylen * sizeof(double));
+    const double *p0 = w->prod, *p1 = p0 + ylen, *p2 = p1 + ylen, *p3 = p2 + ylen;
+    double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0;
+    for (int64_t y = 0; y < ylen; ++y) {
+        a0 += p0[y];
+        a1 += p1[y];
+        a2 += p2[y];
+        a3 += p3[y];
+    }
+    const double acc[BATCH] = {a0, a1, a2, a3};
+    w->nbatch = 0;
+    for (int k = 0; k < m; ++k) {
+        /* as branch_value: factor * (0 + w_0 * acc) */
+        w->res->ops += (uint64_t)ylen * (uint64_t)(s->d - 1);
+        double total = 0.0;
+        total += s->st_w[0] * acc[k];
+        const int st = keep_value(w, w->bt[k], s->factor * total);
+        if (st != WT_OK) return st;
+    }
+    return WT_OK;
+}
 
 static int walk(walker *w, int depth)
 {
     const wt_branch_spec *s = w->s;
     const int64_t n = (int64_t)s->n;
     if (depth == s->d) {
-        double v = branch_value(s, w->t, &w->res->ops);
-        w->res->computed++;
-        double a = fabs(v);
-        if (a > s->drop) return grow_push(w->out, w->t, v);
-        if (a > w->res->max_dropped) w->res->max_dropped = a;
-        w->res->sumsq_dropped += v * v;
-        return WT_OK;
+        if (w->prod) {
+            memcpy(w->bt[w->nbatch++], w->t, sizeof w->t);
+            return w->nbatch == BATCH ? flush_batch(w) : WT_OK;
+        }
+        return keep_value(w, w->t, branch_value(s, w->t, &w->res->ops));
     }
     const int q = w->order[depth];
     const int64_t nq = n >> s->scale[q];
@@ -190,7 +275,17 @@ int wt_branch_compute(const wt_branch_spec *s, wt_branch_result *res)
         if (q != s->anchor) w.order[k++] = q;
     w.t[s->anchor] = 0;
     w.arcs[s->anchor] = placed_arc(s, s->anchor, 0, (int64_t)s->n);
+    /* Batches where every sum is one stencil term with no offsets (discrete mode). */
+    int nar = 0;
+    for (int q = 1; q < s->d; ++q)
+        if (s->sup_len[q] < s->sup_len[nar]) nar = q;
+    w.nar = nar;
+    int plain = s->nstencil == 1;
+    for (int q = 0; q + 1 < s->d && plain; ++q) plain = s->st_off[q] == 0;
+    w.prod = plain ? malloc((size_t)BATCH * (size_t)s->sup_len[nar] * sizeof(double)) : NULL;
     int st = walk(&w, 1);
+    if (st == WT_OK && w.nbatch) st = flush_batch(&w);
+    free(w.prod);
     if (st != WT_OK) {
         free(out.trans);
         free(out.vals);
@@ -200,6 +295,61 @@ int wt_branch_compute(const wt_branch_spec *s, wt_branch_result *res)
     res->trans = out.trans;
     res->vals = out.vals;
     return WT_OK;
+}
+
+int wt_branch_compute_many(size_t nb, int d, size_t n, const double *item_protos,
+                           const int64_t *item_lo, const int64_t *item_len,
+                           const int64_t *key_items, const int *key_scale, const int *anchors,
+                           double factor, double drop, wt_branch_result *res)
+{
+    if (d < 2 || d > WT_MAX_ORDER) return WT_ERR_ORDER;
+    for (size_t b = 0; b < nb; ++b) memset(res + b, 0, sizeof(*res));
+    int status = WT_OK;
+    /* One branch per task: their costs differ by orders of magnitude (a coarse anchor
+     * overlaps every fine translation), so threads take them one at a time. */
+    #pragma omp parallel num_threads(nb > 8 ? wt_get_threads() : 1)
+    {
+        double *protos = malloc((size_t)d * n * sizeof(double));
+        if (!protos) {
+            #pragma omp atomic write
+            status = WT_ERR_NOMEM;
+        } else {
+            #pragma omp for schedule(dynamic, 1)
+            for (size_t b = 0; b < nb; ++b) {
+                int64_t lo[WT_MAX_ORDER], len[WT_MAX_ORDER], off[WT_MAX_ORDER] = {0, 0, 0, 0};
+                const double one = 1.0;
+                for (int q = 0; q < d; ++q) {
+                    const int64_t it = key_items[b * (size_t)d + q];
+                    memcpy(protos + (size_t)q * n, item_protos + (size_t)it * n, n * sizeof(double));
+                    lo[q] = item_lo[it];
+                    len[q] = item_len[it];
+                }
+                wt_branch_spec sp;
+                sp.d = d;
+                sp.n = n;
+                sp.protos = protos;
+                sp.scale = key_scale + b * (size_t)d;
+                sp.sup_lo = lo;
+                sp.sup_len = len;
+                sp.anchor = anchors[b];
+                sp.nstencil = 1;              /* discrete mode: one term, no offsets */
+                sp.st_off = off;
+                sp.st_w = &one;
+                sp.st_radius = 0;
+                sp.factor = factor;
+                sp.drop = drop;
+                const int st = wt_branch_compute(&sp, res + b);
+                if (st != WT_OK) {
+                    #pragma omp atomic write
+                    status = st;
+                }
+            }
+        }
+        free(protos);
+    }
+    if (status != WT_OK)
+        for (size_t b = 0; b < nb; ++b) wt_branch_free(res + b);
+    return status;
 }
 
 void wt_branch_free(wt_branch_result *res)

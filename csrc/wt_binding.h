@@ -51,6 +51,14 @@ typedef struct {
 
 int wt_branch_compute(const wt_branch_spec *spec, wt_branch_result *res);
 void wt_branch_free(wt_branch_result *res);
+/* Discrete-mode branches b = 0 .. nb-1 at once (threads over branches): function q of branch b
+ * is item key_items[b d + q], a row of item_protos (items x n) with support
+ * [item_lo, item_lo + item_len); scales key_scale (nb x d), anchors.  res[b] as from
+ * wt_branch_compute (free each with wt_branch_free); on failure all are freed. */
+int wt_branch_compute_many(size_t nb, int d, size_t n, const double *item_protos,
+                           const int64_t *item_lo, const int64_t *item_len,
+                           const int64_t *key_items, const int *key_scale, const int *anchors,
+                           double factor, double drop, wt_branch_result *res);
 
 /* Branch store: branch b has entries [bstart[b], bstart[b] + bcount[b]) in
  * trans (entries x d) and vals; bscale[b*d + c] is the scale of canonical

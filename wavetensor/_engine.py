@@ -91,6 +91,44 @@ class BranchTable:
                 bid = self._compute(key)
         return bid
 
+    def branch_ids(self, keys):
+        """Ids of many sorted item tuples, as :meth:`branch_id` one after the other gives them.
+
+        The new sliding branches among them are computed in one C call (threads over
+        branches, no Python per branch: most of a 1-D build was that per-branch Python);
+        ids, stored arrays and statistics are the same, in the same order.
+        """
+        keys = list(keys)
+        new = [k for k in dict.fromkeys(keys) if k not in self.ids]
+        if self.lazy or self.mode != "discrete" or len(new) < 2:
+            return [self.branch_id(k) for k in keys]
+        slide = [k for k in new if not is_explicit(k)]
+        results = dict(zip(slide, self._compute_sliding_many(slide)))
+        for k in new:
+            if k in results:
+                self._compute(k, precomputed=results.pop(k))
+            else:
+                self._compute(k)
+        return [self.ids[k] for k in keys]
+
+    def _compute_sliding_many(self, keys):
+        """:meth:`_compute_sliding` of many discrete-mode keys in one C call."""
+        if not keys:
+            return []
+        n, d = self.n, len(keys[0])
+        items = list(dict.fromkeys(it for key in keys for it in key))
+        index = {it: i for i, it in enumerate(items)}
+        protos = np.ascontiguousarray(np.stack([prototype(f, k, l, n) for f, k, l in items]))
+        arcs = [support_arc(f, k, l, n) for f, k, l in items]
+        lo = np.array([a[0] for a in arcs], dtype=np.int64)
+        length = np.array([a[1] for a in arcs], dtype=np.int64)
+        key_items = np.array([[index[it] for it in key] for key in keys], dtype=np.int64)
+        scale = np.array([[l for _, _, l in key] for key in keys], dtype=np.intc)
+        anchor = np.argmax(scale, axis=1).astype(np.intc)      # first of the coarsest
+        out = _binding_ext.compute_branches(protos, lo, length, key_items, scale, anchor,
+                                            self.factor ** (d - 2), self.drop)
+        return [(*r, scale[b], int(anchor[b])) for b, r in enumerate(out)]
+
     def ensure(self, ids):
         """Compute every pending branch among ``ids`` (no-op for an eager table)."""
         if not self.pending:
@@ -120,9 +158,11 @@ class BranchTable:
         return np.array([self.J if a < 0 else int(s[a]) for s, a in zip(self.scales, self.anchors)],
                         dtype=np.int64)
 
-    def _compute(self, key, bid=None):
+    def _compute(self, key, bid=None, precomputed=None):
         n = self.n
-        if is_explicit(key):
+        if precomputed is not None:
+            trans, vals, computed, max_dropped, sumsq, ops, scale, anchor = precomputed
+        elif is_explicit(key):
             if self.mode != "discrete":
                 raise ValueError("continuous binding coefficients of interval bases are not "
                                  "available (their boundary functions have no connection "
@@ -414,8 +454,10 @@ def _branch_ids(table, item_keys, uniq):
         code = code * base + item_keys[:, q]
     distinct, first, inverse = np.unique(code, return_index=True, return_inverse=True)
     ids = np.empty(distinct.size, dtype=np.int64)
-    for u in np.argsort(first, kind="stable"):
-        ids[u] = table.branch_id(tuple(uniq[c] for c in item_keys[first[u]]))
+    seq = np.argsort(first, kind="stable")
+    keys = [tuple(uniq[c] for c in item_keys[first[u]]) for u in seq]
+    many = getattr(table, "branch_ids", None)
+    ids[seq] = many(keys) if many is not None else [table.branch_id(k) for k in keys]
     return ids[inverse.ravel()]
 
 
@@ -651,7 +693,7 @@ def estimate_build(families, grid_kind, n, levels, layout, mode):
     for key in keys:
         lens = [_support_length(flen[f], lev, n, radius) for f, _, lev in key]
         scales = [lev for _, _, lev in key]
-        anchor = int(np.argmax(scales))
+        anchor = scales.index(max(scales))      # first of the coarsest, as np.argmax (slower)
         narrow, count = lens[anchor], 1
         for q in range(d):
             if q == anchor:

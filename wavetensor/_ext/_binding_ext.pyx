@@ -7,6 +7,7 @@ cimport cython
 import numpy as np
 from libc.stdint cimport int32_t, int64_t, uint64_t
 from libc.string cimport memcpy
+from cpython.mem cimport PyMem_Malloc, PyMem_Free
 from wavetensor._ext cimport _ckernels as ck
 from wavetensor._ext._status cimport check_status
 
@@ -44,6 +45,55 @@ def compute_branch(const double[:, ::1] protos, const int[::1] scale, const int6
         memcpy(&tv[0, 0], res.trans, res.count * spec.d * sizeof(int32_t))
         memcpy(&vv[0], res.vals, res.count * sizeof(double))
     ck.wt_branch_free(&res)
+    return trans, vals, res.computed, res.max_dropped, res.sumsq_dropped, res.ops
+
+
+@cython.boundscheck(False)
+def compute_branches(const double[:, ::1] item_protos, const int64_t[::1] item_lo,
+                     const int64_t[::1] item_len, const int64_t[:, ::1] key_items,
+                     const int[:, ::1] key_scale, const int[::1] anchors, double factor,
+                     double drop):
+    """Discrete-mode branches at once (wt_branch_compute_many): one result tuple per key row,
+    as :func:`compute_branch` returns."""
+    cdef size_t nb = key_items.shape[0], b
+    cdef int d = key_items.shape[1], st, q
+    if key_scale.shape[0] != nb or key_scale.shape[1] != d or anchors.shape[0] != nb:
+        raise ValueError("key_items, key_scale and anchors must describe the same branches")
+    if nb == 0:
+        return []
+    if item_lo.shape[0] != item_protos.shape[0] or item_len.shape[0] != item_protos.shape[0]:
+        raise ValueError("item_lo and item_len need one entry per item")
+    for b in range(nb):
+        for q in range(d):
+            if key_items[b, q] < 0 or key_items[b, q] >= item_protos.shape[0]:
+                raise ValueError("key_items refers to a missing item")
+    cdef ck.wt_branch_result *res = <ck.wt_branch_result *> PyMem_Malloc(nb * sizeof(ck.wt_branch_result))
+    if res == NULL:
+        raise MemoryError()
+    try:
+        with nogil:
+            st = ck.wt_branch_compute_many(nb, d, item_protos.shape[1], &item_protos[0, 0],
+                                           &item_lo[0], &item_len[0], &key_items[0, 0],
+                                           &key_scale[0, 0], &anchors[0], factor, drop, res)
+        check_status(st, "branch computation")
+        out = []
+        for b in range(nb):
+            out.append(_result_arrays(&res[b], d))
+        return out
+    finally:
+        for b in range(nb):
+            ck.wt_branch_free(&res[b])
+        PyMem_Free(res)
+
+
+cdef tuple _result_arrays(ck.wt_branch_result *res, int d):
+    trans = np.empty((res.count, d), dtype=np.int32)
+    vals = np.empty(res.count, dtype=np.float64)
+    cdef int32_t[:, ::1] tv = trans
+    cdef double[::1] vv = vals
+    if res.count:
+        memcpy(&tv[0, 0], res.trans, res.count * d * sizeof(int32_t))
+        memcpy(&vv[0], res.vals, res.count * sizeof(double))
     return trans, vals, res.computed, res.max_dropped, res.sumsq_dropped, res.ops
 
 

@@ -81,6 +81,7 @@ cdef extern from "wt_binding.h" nogil:
         const int64_t *cstart
     int wt_branch_compute(const wt_branch_spec *spec, wt_branch_result *res) noexcept
     void wt_branch_free(wt_branch_result *res) noexcept
+    int wt_branch_compute_many(size_t nb, int d, size_t n, const double *item_protos, const int64_t *item_lo, const int64_t *item_len, const int64_t *key_items, const int *key_scale, const int *anchors, double factor, double drop, wt_branch_result *res) noexcept
     int wt_emit_count(const wt_branch_store *store, const wt_combos *combos, uint64_t *total) noexcept
     int wt_emit(const wt_branch_store *store, const wt_combos *combos, int logN, uint64_t *keys, double *vals) noexcept
     int wt_emit_sorted(const wt_branch_store *st, const wt_combos *cb, int logN, size_t count, int64_t *coords, double *data) noexcept
