@@ -117,6 +117,38 @@ def measure_factored(rounds):
             "ops": int(st["ops"]), "nnz": int(T.nnz)}
 
 
+def measure_product(rounds, calls=200):
+    """``product_integral`` (discrete) against three ``inverse`` calls and the pixel sum it
+    amounts to: what its argument checks cost on top (issue 24: 1.65x before)."""
+    rng = np.random.default_rng(0)
+    out = []
+    for shape in [(64,), (32, 32), (6, 16, 16)]:
+        fams = ("haar", "db3", "db2")
+        F = [rng.standard_normal(int(np.prod(shape))) for _ in fams]
+
+        def integral(F=F, fams=fams, shape=shape):
+            return wt.product_integral(F, fams, shape)
+
+        def by_hand(F=F, fams=fams, shape=shape):
+            p = None
+            for v, f in zip(F, fams):
+                x = wt.inverse(v, f, shape)
+                p = x if p is None else p * x
+            return float(p.sum())
+        a, b = [], []
+        for _ in range(rounds):
+            for fn, acc in ((integral, a), (by_hand, b)):
+                t0 = time.perf_counter()
+                for _ in range(calls):
+                    fn()
+                acc.append((time.perf_counter() - t0) / calls)
+        out.append({"families": list(fams), "shape": list(shape),
+                    "product_integral_s": statistics.median(a),
+                    "inverse_and_sum_s": statistics.median(b),
+                    "ratio": statistics.median(a) / statistics.median(b)})
+    return out
+
+
 def run(rounds):
     doc = {"machine": {"cpu_count": os.cpu_count(), "python": platform.python_version(),
                        "threads": wt.get_threads(), "loadavg_start": list(os.getloadavg())},
@@ -126,6 +158,7 @@ def run(rounds):
         wt.binding_tensor(fams, shape, cache=False).coords    # warm: code paths, allocator
     doc["cases"] = [measure_case(*c, rounds) for c in CASES]
     doc["factored_512"] = measure_factored(3)
+    doc["product_integral"] = measure_product(rounds)
     doc["machine"]["loadavg_end"] = list(os.getloadavg())
     return doc
 
@@ -162,9 +195,17 @@ def render(doc):
         f"{f['branches']:,} branches, {f['entries']:.2g} branch entries, {f['ops']:.2g} "
         f"multiply-adds, {f['nnz']:.2g} nonzeros, built in {_ms(f['build_s'])} (median of "
         f"{len(f['samples_s'])}; paper: naive 9.5e14, hierarchical 6.5e10, sliding 3.1e8 "
-        f"operations).")
+        f"operations).\n\n`product_integral` (discrete, haar/db3/db2) takes "
+        + ", ".join(f"{p['ratio']:.2f}× ({'×'.join(map(str, p['shape']))}, "
+                    f"{p['product_integral_s'] * 1e6:.0f} µs)" for p in doc["product_integral"])
+        + " the time of the three `inverse` calls and the pixel sum it amounts to: its "
+        "arguments are checked once, not again by each inverse.")
     c1 = doc["cases"][1]
     readme = (
+        "* **Binding tensors** (`docs/engine.md`, `benchmarks/bench_engine.py`): exact against "
+        "brute force (≤ 1e-12) for every tested mix, layout, level count and order 2–4. Against "
+        "the strong numpy + PyWavelets reference (`benchmarks/reference.py`: i↔j symmetry, "
+        "batched PyWavelets calls over many i): "
         f"build + sorted COO of 1-D n = 1024 db3³ ({c0['nnz'] / 1e6:.1f} M nonzeros, "
         f"{c0['bytes_written'] / 1e6:.0f} MB) in {_ms(c0['full_s'])} against "
         f"{_ms(c0['reference_s'])} ({c0['speedup_vs_reference']:.1f}×), 2-D 32×32 db2³ "
@@ -175,7 +216,8 @@ def render(doc):
         f"writing the same bytes; the paper's 512×512 D4 triple tensor in factored form takes "
         f"{_ms(f['build_s'])} and {f['ops']:.2g} multiply-adds (paper: 9.5e14 naive, 6.5e10 "
         f"hierarchical, 3.1e8 sliding) (`benchmarks/results/engine.json`, run of "
-        f"{doc['date']}, medians, {load_line(doc)})")
+        f"{doc['date']}, medians, {load_line(doc)}); `python benchmarks/guard.py` re-checks "
+        f"the ratios in CI.")
     return table, readme
 
 

@@ -1,7 +1,10 @@
 """Speed guard for the binding engine (issue 24): ratios, not seconds, against a committed baseline.
 
 Measured in this one process, interleaved round by round (so a change in the machine's load
-hits every method alike), medians over the rounds:
+hits every method alike).  The ratios are taken between the *fastest* round of each method:
+load only ever adds time, and on the shared 2-core machine a burst can double one 50 ms engine
+run but rarely every one of five, so minima move far less from run to run than medians
+(measured: docs/engine.md, "The speed guard in CI").  Medians are reported beside them:
 
 * ``full_over_reference``: engine, build + ``T.coords`` + ``T.data`` (no cache), divided by the
   strong numpy + PyWavelets reference (``benchmarks/reference.py``,
@@ -84,17 +87,19 @@ def measure_case(name, fams, shape, ref_every, rounds):
             tr, (c, v) = _clock(lambda: strong_reference_triple_tensor(fams, shape))
             ref.append(tr)
             del c, v
-    med = {k: statistics.median(v) for k, v in
-           (("build_s", build), ("materialise_s", mat), ("write_limit_s", write),
-            ("reference_s", ref))}
-    full = statistics.median([b + m for b, m in zip(build, mat)])
-    med["full_s"] = full
+    series = (("build_s", build), ("materialise_s", mat), ("write_limit_s", write),
+              ("reference_s", ref), ("full_s", [b + m for b, m in zip(build, mat)]))
+    med = {k: statistics.median(v) for k, v in series}
+    low = {k: min(v) for k, v in series}
     return {"name": name, "families": list(fams), "shape": list(shape), "nnz": int(nnz),
             "bytes_written": int(nnz) * (3 * 8 + 8), "rounds": rounds, "reference_runs": len(ref),
-            **med,
-            "full_over_reference": full / med["reference_s"],
-            "materialise_over_write": med["materialise_s"] / med["write_limit_s"],
-            "full_over_write": full / med["write_limit_s"],
+            **med, "min_s": low,
+            "full_over_reference": low["full_s"] / low["reference_s"],
+            "materialise_over_write": low["materialise_s"] / low["write_limit_s"],
+            "full_over_write": low["full_s"] / low["write_limit_s"],
+            "median_ratios": {"full_over_reference": med["full_s"] / med["reference_s"],
+                              "materialise_over_write": med["materialise_s"] / med["write_limit_s"],
+                              "full_over_write": med["full_s"] / med["write_limit_s"]},
             "all_s": {"build": build, "materialise": mat, "write_limit": write, "reference": ref}}
 
 
@@ -127,7 +132,8 @@ def write_baseline(runs, rounds, margin):
     base = {"cases": [], "runs": runs, "rounds": rounds, "margin": margin,
             "load_average": [r["load_average_before"] for r in results],
             "machine": results[0]["machine"], "wavetensor": results[0]["wavetensor"],
-            "note": "ratios are medians over the runs; spread = max/min over the runs"}
+            "note": "per run, ratios of the fastest rounds; the baseline ratio is their median "
+                    "over the runs; spread = max/min over the runs (also for ratios of medians)"}
     for i, (name, *_rest) in enumerate(CASES):
         rows = [r["cases"][i] for r in results]
         entry = {"name": name, "nnz": rows[0]["nnz"], "bytes_written": rows[0]["bytes_written"]}
@@ -136,6 +142,9 @@ def write_baseline(runs, rounds, margin):
             entry[key] = statistics.median(vals)
             entry[key + "_runs"] = vals
             entry[key + "_spread"] = max(vals) / min(vals)
+            mvals = [row["median_ratios"][key] for row in rows]     # the statistic not used
+            entry[key + "_of_medians_runs"] = mvals
+            entry[key + "_of_medians_spread"] = max(mvals) / min(mvals)
         for key in ("build_s", "materialise_s", "write_limit_s", "reference_s", "full_s"):
             entry[key] = statistics.median(row[key] for row in rows)
         base["cases"].append(entry)

@@ -20,9 +20,9 @@ from wavetensor._engine import (
     scale_bound,
 )
 from wavetensor._ext import _binding_ext
-from wavetensor._families import canonical
+from wavetensor._families import canonical, get_family
 from wavetensor._interval import check_boundary
-from wavetensor._transforms import inverse
+from wavetensor._transforms import _run_checked
 from wavetensor._validation import check_finite, check_grid, check_layout, check_levels
 
 __all__ = ["BindingTensor", "binding_tensor", "product_integral"]
@@ -911,7 +911,9 @@ def product_integral(factors, families, shape, layout="nonstandard", levels=None
             return 0.0
         prod = None
         for v, f in zip(vecs, fams):
-            x = inverse(v, f, grid, levels=levels, layout=layout, boundary=boundary)
+            # everything was checked above: the inverse transform without inverse()'s checks
+            # (they were most of the cost of a small product integral, issue 24)
+            x = _run_checked(v, get_family(f), grid, n, levels, layout, True, boundary)
             prod = x if prod is None else np.multiply(prod, x, out=prod)
         total = float(prod.sum())
         if mode == "continuous":

@@ -39,7 +39,14 @@ def _run(x, family, shape, levels, layout, inverse, boundary="periodic"):
     shape, n, J = check_grid(shape)
     levels = check_levels(levels, J)
     layout = check_layout(layout)
-    if check_boundary(boundary) == "interval":
+    return _run_checked(x, fam, shape, n, levels, layout, inverse, check_boundary(boundary))
+
+
+def _run_checked(x, fam, shape, n, levels, layout, inverse, boundary):
+    """:func:`_run` on arguments already checked (a Family, a checked grid, levels, layout and
+    boundary; x contiguous float32/float64 with the right trailing size and finite): what
+    callers that validate once and transform many times use (``product_integral``)."""
+    if boundary == "interval":
         return _run_interval(x, fam.name, shape, n, levels, layout, inverse)
     lo, hi = fam.dec_lo, fam.dec_hi
     size = math.prod(shape)
