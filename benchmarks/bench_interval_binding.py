@@ -15,7 +15,10 @@ Periodic branches slide (one translation per branch is computed); interval branc
 boundary-adapted function are tabulated with every translation (explicit), and their coarse
 levels are whole-face polynomial modes, so the interval tensors are denser.
 
-Usage: python benchmarks/bench_interval_binding.py [--quick] [--repeat R] [--out DIR]
+Writes ``results/interval_binding.json`` and the generated block ``interval-build`` of
+docs/interval.md (the ratio table), unless ``--no-docs`` or ``--quick``.
+
+Usage: python benchmarks/bench_interval_binding.py [--quick] [--repeat R] [--out DIR] [--no-docs]
 """
 from __future__ import annotations
 
@@ -32,6 +35,9 @@ import wavetensor as wt
 from wavetensor import _blocks
 from wavetensor._atomic import write_json
 from wavetensor._interval import interval_steps
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _docblocks import load_line, replace_block  # noqa: E402
 
 MIXES = [("haar", "db3", "db3"), ("db3", "db3", "db3"), ("haar", "coif5", "sym5")]
 SHAPES = [(64,), (256,), (1024,), (16, 16), (32, 32), (6, 32, 32), (64, 64)]
@@ -88,13 +94,50 @@ def measure(fams, shape, boundary, repeat, rng):
     return row
 
 
+def render(doc):
+    """The ratio table of docs/interval.md: per grid, the range over the mixes."""
+    by_shape = {}
+    for row in doc["rows"]:
+        if "ratio" in row:
+            by_shape.setdefault(tuple(row["ratio"]["shape"]), []).append(row["ratio"])
+    periodic = {}
+    for row in doc["rows"]:
+        if row.get("boundary") == "periodic":
+            periodic.setdefault(tuple(row["shape"]), []).append(row["build_s_median"])
+
+    def span(vals, fmt="{:.1f}"):
+        lo, hi = min(vals), max(vals)
+        return fmt.format(lo) + ("" if fmt.format(lo) == fmt.format(hi) else "–" + fmt.format(hi))
+    lines = ["| grid | build, interval ÷ periodic | branch entries stored | nonzeros |",
+             "|---|---|---|---|"]
+    for shape, rs in by_shape.items():
+        name = ("1-D " if len(shape) == 1 else "2-D " if len(shape) == 2 else "cube ") + \
+            "×".join(map(str, shape))
+        lines.append(f"| {name} | {span([r['build_interval_over_periodic'] for r in rs])}× | "
+                     f"{span([r['entries_interval_over_periodic'] for r in rs])}× | "
+                     f"{span([r['nnz_interval_over_periodic'] for r in rs], '{:.2f}')}× |")
+    mixes = ", ".join("/".join(m) for m in MIXES)
+    contract = [r for rs in by_shape.values() for r in rs if "contract_16_interval_over_periodic" in r]
+    if contract:
+        lines.append("")
+        lines.append("Contracting a 3-channel lighting of 16 / 128 coefficients on cube maps "
+                     "(`contract_channels`), interval ÷ periodic: "
+                     f"{span([r['contract_16_interval_over_periodic'] for r in contract])}× / "
+                     f"{span([r['contract_128_interval_over_periodic'] for r in contract])}×.")
+    return "\n".join(lines) + (
+        f"\n\n(mixes {mixes}; `benchmarks/results/interval_binding.json`, medians of "
+        f"{doc['repeat']}, back to back in one process, {load_line(doc)}.)")
+
+
 def main(argv=None):
     here = os.path.dirname(os.path.abspath(__file__))
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer, smaller grids")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", default=os.path.join(here, "results"))
+    ap.add_argument("--no-docs", action="store_true", help="write the JSON only")
     args = ap.parse_args(argv)
+    load_start = list(os.getloadavg())
     rng = np.random.default_rng(0)
     rows = []
     for shape in QUICK_SHAPES if args.quick else SHAPES:
@@ -119,13 +162,17 @@ def main(argv=None):
                   f"{q['nnz']:.3g}  entries {p['branch_entries']} -> {q['branch_entries']}",
                   flush=True)
     doc = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
-                       "python": sys.version.split()[0]},
+                       "python": sys.version.split()[0], "loadavg_start": load_start,
+                       "loadavg_end": list(os.getloadavg())},
            "repeat": args.repeat, "quick": args.quick,
            "note": "medians, back to back in one process on a shared machine: compare ratios",
            "rows": rows}
     path = os.path.join(args.out, "interval_binding.json")
     write_json(path, doc, indent=1)
     print(f"wrote {path}")
+    if not (args.no_docs or args.quick):
+        replace_block(os.path.join(os.path.dirname(here), "docs", "interval.md"),
+                      "interval-build", render(doc))
 
 
 if __name__ == "__main__":

@@ -1,10 +1,8 @@
 """Speed guard for the binding engine (issue 24): ratios, not seconds, against a committed baseline.
 
 Measured in this one process, interleaved round by round (so a change in the machine's load
-hits every method alike).  The ratios are taken between the *fastest* round of each method:
-load only ever adds time, and on the shared 2-core machine a burst can double one 50 ms engine
-run but rarely every one of five, so minima move far less from run to run than medians
-(measured: docs/engine.md, "The speed guard in CI").  Medians are reported beside them:
+hits every method alike).  Each ratio is formed within a round and the median over the
+rounds is compared (see measure_case; docs/engine.md, "The speed guard in CI"):
 
 * ``full_over_reference``: engine, build + ``T.coords`` + ``T.data`` (no cache), divided by the
   strong numpy + PyWavelets reference (``benchmarks/reference.py``,
@@ -40,6 +38,7 @@ from wavetensor._atomic import write_json  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 BASELINE = os.path.join(HERE, "results", "guard_baseline.json")
+RUNS = os.path.join(HERE, "results", "guard_runs.json")
 CASES = [("1-D n=1024 db3^3", ("db3",) * 3, (1024,), 1),
          ("2-D 32x32 db2^3", ("db2",) * 3, (32, 32), 2)]   # (name, families, shape, ref every k rounds)
 RATIOS = ("full_over_reference", "materialise_over_write", "full_over_write")
@@ -72,20 +71,35 @@ def _write_limit(nnz, order):
 
 
 def measure_case(name, fams, shape, ref_every, rounds):
-    """Medians of build, materialise, write limit and reference for one case; ratios."""
-    build, mat, write, ref = [], [], [], []
+    """Build, materialise, write limit and reference for one case, round by round; ratios.
+
+    Each ratio is formed *within* a round (the write limit is timed just before and just
+    after the engine and averaged; the reference in the same round), then the median over
+    the rounds is taken: what the other jobs on the machine do changes from second to second,
+    and a ratio of two timings taken a second apart shares most of it.  (Ratios of the
+    medians and of the fastest rounds are recorded too: with 2 threads at load 12-20 the
+    fastest-round ratio failed a check falsely, docs/engine.md.)"""
+    build, mat, write, ref, per = [], [], [], [], {k: [] for k in RATIOS}
     nnz = None
     for r in range(rounds):
+        T = wt.binding_tensor(fams, shape, cache=False)       # sizes the write limit
+        nnz = T.nnz
+        T = None
+        tw0, _ = _clock(_write_limit(nnz, 3))
         tb, T = _clock(lambda: wt.binding_tensor(fams, shape, cache=False))
         tm, nnz = _materialise(T)
         T = None
-        tw, _ = _clock(_write_limit(nnz, 3))
+        tw1, _ = _clock(_write_limit(nnz, 3))
+        tw = (tw0 + tw1) / 2
         build.append(tb)
         mat.append(tm)
         write.append(tw)
+        per["materialise_over_write"].append(tm / tw)
+        per["full_over_write"].append((tb + tm) / tw)
         if r % ref_every == 0:
             tr, (c, v) = _clock(lambda: strong_reference_triple_tensor(fams, shape))
             ref.append(tr)
+            per["full_over_reference"].append((tb + tm) / tr)
             del c, v
     series = (("build_s", build), ("materialise_s", mat), ("write_limit_s", write),
               ("reference_s", ref), ("full_s", [b + m for b, m in zip(build, mat)]))
@@ -94,12 +108,14 @@ def measure_case(name, fams, shape, ref_every, rounds):
     return {"name": name, "families": list(fams), "shape": list(shape), "nnz": int(nnz),
             "bytes_written": int(nnz) * (3 * 8 + 8), "rounds": rounds, "reference_runs": len(ref),
             **med, "min_s": low,
-            "full_over_reference": low["full_s"] / low["reference_s"],
-            "materialise_over_write": low["materialise_s"] / low["write_limit_s"],
-            "full_over_write": low["full_s"] / low["write_limit_s"],
+            **{k: statistics.median(v) for k, v in per.items()},
+            "per_round_ratios": per,
             "median_ratios": {"full_over_reference": med["full_s"] / med["reference_s"],
                               "materialise_over_write": med["materialise_s"] / med["write_limit_s"],
                               "full_over_write": med["full_s"] / med["write_limit_s"]},
+            "fastest_ratios": {"full_over_reference": low["full_s"] / low["reference_s"],
+                               "materialise_over_write": low["materialise_s"] / low["write_limit_s"],
+                               "full_over_write": low["full_s"] / low["write_limit_s"]},
             "all_s": {"build": build, "materialise": mat, "write_limit": write, "reference": ref}}
 
 
@@ -132,8 +148,9 @@ def write_baseline(runs, rounds, margin):
     base = {"cases": [], "runs": runs, "rounds": rounds, "margin": margin,
             "load_average": [r["load_average_before"] for r in results],
             "machine": results[0]["machine"], "wavetensor": results[0]["wavetensor"],
-            "note": "per run, ratios of the fastest rounds; the baseline ratio is their median "
-                    "over the runs; spread = max/min over the runs (also for ratios of medians)"}
+            "note": "per run, ratios formed within each round, median over the rounds; the "
+                    "baseline ratio is the median over the runs; spread = max/min over the runs "
+                    "(also for the ratios of medians and of the fastest rounds)"}
     for i, (name, *_rest) in enumerate(CASES):
         rows = [r["cases"][i] for r in results]
         entry = {"name": name, "nnz": rows[0]["nnz"], "bytes_written": rows[0]["bytes_written"]}
@@ -142,9 +159,10 @@ def write_baseline(runs, rounds, margin):
             entry[key] = statistics.median(vals)
             entry[key + "_runs"] = vals
             entry[key + "_spread"] = max(vals) / min(vals)
-            mvals = [row["median_ratios"][key] for row in rows]     # the statistic not used
-            entry[key + "_of_medians_runs"] = mvals
-            entry[key + "_of_medians_spread"] = max(mvals) / min(mvals)
+            for alt in ("median_ratios", "fastest_ratios"):           # the statistics not used
+                avals = [row[alt][key] for row in rows]
+                entry[f"{key}_{alt}_runs"] = avals
+                entry[f"{key}_{alt}_spread"] = max(avals) / min(avals)
         for key in ("build_s", "materialise_s", "write_limit_s", "reference_s", "full_s"):
             entry[key] = statistics.median(row[key] for row in rows)
         base["cases"].append(entry)
@@ -153,17 +171,75 @@ def write_baseline(runs, rounds, margin):
     return 0
 
 
-def check(result, base, margin):
+def check(result, base, margin, lines=None):
     failed = []
     for row, ref in zip(result["cases"], base["cases"]):
         for key in RATIOS:
             limit = ref[key] * margin
             status = "ok" if row[key] <= limit else "REGRESSED"
-            print(f"  {row['name']:18s} {key:24s} {row[key]:8.3f}  baseline {ref[key]:7.3f}  "
-                  f"limit {limit:7.3f}  {status}")
+            line = (f"  {row['name']:18s} {key:24s} {row[key]:8.3f}  baseline {ref[key]:7.3f}  "
+                    f"limit {limit:7.3f}  {status}")
+            print(line)
+            if lines is not None:
+                lines.append(line)
             if status != "ok":
                 failed.append((row["name"], key))
     return failed
+
+
+def record(name, result, base, margin, lines, verdict, commit):
+    """Append this check (what it printed, its ratios, the load) to RUNS under ``name``."""
+    runs = {}
+    if os.path.exists(RUNS):
+        with open(RUNS) as fh:
+            runs = json.load(fh)
+    runs[name] = {"commit": commit, "verdict": verdict, "margin": margin,
+                  "load_average": result["load_average_before"],
+                  "load_average_after": result["load_average_after"],
+                  "printed": lines, "ratios": {row["name"]: {k: row[k] for k in RATIOS}
+                                               for row in result["cases"]},
+                  "over_baseline": {row["name"]: {k: row[k] / ref[k] for k in RATIOS}
+                                    for row, ref in zip(result["cases"], base["cases"])}}
+    write_json(RUNS, runs, indent=1)
+
+
+def render_docs(base, runs):
+    """The engine-guard block of docs/engine.md, from the baseline and the recorded checks."""
+    spreads = [c[k + "_spread"] for c in base["cases"] for k in RATIOS]
+    med_spreads = [c[f"{k}_median_ratios_spread"] for c in base["cases"] for k in RATIOS]
+    low_spreads = [c[f"{k}_fastest_ratios_spread"] for c in base["cases"] for k in RATIOS]
+    loads = [la[0] for la in base["load_average"]]
+    out = [f"`python benchmarks/guard.py` (in `.ci/run`, before the tests) reruns the two cases "
+           f"above, {base['rounds']} interleaved rounds each, and fails (exit 1) when a ratio "
+           f"exceeds its baseline by more than **{base['margin']}×**; only ratios are compared, "
+           f"never seconds.  The baseline (`benchmarks/results/guard_baseline.json`) is "
+           f"{base['runs']} runs at load average {min(loads):.1f}–{max(loads):.1f}; the ratio "
+           f"of each case is the median of its runs.  Between those runs a ratio (per round, "
+           f"median over the rounds) moved by up to {max(spreads):.2f}× (max ÷ min; ratios of "
+           f"the medians up to {max(med_spreads):.2f}×, of the fastest rounds up to "
+           f"{max(low_spreads):.2f}×), the largest run was "
+           f"{max(max(c[k + '_runs']) / c[k] for c in base['cases'] for k in RATIOS):.2f}× its "
+           f"baseline."]
+    checks = [(n, r) for n, r in runs.items()]
+    if checks:
+        out.append("")
+        out.append("Recorded checks (`benchmarks/results/guard_runs.json`):")
+        out.append("")
+        for name, r in checks:
+            worst = max(v for case in r["over_baseline"].values() for v in case.values())
+            out.append(f"* **{name}** (commit `{r['commit']}`, load average "
+                       f"{r['load_average'][0]:.1f}): {r['verdict']}, largest ratio "
+                       f"{worst:.2f}× its baseline" + (f"; {r['note']}." if r.get("note") else "."))
+        for name, r in checks:
+            if "slowed" not in name:
+                continue
+            out.append("")
+            out.append(f"What the guard printed on the deliberately slowed commit ({name}):")
+            out.append("")
+            out.append("```")
+            out.extend(line.rstrip() for line in r["printed"])
+            out.append("```")
+    return "\n".join(out)
 
 
 def main(argv=None):
@@ -174,19 +250,43 @@ def main(argv=None):
     ap.add_argument("--json", default=None, help="also write this run's measurements here")
     ap.add_argument("--write-baseline", action="store_true")
     ap.add_argument("--runs", type=int, default=3, help="runs behind a new baseline")
+    ap.add_argument("--record", metavar="NAME", default=None,
+                    help=f"keep this check (printout, ratios, load) in {os.path.relpath(RUNS, HERE)}")
+    ap.add_argument("--commit", default="", help="commit id to note with --record")
+    ap.add_argument("--docs", action="store_true",
+                    help="write the engine-guard block of docs/engine.md and exit")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="kernel threads (default 1: the reference and the write limit are "
+                         "single-threaded, so every method then meets the machine's load alike; "
+                         "the guard watches the kernels' work, not their scaling)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
+    wt.set_threads(args.threads)
     if args.write_baseline:
         return write_baseline(args.runs, args.rounds, args.margin or DEFAULT_MARGIN)
     with open(BASELINE) as fh:
         base = json.load(fh)
+    if args.docs:
+        from _docblocks import replace_block
+        runs = {}
+        if os.path.exists(RUNS):
+            with open(RUNS) as fh:
+                runs = json.load(fh)
+        replace_block(os.path.join(os.path.dirname(HERE), "docs", "engine.md"), "engine-guard",
+                      render_docs(base, runs))
+        return 0
     margin = args.margin or base.get("margin", DEFAULT_MARGIN)
     result = run_all(args.rounds)
     _print(result)
-    failed = check(result, base, margin)
+    lines = []
+    failed = check(result, base, margin, lines)
     if args.json:
         write_json(args.json, result, indent=1)
-    print(f"guard: {'FAIL' if failed else 'ok'} (margin {margin}x, {time.perf_counter() - t0:.1f} s)")
+    verdict = "FAIL" if failed else "ok"
+    tail = f"guard: {verdict} (margin {margin}x, {time.perf_counter() - t0:.1f} s)"
+    print(tail)
+    if args.record:
+        record(args.record, result, base, margin, lines + [tail], verdict, args.commit)
     return 1 if failed else 0
 
 
