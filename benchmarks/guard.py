@@ -234,7 +234,7 @@ def render_docs(base, runs):
             if "slowed" not in name:
                 continue
             out.append("")
-            out.append(f"What the guard printed on the deliberately slowed commit ({name}):")
+            out.append(f"What the guard printed on the deliberately slowed commit `{r['commit']}`:")
             out.append("")
             out.append("```")
             out.extend(line.rstrip() for line in r["printed"])
