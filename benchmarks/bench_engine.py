@@ -20,11 +20,12 @@ shared machine's load hits every method alike), warm, with medians over the roun
 Writes ``benchmarks/results/engine.json``, ``docs/figures/bench_engine.png`` and the generated
 blocks ``engine-speed`` of docs/engine.md and ``readme-engine`` of README.md.
 
-Usage: python benchmarks/bench_engine.py [--rounds R] [--no-docs]
+Usage: python benchmarks/bench_engine.py [--rounds R] [--no-docs | --from-json]
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import statistics
@@ -167,6 +168,12 @@ def _ms(x):
     return f"{x * 1e3:.0f} ms" if x < 1 else f"{x:.2f} s"
 
 
+def _int32_saving(c):
+    """Fraction of the materialisation that int32 coordinates could save at most: the write
+    time they save, over the time materialising takes."""
+    return (c["write_limit_s"] - c["write_limit_int32_s"]) / c["materialise_s"]
+
+
 def render(doc):
     """The docs' generated text: (engine.md table, README sentence)."""
     rows = ["| tensor | nonzeros (bytes of coords + data) | build | materialise | write limit | "
@@ -188,10 +195,12 @@ def render(doc):
         f"{doc['cases'][1]['reference_runs']} of the reference), {doc['machine']['threads']} "
         f"threads, {load_line(doc)}.  Targets (issue 24): speed-up ≥ "
         f"{TARGETS['speedup_vs_reference']:.0f}×, materialise ≤ "
-        f"{TARGETS['materialise_over_write']:.0f}× the write limit.  int32 coordinates would "
-        f"write {c0['write_int32_over_int64']:.2f}× / {doc['cases'][1]['write_int32_over_int64']:.2f}× "
-        f"the time of int64 ones (write limit with int32 coords over the int64 one), so "
-        f"`coords` stays int64.\n\nThe paper's 512×512 D4 triple tensor in factored form: "
+        f"{TARGETS['materialise_over_write']:.0f}× the write limit.  Writing int32 instead of "
+        f"int64 coordinates takes {c0['write_int32_over_int64']:.2f}× / "
+        f"{doc['cases'][1]['write_int32_over_int64']:.2f}× the time, so int32 indices could "
+        f"save at most {_int32_saving(c0):.0%} / {_int32_saving(doc['cases'][1]):.0%} of the "
+        f"materialisation: writing int64 is not what limits it, and `coords` stays int64 (its "
+        f"documented dtype).\n\nThe paper's 512×512 D4 triple tensor in factored form: "
         f"{f['branches']:,} branches, {f['entries']:.2g} branch entries, {f['ops']:.2g} "
         f"multiply-adds, {f['nnz']:.2g} nonzeros, built in {_ms(f['build_s'])} (median of "
         f"{len(f['samples_s'])}; paper: naive 9.5e14, hierarchical 6.5e10, sliding 3.1e8 "
@@ -250,9 +259,15 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--no-docs", action="store_true", help="write the JSON only")
+    ap.add_argument("--from-json", action="store_true",
+                    help="measure nothing: regenerate the chart and the docs from engine.json")
     args = ap.parse_args(argv)
-    doc = run(args.rounds)
-    write_json(RESULT, doc, indent=1)
+    if args.from_json:
+        with open(RESULT) as fh:
+            doc = json.load(fh)
+    else:
+        doc = run(args.rounds)
+        write_json(RESULT, doc, indent=1)
     table, readme = render(doc)
     print(table)
     print(readme)
