@@ -218,6 +218,13 @@ def emit_runs(int d, int log2n, int logN, bstart, bcount, bscale, banchor, trans
         raise ValueError("bfirst and bptr must both have one entry per block plus one")
     if bptr[nblocks] > bcombo.shape[0]:
         raise ValueError("bptr points past bcombo")
+    cdef size_t p, ncombo = len(rbranch)
+    for p in range(<size_t> bptr[nblocks]):        # the kernel indexes the combinations with them
+        if bcombo[p] < 0 or <size_t> bcombo[p] >= ncombo:
+            raise ValueError("bcombo refers to a missing combination")
+    for p in range(nblocks):
+        if bfirst[p + 1] < bfirst[p] or bptr[p + 1] < bptr[p]:
+            raise ValueError("bfirst and bptr must be non-decreasing")
     _fill(&store, &cb, d, log2n, bstart, bcount, bscale, banchor, trans, vals,
           rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
     st = ck.wt_emit_count(&store, &cb, &total)
