@@ -219,7 +219,22 @@ def render_docs(base, runs):
            f"the medians up to {max(med_spreads):.2f}×, of the fastest rounds up to "
            f"{max(low_spreads):.2f}×), the largest run was "
            f"{max(max(c[k + '_runs']) / c[k] for c in base['cases'] for k in RATIOS):.2f}× its "
-           f"baseline."]
+           f"baseline.  The engine runs single-threaded here (`--threads 1`): the reference and "
+           f"the write limit are single-threaded, so all three then meet the machine's load "
+           f"alike."]
+    clean = [r for n, r in runs.items() if n.startswith("check")]
+    slowed = [r for n, r in runs.items() if "slowed" in n]
+    if clean and slowed:
+        worst_ok = max(v for r in clean for case in r["over_baseline"].values()
+                       for v in case.values())
+        least_slow = min(v for r in slowed for case in r["over_baseline"].values()
+                         for v in case.values())
+        loads_ok = [r["load_average"][0] for r in clean]
+        out.append("")
+        out.append(f"Why it is in CI: on unchanged code {len(clean)} checks at load average "
+                   f"{min(loads_ok):.0f}–{max(loads_ok):.0f} passed, no ratio above "
+                   f"{worst_ok:.2f}× its baseline, while the slowed commit raised every ratio "
+                   f"to at least {least_slow:.2f}× — the margin sits between the two.")
     checks = [(n, r) for n, r in runs.items()]
     if checks:
         out.append("")
