@@ -51,6 +51,14 @@ typedef struct {
 
 int wt_branch_compute(const wt_branch_spec *spec, wt_branch_result *res);
 void wt_branch_free(wt_branch_result *res);
+/* Discrete-mode branches b = 0 .. nb-1 at once (threads over branches): function q of branch b
+ * is item key_items[b d + q], a row of item_protos (items x n) with support
+ * [item_lo, item_lo + item_len); scales key_scale (nb x d), anchors.  res[b] as from
+ * wt_branch_compute (free each with wt_branch_free); on failure all are freed. */
+int wt_branch_compute_many(size_t nb, int d, size_t n, const double *item_protos,
+                           const int64_t *item_lo, const int64_t *item_len,
+                           const int64_t *key_items, const int *key_scale, const int *anchors,
+                           double factor, double drop, wt_branch_result *res);
 
 /* Branch store: branch b has entries [bstart[b], bstart[b] + bcount[b]) in
  * trans (entries x d) and vals; bscale[b*d + c] is the scale of canonical
@@ -111,6 +119,16 @@ typedef struct {
 int wt_emit_sorted_first(const wt_branch_store *st, const wt_combos *cb, int logN,
                          const wt_residue_index *rix, const int64_t *pptr,
                          const int64_t *pair_combo, size_t count, int64_t *coords, double *data);
+
+/* Sorted COO without sorting (csrc/wt_runs.c), for d = 2, 3 and layouts whose blocks are
+ * contiguous index ranges (1-D, 2-D nonstandard): block blk covers face-local indices
+ * [bfirst[blk], bfirst[blk + 1]) (bfirst[nblocks] = 2^logN); the combinations whose first
+ * factor lies in it are bcombo[bptr[blk] .. bptr[blk + 1]), in increasing block of the last
+ * factor.  count is one face's wt_emit_count total; coords (d x nfaces*count) and data get
+ * nfaces faces, face f's indices offset by f 2^logN. */
+int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_t nblocks,
+                 const int64_t *bfirst, const int64_t *bptr, const int64_t *bcombo, int nfaces,
+                 size_t count, int64_t *coords, double *data);
 
 int wt_emit_fixed(const wt_branch_store *st, const wt_combos *cb, int logN, int axis,
                   const wt_residue_index *rix, size_t npairs, const int64_t *pair_combo, const int64_t *pair_index,
