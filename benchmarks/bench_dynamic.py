@@ -306,7 +306,7 @@ def render_doc(doc):
                              f"{r['fixed_view_median_s']:.4f} | "
                              f"{r['changing_median_s'] / r['fixed_view_median_s']:.2f} | "
                              f"{statistics.median(r['errors']):.4f} | "
-                             f"{w['worst_error_over_full_precompute']:.2f}" if w else
+                             f"{w['worst_error_over_full_precompute']:.2f} |" if w else
                              f"| {size['n']} | {mp} | {r['label']} | {r['changing_median_s']:.4f} | "
                              f"{r['fixed_view_median_s']:.4f} | "
                              f"{r['changing_median_s'] / r['fixed_view_median_s']:.2f} | "
@@ -323,7 +323,9 @@ def render_doc(doc):
                              f"{statistics.median(f['errors']):.4f} |")
             for _key, p in rec["pixel"].items():
                 lines.append(f"| {size['n']} | {mp} | pixel domain at {p['side']}, exact "
-                             f"transport per frame | {p['frame_median_s']:.4f} | "
+                             f"transport per frame"
+                             f"{' (the truth itself)' if p['side'] == size['n'] else ''} | "
+                             f"{p['frame_median_s']:.4f} | "
                              f"{statistics.median(p['errors']):.2e} |")
     replace_block(DOC, "dynamic-routes", "\n".join(lines))
     lines = [f"Table sweep ({load_line(doc)}): error at the changing view against the "
