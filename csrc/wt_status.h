@@ -14,7 +14,9 @@ enum wt_status {
     WT_ERR_OVERFLOW = 7,       /* index or count does not fit */
     WT_ERR_ORDER = 8,          /* product order outside the supported range */
     WT_ERR_STENCIL = 9,        /* connection-coefficient stencil is malformed */
-    WT_ERR_BUDGET = 10         /* the result would exceed the caller's entry limit */
+    WT_ERR_BUDGET = 10,        /* the result would exceed the caller's entry limit */
+    WT_ERR_NONFINITE = 11,     /* the input holds a NaN or an infinity */
+    WT_ERR_KEEP = 12           /* entries to keep per row outside 1 .. the row length */
 };
 
 #endif

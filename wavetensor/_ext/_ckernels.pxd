@@ -15,6 +15,8 @@ cdef extern from "wt_status.h" nogil:
         WT_ERR_ORDER
         WT_ERR_STENCIL
         WT_ERR_BUDGET
+        WT_ERR_NONFINITE
+        WT_ERR_KEEP
 
 cdef extern from "wt_dwt.h" nogil:
     int WT_LAYOUT_NONSTANDARD
@@ -104,3 +106,6 @@ cdef extern from "wt_relight.h" nogil:
 cdef extern from "wt_threads.h" nogil:
     void wt_set_threads(int n) noexcept
     int wt_get_threads() noexcept
+
+cdef extern from "wt_select.h" nogil:
+    int wt_keep_largest_d(size_t P, size_t N, size_t K, const double *c, int32_t *ind, double *val, int num_threads) noexcept

@@ -2,6 +2,7 @@
 from wavetensor._ext._ckernels cimport (
     WT_OK, WT_ERR_NOMEM, WT_ERR_SIZE, WT_ERR_LEVELS, WT_ERR_FILTER, WT_ERR_LAYOUT,
     WT_ERR_BLOCK, WT_ERR_OVERFLOW, WT_ERR_ORDER, WT_ERR_STENCIL, WT_ERR_BUDGET,
+    WT_ERR_NONFINITE, WT_ERR_KEEP,
     wt_get_threads, wt_set_threads)
 
 _MESSAGES = {
@@ -15,6 +16,8 @@ _MESSAGES = {
     WT_ERR_ORDER: (ValueError, "product order must be 2, 3 or 4"),
     WT_ERR_STENCIL: (ValueError, "connection-coefficient stencil is malformed"),
     WT_ERR_BUDGET: (MemoryError, "the result would exceed the memory budget"),
+    WT_ERR_NONFINITE: (ValueError, "the input holds NaN or infinite values"),
+    WT_ERR_KEEP: (ValueError, "entries kept per row must lie between 1 and the row length"),
 }
 
 

@@ -183,7 +183,22 @@ def truncate_fixed(coeffs, budget):
         return np.ascontiguousarray(keep), coeffs.copy()
     if budget < 1:
         raise ValueError(f"budget = {budget}: keep at least one coefficient (None keeps all)")
-    # the deterministic rule of truncate_rows: rounded magnitude, then the lower index
+    # the deterministic rule of truncate_rows: rounded magnitude, then the lower index, in C
+    # (csrc/wt_select.c: one pass and a quickselect per row, no (P, N) temporaries); the
+    # numpy version (_truncate_fixed_numpy) is its reference in the tests
+    from wavetensor._ext._select_ext import keep_largest_rows
+
+    keep = np.empty((P, budget), dtype=np.int32)
+    vals = np.empty((P, budget), dtype=np.float64)
+    keep_largest_rows(np.ascontiguousarray(coeffs), keep, vals)
+    return keep, vals
+
+
+def _truncate_fixed_numpy(coeffs, budget):
+    """:func:`truncate_fixed` by numpy (:func:`keep_largest`): the independent reference of the
+    C kernel (``1 <= budget < N``)."""
+    coeffs = np.asarray(coeffs, dtype=np.float64)
+    P = coeffs.shape[0]
     mask = keep_largest(np.abs(coeffs), budget)
     keep = np.nonzero(mask)[1].reshape(P, budget)     # row-major: increasing within rows
     return keep.astype(np.int32), np.take_along_axis(coeffs, keep, axis=1)

@@ -2,8 +2,9 @@
 
 ``V[p, f, r, c] = 1`` when the ray from vertex p (offset along its normal by a small epsilon)
 in the direction of cube-map pixel (f, r, c) (see :mod:`wavetensor.relight._envmap`) escapes the
-scene, else 0.  Rays are cast with Embree through trimesh
-(``trimesh.ray.ray_pyembree.RayMeshIntersector``, embreex); without embreex trimesh's pure
+scene, else 0.  Rays are cast with Embree through trimesh's intersector
+(``trimesh.ray.ray_pyembree.RayMeshIntersector``, embreex), by its occlusion query on float32
+arrays prepared once per call (:func:`_occluded`); without embreex trimesh's pure
 Python/numpy intersector is used, with a warning (it is orders of magnitude slower).
 """
 from __future__ import annotations
@@ -113,6 +114,10 @@ def visibility(scene, n, epsilon=DEFAULT_EPSILON, cull_below=True, backend="auto
         make_intersector(scene.to_trimesh(), backend)
     origins = scene.vertices[idx] + eps * scene.normals[idx]
     normals = scene.normals[idx]
+    fast = _occluded(isect)
+    if fast is not None:
+        origins32 = np.ascontiguousarray(origins, dtype=np.float32)
+        dirs32 = _embree_directions(n)
     per_chunk = max(1, int(chunk_rays) // N)
     with tqdm(total=P, desc=f"visibility n={n}", unit="vtx", disable=not progress,
               leave=False) as bar:
@@ -124,7 +129,45 @@ def visibility(scene, n, epsilon=DEFAULT_EPSILON, cull_below=True, backend="auto
                 up = np.ones((e - s, N), dtype=bool)
             pi, di = np.nonzero(up)
             if len(pi):
-                hit = isect.intersects_any(origins[s:e][pi], dirs[di])
+                if fast is not None:
+                    hit = fast(origins32[s:e][pi], dirs32[di])
+                else:
+                    hit = isect.intersects_any(origins[s:e][pi], dirs[di])
                 out[s + pi, di] = ~hit
             bar.update(e - s)
     return out.reshape(P, 6, n, n)
+
+
+def _occluded(isect):
+    """``hit(origins, directions)`` by Embree's occlusion query (any hit, no closest-hit
+    search) on contiguous float32 arrays, for an Embree intersector of trimesh; None for
+    another intersector.
+
+    trimesh's ``intersects_any`` asks for the *first* hit of every ray (``rtcIntersect1``),
+    converting and normalising the arrays on every call; a ray is blocked when any triangle
+    hits it within [0, inf), which ``rtcOccluded1`` answers from the same ray-triangle
+    test, stopping at the first hit found: the same answer, about 1.5x faster.  The
+    arrays are what trimesh would pass (float32 origins, directions normalised by
+    ``trimesh.util.unitize`` of their float32 values), see :func:`_embree_directions`.
+    """
+    run = getattr(getattr(isect, "_scene", None), "run", None)
+    if run is None or type(isect).__module__ != "trimesh.ray.ray_pyembree":
+        return None
+
+    def hit(o, d):
+        return run(o, d, query="OCCLUDED") != -1
+    return hit
+
+
+_EMBREE_DIRS = {}
+
+
+def _embree_directions(n):
+    """The cube-map directions as trimesh hands them to Embree: ``unitize`` of their float32
+    values, as contiguous float32 (cached per n)."""
+    got = _EMBREE_DIRS.get(n)
+    if got is None:
+        from trimesh import util
+        d = util.unitize(np.array(cube_directions(n).reshape(-1, 3), dtype=np.float32))
+        got = _EMBREE_DIRS[n] = np.ascontiguousarray(d, dtype=np.float32)
+    return got
