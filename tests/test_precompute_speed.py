@@ -50,7 +50,7 @@ def test_c_truncation_is_the_sorted_selection(name):
 
 
 def test_c_truncation_refuses_bad_input():
-    from wavetensor._ext._select_ext import keep_largest_rows
+    from wavetensor._ext._fixed_ext import keep_largest_rows
 
     c = np.random.default_rng(0).standard_normal((4, 16))
     c[2, 5] = np.nan
@@ -86,3 +86,76 @@ def test_occlusion_query_is_trimesh_first_hit():
         _visibility._occluded = keep
     assert fast.dtype == np.uint8 and 0 < fast.mean() < 1
     assert np.array_equal(fast, slow)
+
+
+def test_fixed_width_bilinear_is_the_csr_kernel_and_the_dense_sum():
+    """The store's rows relit as read (int32 / float32, zero padding) give the CSR kernel's
+    result bit for bit, and the dense sum sum_ij V_i M_c[i, j] T_j to round-off."""
+    import scipy.sparse as sp
+
+    from wavetensor.relight._relighter import ChannelMatrix, bilinear_channels
+    from wavetensor.relight._run_store import _chunk_rows, _fixed_bilinear
+
+    rng = np.random.default_rng(11)
+    P, N, K, C = 37, 60, 9, 3
+    ind = np.sort(np.stack([rng.choice(N, K, replace=False) for _ in range(2 * P)]), axis=1)
+    val = rng.standard_normal((2 * P, K)).astype(np.float32)
+    val[rng.random(val.shape) < 0.2] = 0.0           # padding / zeros anywhere in a row
+    ind[val == 0] = 0                                # padding as index 0, value 0
+    ind = ind.astype(np.int32)
+    vi, ti = ind[:P].copy(), ind[P:].copy()
+    vv, tv = val[:P].copy(), val[P:].copy()
+    Md = sp.random(N, N, density=0.3, random_state=3, format="csr")
+    data = rng.standard_normal((Md.nnz, C))
+    M = ChannelMatrix(Md.indptr, Md.indices, data, N)
+    got = _fixed_bilinear((vi, vv), (ti, tv), M)
+    ref = bilinear_channels(_chunk_rows(vi, vv), _chunk_rows(ti, tv), M, orientation="V")
+    assert np.array_equal(got, ref)
+    dense_V = np.zeros((P, N))
+    dense_T = np.zeros((P, N))
+    np.add.at(dense_V, (np.arange(P)[:, None].repeat(K, 1), vi), vv.astype(float))
+    np.add.at(dense_T, (np.arange(P)[:, None].repeat(K, 1), ti), tv.astype(float))
+    for c in range(C):
+        Mc = sp.csr_array((data[:, c], Md.indices, Md.indptr), shape=(N, N)).toarray()
+        np.testing.assert_allclose(got[:, c], np.einsum("pi,ij,pj->p", dense_V, Mc, dense_T),
+                                   rtol=1e-12, atol=1e-12)
+    bad = vi.copy()
+    bad[4, -1] = N                                   # an index outside the basis
+    vv2 = vv.copy()
+    vv2[4, -1] = 1.0
+    with pytest.raises(ValueError, match="inconsistent block"):
+        _fixed_bilinear((bad, vv2), (ti, tv), M)
+
+
+@pytest.mark.parametrize("codec", ["zstd", "none"])
+def test_codecs_store_the_same_rows(tmp_path, codec):
+    """Every codec stores the same rows (same markers, same store digest) as the default,
+    records itself in the settings, and a rerun with another codec is refused."""
+    pytest.importorskip("zarr")
+    pytest.importorskip("trimesh")
+    import json
+    import os
+
+    from wavetensor.relight import open_store, precompute_store
+    from wavetensor.relight._store import DEFAULT_CODEC
+
+    kw = dict(scene="knot", size=6, n=4, families=[["haar", "haar", "haar"]], v_budget=8,
+              t_budget=8, chunk=40, workers=0, progress=False)
+    a = precompute_store(str(tmp_path / "default"), **kw)
+    b = precompute_store(str(tmp_path / codec), codec=codec, **kw)
+    assert a["codec"] == DEFAULT_CODEC and b["codec"] == codec
+    assert a["digest"] == b["digest"]
+    sa, sb = open_store(a["store"]), open_store(b["store"])
+    assert sb.settings["codec"] == codec and sb.verify() == sa.n_chunks
+    for i in range(sa.n_chunks):
+        ra, rb = sa.read_chunk(i, "haar", "haar"), sb.read_chunk(i, "haar", "haar")
+        for x, y in zip(ra[2] + ra[3], rb[2] + rb[3]):
+            assert np.array_equal(x, y)
+    with open(os.path.join(b["store"], "V", "haar", "values", "zarr.json")) as fh:
+        meta = json.load(fh)
+    names = [c["name"] for c in meta["codecs"]]
+    assert names == {"zstd": ["bytes", "zstd"], "none": ["bytes"]}.get(codec, names)
+    with pytest.raises(ValueError, match=f"codec: '{DEFAULT_CODEC}' here, '{codec}' in the"):
+        precompute_store(b["store"], **kw)
+    with pytest.raises(ValueError, match="codec 'gzip': use one of"):
+        precompute_store(str(tmp_path / "x"), codec="gzip", **kw)

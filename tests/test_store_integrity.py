@@ -33,7 +33,7 @@ from wavetensor.relight import (  # noqa: E402
     relight_store,
     verify_store,
 )
-from wavetensor.relight._store import FORMAT_VERSION  # noqa: E402
+from wavetensor.relight._store import FORMAT_VERSION, _meta_digest  # noqa: E402
 
 #: 121 vertices in 4 chunks of 40 (the last one of 1 vertex) at n = 8.
 KW = dict(scene="knot", size=4, n=8, families=[["haar", "db3", "db3"]], boundary="interval",
@@ -190,18 +190,27 @@ def test_edited_settings_with_other_arguments_is_refused(pristine, tmp_path):
         precompute_store(path, **dict(KW, t_budget=17))
 
 
-def test_older_format_is_refused(pristine, tmp_path):
+@pytest.mark.parametrize("version", [1, 2])
+def test_older_format_is_refused(pristine, tmp_path, version):
+    """Format 2 (zstd chunks, no codec in the settings) and format 1 stores are refused by
+    every reader and by a precompute rerun, with the fix: precompute again."""
     path = str(tmp_path / "old")
     shutil.copytree(pristine[0], path)
     f = os.path.join(path, "zarr.json")
     doc = json.loads(Path(f).read_text())
-    doc["attributes"]["wavetensor"]["format_version"] = 1
+    meta = doc["attributes"]["wavetensor"]
+    meta["format_version"] = version
+    meta["settings"].pop("codec")
+    meta["sha256"] = _meta_digest(meta)          # an intact old store, not an edited one
     with open(f, "w") as fh:
         json.dump(doc, fh)
-    want = f"format version 1; this wavetensor reads format {FORMAT_VERSION}"
+    assert FORMAT_VERSION == 3
+    want = f"format version {version}; this wavetensor reads format {FORMAT_VERSION}"
     for call in (lambda: open_store(path), lambda: verify_store(path),
-                 lambda: precompute_store(path, **KW)):
+                 lambda: precompute_store(path, **KW),
+                 lambda: relight_store(path, "sky", l_budget=[8], progress=False)):
         with pytest.raises(ValueError, match=want) as info:
             call()
+        assert "rerun 'wavetensor precompute' into a new --store folder" in str(info.value)
         assert "precompute it again" in str(info.value)
     assert main(["store", "verify", path]) == 2

@@ -107,5 +107,6 @@ cdef extern from "wt_threads.h" nogil:
     void wt_set_threads(int n) noexcept
     int wt_get_threads() noexcept
 
-cdef extern from "wt_select.h" nogil:
+cdef extern from "wt_fixed.h" nogil:
     int wt_keep_largest_d(size_t P, size_t N, size_t K, const double *c, int32_t *ind, double *val, int num_threads) noexcept
+    int wt_bilinear_fixed_f(size_t P, size_t C, size_t N, size_t Ka, const int32_t *ai, const float *av, size_t Kb, const int32_t *bi, const float *bv, const int64_t *mp, const int32_t *mi, const double *md, double *out, int num_threads, int64_t *scanned) noexcept

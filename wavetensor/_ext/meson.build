@@ -2,7 +2,7 @@
 # library wtcore (built once in the top-level meson.build).
 cython_args = ['-X', 'language_level=3', '-X', 'boundscheck=False', '-X', 'wraparound=False']
 
-foreach ext : ['_status', '_transform_ext', '_binding_ext', '_relight_ext', '_select_ext']
+foreach ext : ['_status', '_transform_ext', '_binding_ext', '_relight_ext', '_fixed_ext']
   py.extension_module(ext, ext + '.pyx',
     include_directories: inc,
     link_with: wtcore,

@@ -21,6 +21,7 @@ def _dtype(text):
 
 def register(subparsers):
     from wavetensor.cli._common import positive_int
+    from wavetensor.relight._store import CODECS, DEFAULT_CODEC
 
     parser = chk.track_given(subparsers.add_parser(
         NAME, help="precompute a scene's truncated visibility and transport into a store "
@@ -59,6 +60,9 @@ def register(subparsers):
     parser.add_argument("--dtype", type=_dtype, default="float32",
                         help="type of the stored values: float32 or float64 (default "
                              "%(default)s)")
+    parser.add_argument("--codec", choices=CODECS, default=None,
+                        help=f"compression of the store's chunks (default {DEFAULT_CODEC}, "
+                             f"the fastest to read of the compressed ones; see docs/scale.md)")
     add_json_flag(parser)
     parser.set_defaults(func=run)
     return parser
@@ -74,7 +78,7 @@ def run(args):
         args.store, args.scene, n=args.n, families=args.families or [("haar", "db3", "db3")],
         boundary=args.boundary, v_budget=args.v_budget, t_budget=args.t_budget,
         brdf=args.brdf, exponent=args.exponent, size=args.size, up=args.up, chunk=args.chunk,
-        scheduler=args.scheduler, workers=args.workers, dtype=args.dtype,
+        scheduler=args.scheduler, workers=args.workers, dtype=args.dtype, codec=args.codec,
         progress=not args.no_progress)
     if args.json:
         print_json(doc)

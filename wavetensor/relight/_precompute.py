@@ -186,7 +186,7 @@ def truncate_fixed(coeffs, budget):
     # the deterministic rule of truncate_rows: rounded magnitude, then the lower index, in C
     # (csrc/wt_select.c: one pass and a quickselect per row, no (P, N) temporaries); the
     # numpy version (_truncate_fixed_numpy) is its reference in the tests
-    from wavetensor._ext._select_ext import keep_largest_rows
+    from wavetensor._ext._fixed_ext import keep_largest_rows
 
     keep = np.empty((P, budget), dtype=np.int32)
     vals = np.empty((P, budget), dtype=np.float64)

@@ -230,9 +230,23 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     return summary
 
 
+def _fixed_bilinear(A, B, M):
+    """``out[p, c] = A[p] M_c B[p]^T`` on fixed-width float32 rows as the store holds them
+    (csrc/wt_fixed.c: padding skipped, no CSR conversion; the same sums, in the same order,
+    as ``bilinear_channels`` on the rows converted by :func:`_chunk_rows`)."""
+    from wavetensor._ext._fixed_ext import bilinear_fixed
+    from wavetensor.relight._relighter import _threads
+
+    out = np.empty((A[0].shape[0], M.channels))
+    bilinear_fixed(A[0], A[1], B[0], B[1], M.indptr, M.indices32(), M.data, out, _threads())
+    return out
+
+
 def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels, cache=None):
     """One frame over every chunk of the store: (B (P, C), timing); ``cache`` (a dict)
-    keeps the kernel's rows of every chunk once read."""
+    keeps the rows of every chunk once read (as read: int32 indices and float32 values,
+    8 bytes per stored coefficient, relit by :func:`_fixed_bilinear`; float64 stores as the
+    CSR arrays of :func:`_chunk_rows`)."""
     t0 = time.perf_counter()
     Lc = rl.lighting_coefficients(L, lb)
     Lc = Lc[:, None] if Lc.ndim == 1 else Lc
@@ -248,11 +262,17 @@ def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels, cache=None):
         got = None if cache is None else cache.get(i)
         if got is None:
             s, e, (vi, vv), (ti, tv) = st.read_chunk(i, vk, tk)
-            got = (s, e, _chunk_rows(vi, vv), _chunk_rows(ti, tv),
-                   int(np.count_nonzero(vv)) + int(np.count_nonzero(tv)))
+            nz = int(np.count_nonzero(vv)) + int(np.count_nonzero(tv))
+            if vv.dtype == np.float32 and tv.dtype == np.float32:
+                got = (s, e, (vi, vv), (ti, tv), nz, True)
+            else:
+                got = (s, e, _chunk_rows(vi, vv), _chunk_rows(ti, tv), nz, False)
             if cache is not None:
                 cache[i] = got
         return got
+
+    def columns(R, fixed):
+        return R[0][R[1] != 0] if fixed else R[1]
 
     # the next chunk is read by a background thread while this one is relit: a frame costs
     # about the larger of reading and relighting
@@ -263,22 +283,23 @@ def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels, cache=None):
             got = pending.pop(0).result()
             if i + _READERS < st.n_chunks:
                 pending.append(pool.submit(read, i + _READERS))
-            s, e, V, T, nz = got
+            s, e, V, T, nz, fixed = got
             nnz += nz
             tb = time.perf_counter()
             if orientation is None:
                 # Scan M's rows (picked by V's nonzeros) or its columns (by T's), whichever
                 # the first chunk says is cheaper (bilinear_channels' rule), for every chunk:
                 # M is transposed at most once per frame, not once per chunk.
-                cost_v = float(np.bincount(V[1], minlength=M.N) @ M.row_nnz())
-                cost_t = float(np.bincount(T[1], minlength=M.N)
+                cost_v = float(np.bincount(columns(V, fixed), minlength=M.N) @ M.row_nnz())
+                cost_t = float(np.bincount(columns(T, fixed), minlength=M.N)
                                @ np.bincount(M.indices, minlength=M.N))
                 orientation = "T" if cost_t < 0.7 * cost_v else "V"
                 Mt = M.transpose() if orientation == "T" else None
-            if orientation == "V":
-                B[s:e] = bilinear_channels(V, T, M, orientation="V")
-            else:                                     # v^T M t = t^T M^T v
-                B[s:e] = bilinear_channels(T, V, Mt, orientation="V")
+            A, Bt, MM = (V, T, M) if orientation == "V" else (T, V, Mt)  # v^T M t = t^T M^T v
+            if fixed:
+                B[s:e] = _fixed_bilinear(A, Bt, MM)
+            else:
+                B[s:e] = bilinear_channels(A, Bt, MM, orientation="V")
             read_s += tb - ta                         # waiting for the read, not overlapped
             bil_s += time.perf_counter() - tb
     t3 = time.perf_counter()

@@ -49,17 +49,55 @@ from wavetensor._atomic import write_json
 from wavetensor._version import __version__
 from wavetensor.relight._defaults import DEFAULT_BOUNDARY
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "DEFAULT_CHUNK", "Store", "StoreDamageError",
-           "open_store", "precompute_store", "verify_store", "scene_digest", "family_triples"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "DEFAULT_CHUNK", "CODECS", "DEFAULT_CODEC", "Store",
+           "StoreDamageError", "open_store", "precompute_store", "verify_store", "scene_digest",
+           "family_triples"]
 
 FORMAT = "wavetensor-store"
-#: 2: per-array chunk digests in the markers and a digest of the settings document (format 1
-#: stores, with one digest per chunk and none of the settings, are refused: precompute again).
-FORMAT_VERSION = 2
+#: 3: the chunks' codec is a setting (``codec``, chosen by measurement: see :data:`CODECS` and
+#: ``benchmarks/bench_codecs.py``), per-array chunk digests in the markers and a digest of the
+#: settings document (since 2).  Stores of formats 1 and 2 are refused: precompute again.
+FORMAT_VERSION = 3
+#: What changed in each format version (the refusal of an old store names it).
+_FORMAT_CHANGES = {1: "one digest per chunk, none of the settings",
+                   2: "chunks compressed with zarr's default zstd, not recorded"}
 #: Vertices per chunk (one Dask task, one zarr chunk, one marker).
 DEFAULT_CHUNK = 2048
 _DONE = "chunks_done"
 _DTYPES = ("float32", "float64")
+
+
+#: The chunk codecs a store can be written with (``codec=``); every one is lossless, and the
+#: rows, digests and relit results do not depend on it.  Measured on the rows of the 12 k knot
+#: store at n = 32 (benchmarks/results/codecs.json; sizes per vertex, reads per chunk of the
+#: four arrays a Haar frame reads, decoded and digested):
+#: plain ``lz4`` (numcodecs' LZ4, outside the zarr 3 specification: zarr warns on every open)
+#: is measured there too but not offered: larger than blosc-lz4 and slower to read.
+CODECS = ("blosc-lz4", "zstd", "none")
+#: The default: the fastest to read among the compressed ones (docs/scale.md, "The store").
+DEFAULT_CODEC = "blosc-lz4"
+
+
+def _codec_kwargs(codec):
+    """``create_array`` keyword arguments of a store codec (zarr 3 codecs)."""
+    from zarr.codecs import BloscCodec, ZstdCodec
+
+    if codec == "none":
+        return {"compressors": None}
+    if codec == "zstd":
+        return {"compressors": ZstdCodec(level=0)}            # zarr's default, format 2's
+    if codec == "blosc-lz4":
+        # byte shuffle groups the bytes of equal significance of the int32 indices and
+        # float32 values; lz4 decodes them at memory speed
+        return {"compressors": BloscCodec(cname="lz4", clevel=5, shuffle="shuffle")}
+    if codec == "lz4":                         # measured (benchmarks/bench_codecs.py) only
+        import warnings
+
+        from zarr.codecs.numcodecs import LZ4
+        with warnings.catch_warnings():        # "not in the Zarr 3 specification"
+            warnings.simplefilter("ignore")
+            return {"compressors": LZ4()}
+    raise ValueError(f"codec {codec!r}: use one of {', '.join(CODECS)}")
 
 
 def _peak_rss():
@@ -393,10 +431,13 @@ class Store:
         return self.n_chunks
 
     def digest(self):
-        """SHA-256 of the settings and of every chunk's digest, in order: equal digests mean
-        equal stores (see :meth:`verify` for the data against the markers)."""
+        """SHA-256 of the settings (all but the codec) and of every chunk's digest, in order:
+        equal digests mean equal rows, whatever the codec (see :meth:`verify` for the data
+        against the markers)."""
         self.check_complete()
-        h = hashlib.sha256(json.dumps(self.settings, sort_keys=True).encode())
+        # the codec only changes how the same rows are compressed: not part of the content
+        content = {k: v for k, v in self.settings.items() if k != "codec"}
+        h = hashlib.sha256(json.dumps(content, sort_keys=True).encode())
         h.update(self.meta["scene"]["sha256"].encode())
         for i in range(self.n_chunks):
             m, problem = self.marker_problem(i)
@@ -444,9 +485,13 @@ def _list(items, limit=8):
 
 
 def _old_format(path, version):
+    was = _FORMAT_CHANGES.get(version)
     return (f"store {path!r} has format version {version!r}; this wavetensor reads format "
-            f"{FORMAT_VERSION} (per-array chunk digests and a settings digest since format "
-            f"2): precompute it again into a new --store folder (or delete this one first)")
+            f"{FORMAT_VERSION} (the chunk codec recorded in the settings since format 3, "
+            f"per-array chunk digests and a settings digest since format 2"
+            + (f"; format {version}: {was}" if was else "")
+            + "): rerun 'wavetensor precompute' into a new --store folder (or delete this "
+            "one first) to precompute it again")
 
 
 def _check_meta(path, meta):
@@ -598,7 +643,7 @@ def _chunk_task(scene, cfg, i):
 # writing
 # ---------------------------------------------------------------------------------------------
 def _settings(scene, n, brdf, triples, boundary, v_budget, t_budget, epsilon, chunk, dtype,
-              brdf_spec=None):
+              brdf_spec=None, codec=DEFAULT_CODEC):
     from wavetensor.relight._precompute import BATCH_ELEMENTS, batch_vertices
     from wavetensor.relight._visibility import DEFAULT_EPSILON
 
@@ -612,7 +657,7 @@ def _settings(scene, n, brdf, triples, boundary, v_budget, t_budget, epsilon, ch
         "v_budget": _check_budget(v_budget, N, "v_budget"),
         "t_budget": _check_budget(t_budget, N, "t_budget"),
         "epsilon": float(DEFAULT_EPSILON if epsilon is None else epsilon),
-        "chunk": int(chunk), "dtype": dtype,
+        "chunk": int(chunk), "dtype": dtype, "codec": codec,
         "batch": batch_vertices(n), "batch_elements": BATCH_ELEMENTS,
         "wavetensor_version": __version__,
     }
@@ -687,7 +732,8 @@ def _create_or_check(path, settings, scene_meta):
         for k in keys:
             for what, dt in (("indices", "int32"), ("values", settings["dtype"])):
                 g.create_array(f"{factor}/{_node(k)}/{what}", shape=(P, K), dtype=dt,
-                               chunks=(min(chunk, max(P, 1)), K), fill_value=0)
+                               chunks=(min(chunk, max(P, 1)), K), fill_value=0,
+                               **_codec_kwargs(settings["codec"]))
     os.makedirs(os.path.join(path, _DONE), exist_ok=True)
     g.attrs["wavetensor"] = meta            # last: the store exists from here on
     return g, meta["sha256"], False
@@ -719,7 +765,7 @@ def _write_chunk(group, path, result, settings_sha256, hook=None):
 def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db3"),),
                      boundary=DEFAULT_BOUNDARY, v_budget=128, t_budget=128, brdf="glossy",
                      exponent=32.0, size=64, up="y", chunk=None, scheduler=None, workers=None,
-                     dtype="float32", epsilon=None, progress=True, _hook=None):
+                     dtype="float32", codec=None, epsilon=None, progress=True, _hook=None):
     """Precompute a scene's truncated visibility and transport rows into a zarr store.
 
     Runs the chunks that the store does not hold yet (all of them for a new store), so
@@ -764,6 +810,10 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
         the chunks serially in this process, without Dask.
     dtype : {"float32", "float64"}
         Type of the stored values.
+    codec : {"blosc-lz4", "zstd", "lz4", "none"}, optional
+        Compression of the chunks (default :data:`DEFAULT_CODEC`, chosen by measurement:
+        docs/scale.md); part of the settings.  Lossless: the rows, the markers and
+        :meth:`Store.digest` do not depend on it.
     epsilon : float, optional
         Ray offset (see :func:`~wavetensor.relight.visibility`).
     progress : bool
@@ -787,6 +837,9 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
     t_start = time.perf_counter()
     if dtype not in _DTYPES:
         raise ValueError(f"dtype {dtype!r}: use 'float32' or 'float64'")
+    codec = DEFAULT_CODEC if codec is None else codec
+    if codec not in CODECS:
+        raise ValueError(f"codec {codec!r}: use one of {', '.join(CODECS)}")
     if boundary not in ("periodic", "interval"):
         raise ValueError(f"boundary {boundary!r}: use 'periodic' or 'interval'")
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n & (n - 1):
@@ -807,7 +860,8 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
     brdf_obj = resolve_brdf(brdf, exponent)
     path = os.fspath(store)
     settings = _settings(scene, n, brdf_obj, triples, boundary, v_budget, t_budget, epsilon,
-                         chunk, dtype, [brdf, float(exponent)] if isinstance(brdf, str) else None)
+                         chunk, dtype, [brdf, float(exponent)] if isinstance(brdf, str) else None,
+                         codec)
     scene_meta = _scene_meta(scene, spec)
     group, settings_sha256, settings_repaired = _create_or_check(path, settings, scene_meta)
     st = Store(path)
@@ -847,7 +901,7 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
         "store": path, "scene": scene.name, "vertices": scene.n_vertices,
         "faces": scene.n_faces, "n": n, "families": [list(t) for t in triples],
         "boundary": boundary, "v_budget": settings["v_budget"], "t_budget": settings["t_budget"],
-        "dtype": dtype, "chunk": chunk, "chunks": st.n_chunks, "computed_chunks": len(todo),
+        "dtype": dtype, "codec": codec, "chunk": chunk, "chunks": st.n_chunks, "computed_chunks": len(todo),
         "resumed_chunks": len(done), "repaired_chunks": len(damaged),
         "damaged": [{"chunk": i, "problem": p} for i, p in sorted(damaged.items())],
         "settings_repaired": settings_repaired, "complete": st.complete, "scheduler": mode,

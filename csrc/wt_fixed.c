@@ -1,7 +1,7 @@
-/* See wt_select.h. */
+/* See wt_fixed.h. */
 #include <math.h>
 #include <stdlib.h>
-#include "wt_select.h"
+#include "wt_fixed.h"
 #include "wt_status.h"
 
 /* The k-th largest (k counted from 0) of a[0 .. n-1]; a is reordered. */
@@ -94,5 +94,67 @@ int wt_keep_largest_d(size_t P, size_t N, size_t K, const double *c, int32_t *in
         free(key);
         free(work);
     }
+    return status;
+}
+
+int wt_bilinear_fixed_f(size_t P, size_t C, size_t N, size_t Ka, const int32_t *ai,
+                        const float *av, size_t Kb, const int32_t *bi, const float *bv,
+                        const int64_t *mp, const int32_t *mi, const double *md, double *out,
+                        int num_threads, int64_t *scanned)
+{
+    int status = WT_OK;
+    int64_t total = 0;
+    if (num_threads < 1) num_threads = 1;
+    #pragma omp parallel num_threads(num_threads) reduction(+:total)
+    {
+        double *buf = calloc(N + 1, sizeof(double));
+        double *acc = calloc(C + 1, sizeof(double));
+        unsigned char *hit = calloc(N + 1, 1);
+        if (!buf || !acc || !hit) {
+            #pragma omp atomic write
+            status = WT_ERR_NOMEM;
+        } else {
+            #pragma omp for schedule(dynamic, 16)
+            for (size_t p = 0; p < P; ++p) {
+                const int32_t *ri = ai + p * Ka, *si = bi + p * Kb;
+                const float *rv = av + p * Ka, *sv = bv + p * Kb;
+                int bad = 0;
+                for (size_t q = 0; q < Kb; ++q) {
+                    if (sv[q] == 0.0f) continue;
+                    if (si[q] < 0 || (size_t)si[q] >= N) { bad = 1; continue; }
+                    buf[si[q]] = (double)sv[q];
+                    hit[si[q]] = 1;
+                }
+                for (size_t c = 0; c < C; ++c) acc[c] = 0.0;
+                for (size_t a = 0; a < Ka && !bad; ++a) {
+                    if (rv[a] == 0.0f) continue;
+                    if (ri[a] < 0 || (size_t)ri[a] >= N) { bad = 1; break; }
+                    const double x = (double)rv[a];
+                    const int64_t row = ri[a];
+                    total += mp[row + 1] - mp[row];
+                    for (int64_t e = mp[row]; e < mp[row + 1]; ++e) {
+                        if (!hit[mi[e]]) continue;
+                        const double w = buf[mi[e]] * x;
+                        const double *m = md + (size_t)e * C;
+                        for (size_t c = 0; c < C; ++c) acc[c] += w * m[c];
+                    }
+                }
+                for (size_t q = 0; q < Kb; ++q) {
+                    if (si[q] < 0 || (size_t)si[q] >= N) continue;
+                    buf[si[q]] = 0.0;
+                    hit[si[q]] = 0;
+                }
+                if (bad) {
+                    #pragma omp atomic write
+                    status = WT_ERR_BLOCK;
+                }
+                for (size_t c = 0; c < C; ++c) out[p * C + c] = acc[c];
+            }
+        }
+        free(buf);
+        free(acc);
+        free(hit);
+    }
+    *scanned = total;
     return status;
 }
