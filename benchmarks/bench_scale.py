@@ -1,26 +1,29 @@
-"""Relighting at scale (issue #16): precompute on Dask into a zarr store, relight from it.
+"""Relighting at scale (issues #16, #24): precompute on Dask into a zarr store, relight from it.
 
-For the built-in knot scene at growing sizes (12 k, 50 k, 100 k vertices; 300 k with
-``--with-300k``) and face sides n = 32 and 64, runs
-:func:`wavetensor.relight.precompute_store` on a local Dask cluster of 2 workers (Haar
-visibility; Haar and D6 transport on interval faces; 128 coefficients per vertex each) and
-:func:`wavetensor.relight.relight_store` from the store (128 lighting coefficients; 3 frames,
-median; ground truth on a random sample of 512 vertices): Haar and D6 interval streamed (the
-rows read from the store every frame; D6 through the factored contraction), and both with
-the rows kept in memory (``keep_rows=True``: Haar's closed form, D6 by the split route).
+For the built-in knot scene at growing sizes (12 k, 100 k, 300 k vertices at n = 32 by
+default) runs :func:`wavetensor.relight.precompute_store` on a local Dask cluster of 2 workers
+(Haar visibility; Haar and D6 transport on interval faces; 128 coefficients per vertex each)
+and :func:`wavetensor.relight.relight_store` from the store (128 lighting coefficients; 3
+frames, median; ground truth on a random sample of 512 vertices): Haar and D6 interval streamed
+(the rows read from the store every frame; D6 through the factored contraction), Haar with the
+rows kept in memory (``keep_rows=True``), and D6 with the rows kept (the split route) up to
+``--d6-kept-max`` vertices (its tables grow with the scene: 5.2 GB at 100 k, 17 GB at 300 k,
+more than this machine can spare; the bounded-memory D6 route is a separate part of issue 24).
 Every stage runs in its own fresh process, so that each peak RSS is the stage's own.
-Records precompute time, rays per second, store size, peak RSS of
-the client and of the workers, per-frame time and its parts, and the error against the sampled
-truth; fits each against the vertex count and projects to 300,000 vertices where that size was
-not run (marked ``projected``).
+Records precompute wall and CPU time, rays per wall and per CPU second, store size, peak RSS
+of the client and of the workers, per-frame time and its parts, peak RSS of every relighting
+process, the error against the sampled truth, and the load average before and after each
+point.  Every number is measured: sizes not run are listed as not run, never projected.
 
 Checks first, on the knot of 3,137 vertices at n = 32 (chunks of 512 vertices): a serial run
 (no Dask) gives the store of the 2-worker cluster; a run killed with SIGKILL (its whole process
 group: the client and its workers) after two chunks and rerun gives the identical store.
 
-Writes benchmarks/results/scale.json and docs/figures/scale_growth.png.
+Writes benchmarks/results/scale.json (after every point), docs/figures/scale_growth.png, and
+the generated tables of docs/scale.md and docs/relighting.md (``--docs`` rewrites them from
+an existing scale.json without running anything).
 
-Usage: python benchmarks/bench_scale.py [--quick] [--with-300k] [--plan N:SIZE,...]
+Usage: python benchmarks/bench_scale.py [--quick] [--plan N:SIZE,...] [--docs]
 """
 from __future__ import annotations
 
@@ -41,12 +44,17 @@ from wavetensor.relight import open_store, precompute_store, relight_store
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: knot size -> about this many vertices (3 size^2).
 SIZES = {64: "12k", 128: "50k", 182: "100k", 316: "300k"}
+#: the default plan (issue 24): 12 k, 100 k and 300 k at n = 32, smallest first
+PLAN = [(32, 64), (32, 182), (32, 316)]
+#: D6 with the rows kept (split route) only up to this many vertices by default
+D6_KEPT_MAX = 120_000
+#: streamed Haar per frame at 300 k vertices, n = 32 (issue 24)
+HAAR_STREAMED_TARGET_S = 1.0
 HAAR = ("haar", "haar", "haar")
 D6 = ("haar", "db3", "db3")
 FAMILIES = [HAAR, D6]
 KW = dict(families=FAMILIES, boundary="interval", v_budget=128, t_budget=128, chunk=2048)
 TARGET_P = 300_000
-HAAR_LIMIT_S = 5.0                      # per frame per 300 k vertices (Ng et al.: 3-5 s)
 
 
 def _killable_run(path, kw):
@@ -90,31 +98,47 @@ def _relight(path, triple, frames, truth_sample, keep_rows=False):
     return r
 
 
-def _point(tmp, n, size, workers, frames, truth_sample, progress, kw=None):
-    """One size: precompute, then relight (Haar and D6 streamed, D6 with every row kept: the
-    split route), each in its own process."""
+def _point(tmp, n, size, workers, frames, truth_sample, progress, kw=None,
+           d6_kept_max=D6_KEPT_MAX):
+    """One size: precompute, then relight (Haar and D6 streamed, Haar with the rows kept, D6
+    with every row kept: the split route, up to ``d6_kept_max`` vertices), each in its own
+    process."""
     path = os.path.join(tmp, f"knot{size}_n{n}")
+    load0 = os.getloadavg()
     pre = _in_child(precompute_store, path, "knot", size=size, n=n, workers=workers,
                     progress=progress, **(kw or KW))
     rec = {"n": n, "size": size, "vertices": pre["vertices"], "precompute": pre,
-           "relight": {}}
+           "relight": {}, "loadavg_start": load0}
     if kw is not None:
         return rec, path
+    load1 = os.getloadavg()
     rec["relight"]["haar"] = _in_child(_relight, path, HAAR, frames, truth_sample)
     rec["relight"]["haar_kept"] = _in_child(_relight, path, HAAR, frames, truth_sample,
                                             keep_rows=True)
     rec["relight"]["d6_interval"] = _in_child(_relight, path, D6, frames, truth_sample)
-    # the interactive mode; memory grows with the scene, reported as such
-    rec["relight"]["d6_interval_split"] = _in_child(_relight, path, D6, frames, truth_sample,
-                                                    keep_rows=True)
+    if pre["vertices"] <= d6_kept_max:
+        # the interactive mode; memory grows with the scene, reported as such
+        rec["relight"]["d6_interval_split"] = _in_child(_relight, path, D6, frames,
+                                                        truth_sample, keep_rows=True)
+    else:
+        rec["relight"]["d6_interval_split"] = {
+            "not_run": f"{pre['vertices']} vertices > {d6_kept_max}: the split route's tables "
+                       f"grow with the scene (17.0 GiB peak at 300 k measured for issue 24); "
+                       f"its bounded-memory route is a separate part of issue 24"}
+    rec["loadavg_relight_start"] = load1
+    rec["loadavg_end"] = os.getloadavg()
+    sp = rec["relight"]["d6_interval_split"]
+    split = "not run" if "not_run" in sp else \
+        f"{sp['time_per_frame_s']:.3f} s split (rows kept, setup {sp['setup_s']:.1f} s)"
     print(f"n={n} P={pre['vertices']}: precompute {pre['run_s']:.0f} s "
-          f"({pre['rays_per_s'] / 1e6:.2f} M rays/s), store {pre['store_bytes'] / 2**20:.0f} MiB,"
-          f" peak RSS client {pre['peak_rss_client_bytes'] / 2**20:.0f} / worker "
+          f"({pre['rays_per_s'] / 1e6:.2f} M rays/s, {pre['rays_per_cpu_s'] / 1e6:.2f} M per "
+          f"CPU-s), store {pre['store_bytes'] / 2**20:.0f} MiB ({pre['codec']}), peak RSS client "
+          f"{pre['peak_rss_client_bytes'] / 2**20:.0f} / worker "
           f"{pre['peak_rss_worker_bytes'] / 2**20:.0f} MiB; frame Haar "
-          f"{rec['relight']['haar']['time_per_frame_s']:.3f} s, D6 "
-          f"{rec['relight']['d6_interval']['time_per_frame_s']:.3f} s streamed, "
-          f"{rec['relight']['d6_interval_split']['time_per_frame_s']:.3f} s split (rows kept, "
-          f"setup {rec['relight']['d6_interval_split']['setup_s']:.1f} s)", flush=True)
+          f"{rec['relight']['haar']['time_per_frame_s']:.3f} s streamed, "
+          f"{rec['relight']['haar_kept']['time_per_frame_s']:.3f} s kept, D6 "
+          f"{rec['relight']['d6_interval']['time_per_frame_s']:.3f} s streamed, {split}; "
+          f"load {load0[0]:.1f} -> {rec['loadavg_end'][0]:.1f}", flush=True)
     return rec, path
 
 
@@ -150,70 +174,50 @@ def _checks(tmp, n, size, reference, workers, kw):
     return out
 
 
-def _fit(P, y, at):
-    """Least-squares a + b P through the measured points, evaluated at ``at``."""
-    P, y = np.asarray(P, float), np.asarray(y, float)
-    if len(P) < 2:
-        return float(y[0] * at / P[0])
-    b, a = np.polyfit(P, y, 1)
-    return float(a + b * at)
-
-
 def _summary(points):
+    """Per n: the measured series (one entry per size run, smallest first) and the ratios of
+    peak RSS largest / smallest size.  Nothing is fitted or projected."""
     out = {}
+
+    def get(p, route, key):
+        r = p["relight"].get(route, {})
+        return r.get(key)
+
     for n in sorted({p["n"] for p in points}):
         pts = sorted((p for p in points if p["n"] == n), key=lambda p: p["vertices"])
         P = [p["vertices"] for p in pts]
-        measured = TARGET_P <= max(P) * 1.01
+        pre = lambda k: [p["precompute"].get(k) for p in pts]  # noqa: E731
         series = {
-            "precompute_run_s": [p["precompute"]["run_s"] for p in pts],
-            "rays_per_s": [p["precompute"]["rays_per_s"] for p in pts],
-            "store_bytes": [p["precompute"]["store_bytes"] for p in pts],
-            "peak_rss_client_bytes": [p["precompute"]["peak_rss_client_bytes"] for p in pts],
-            "peak_rss_worker_bytes": [p["precompute"]["peak_rss_worker_bytes"] for p in pts],
-            "frame_haar_s": [p["relight"]["haar"]["time_per_frame_s"] for p in pts],
-            "frame_d6_interval_s": [p["relight"]["d6_interval"]["time_per_frame_s"] for p in pts],
-            "relight_rss_haar_bytes": [p["relight"]["haar"]["peak_rss_bytes"] for p in pts],
-            "relight_rss_d6_interval_bytes": [p["relight"]["d6_interval"]["peak_rss_bytes"]
-                                              for p in pts],
-            "error_haar": [p["relight"]["haar"]["vertex_relative_l2"] for p in pts],
-            "error_d6_interval": [p["relight"]["d6_interval"]["vertex_relative_l2"] for p in pts],
-            "frame_d6_split_kept_s": [p["relight"]["d6_interval_split"]["time_per_frame_s"]
-                                      for p in pts],
-            "frame_haar_kept_s": [p["relight"]["haar_kept"]["time_per_frame_s"] for p in pts],
-            "relight_rss_haar_kept_bytes": [p["relight"]["haar_kept"]["peak_rss_bytes"]
-                                            for p in pts],
-            "setup_d6_split_kept_s": [p["relight"]["d6_interval_split"]["setup_s"] for p in pts],
-            "relight_rss_d6_split_kept_bytes": [p["relight"]["d6_interval_split"]
-                                                ["peak_rss_bytes"] for p in pts],
-            "error_d6_split_kept": [p["relight"]["d6_interval_split"]["vertex_relative_l2"]
-                                    for p in pts],
+            "precompute_run_s": pre("run_s"), "precompute_wall_s": pre("wall_s"),
+            "precompute_cpu_s": pre("compute_cpu_s"), "client_cpu_s": pre("client_cpu_s"),
+            "rays": pre("rays"), "rays_per_s": pre("rays_per_s"),
+            "rays_per_cpu_s": pre("rays_per_cpu_s"), "store_bytes": pre("store_bytes"),
+            "codec": pre("codec"),
+            "peak_rss_client_bytes": pre("peak_rss_client_bytes"),
+            "peak_rss_worker_bytes": pre("peak_rss_worker_bytes"),
         }
-        rss_keys = ("peak_rss_client_bytes", "peak_rss_worker_bytes", "relight_rss_haar_bytes",
-                    "relight_rss_d6_interval_bytes")
-        flat = {k: max(series[k]) / min(series[k]) for k in rss_keys}
-        P_big = P[-1]
-        haar_300k = series["frame_haar_s"][-1] * TARGET_P / P_big
-        rec = {"vertices": P, "series": series,
-               "rss_ratio_largest_to_smallest": flat,
-               "rss_flat_within_1_5x": all(v <= 1.5 for v in flat.values()),
-               "haar_frame_per_300k_s_scaled_from_largest": haar_300k,
-               "haar_within_5s_per_300k": haar_300k <= HAAR_LIMIT_S,
-               "d6_interval_frame_per_300k_s_scaled_from_largest":
-                   series["frame_d6_interval_s"][-1] * TARGET_P / P_big,
-               "d6_split_kept_frame_per_300k_s_scaled_from_largest":
-                   series["frame_d6_split_kept_s"][-1] * TARGET_P / P_big,
-               "haar_kept_frame_per_300k_s_scaled_from_largest":
-                   series["frame_haar_kept_s"][-1] * TARGET_P / P_big}
-        if not measured:
-            rec["projection_300k"] = {
-                "projected": True, "vertices": TARGET_P,
-                "how": "least-squares line a + b P through the measured sizes",
-                **{k: _fit(P, series[k], TARGET_P) for k in
-                   ("precompute_run_s", "store_bytes", "frame_haar_s", "frame_d6_interval_s",
-                    "frame_d6_split_kept_s", "frame_haar_kept_s")},
-                "peak_rss_worker_bytes": max(series["peak_rss_worker_bytes"]),
-                "rss_note": "flat in P: the largest measured value"}
+        for route in ("haar", "haar_kept", "d6_interval", "d6_interval_split"):
+            for key in ("time_per_frame_s", "read_s", "bilinear_s", "setup_s",
+                        "peak_rss_bytes", "vertex_relative_l2"):
+                series[f"{route}.{key}"] = [get(p, route, key) for p in pts]
+        series["loadavg_start"] = [p.get("loadavg_start") for p in pts]
+        series["loadavg_end"] = [p.get("loadavg_end") for p in pts]
+        rss_keys = ("peak_rss_client_bytes", "peak_rss_worker_bytes", "haar.peak_rss_bytes",
+                    "d6_interval.peak_rss_bytes", "haar_kept.peak_rss_bytes")
+        flat = {k: max(series[k]) / min(series[k]) for k in rss_keys
+                if len(P) > 1 and all(series[k])}
+        rec = {"vertices": P, "series": series, "rss_ratio_largest_to_smallest": flat,
+               "streamed_rss_flat_within_1_5x": all(
+                   v <= 1.5 for k, v in flat.items() if k != "haar_kept.peak_rss_bytes")
+               if flat else None}
+        big = [p for p in pts if p["vertices"] >= 0.99 * TARGET_P]
+        if big:
+            f = big[-1]["relight"]["haar"]["time_per_frame_s"]
+            rec["haar_streamed_at_300k_s"] = f
+            rec["haar_streamed_within_1s_at_300k"] = f <= HAAR_STREAMED_TARGET_S
+        else:
+            rec["haar_streamed_at_300k_s"] = None
+            rec["not_run"] = f"no size of >= {TARGET_P} vertices was run at n = {n}"
         out[str(n)] = rec
     return out
 
@@ -226,41 +230,34 @@ def _chart(points, summary, path):
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 2)
     colors = {32: "#1f77b4", 64: "#d62728"}
+    nan = lambda v: np.array([np.nan if x is None else x for x in v], float)  # noqa: E731
     for n_key, rec in summary.items():
         n = int(n_key)
         c = colors.get(n, "#2ca02c")
         P = np.array(rec["vertices"]) / 1e3
         s = rec["series"]
-        proj = rec.get("projection_300k")
-        ax = axes[0, 0]
-        ax.plot(P, s["precompute_run_s"], "o-", color=c, label=f"n = {n}, 2 workers")
-        if proj:
-            ax.plot([P[-1], 300], [s["precompute_run_s"][-1], proj["precompute_run_s"]], ":",
-                    color=c, label=f"n = {n}, projected")
+        axes[0, 0].plot(P, s["precompute_run_s"], "o-", color=c, label=f"wall, n = {n}")
+        axes[0, 0].plot(P, nan(s["precompute_cpu_s"]), "s--", color=c, alpha=0.7,
+                        label=f"CPU of the workers, n = {n}")
         ax = axes[0, 1]
-        ax.plot(P, np.array(s["peak_rss_worker_bytes"]) / 2**20, "o-", color=c,
-                label=f"precompute worker, n = {n}")
-        ax.plot(P, np.array(s["peak_rss_client_bytes"]) / 2**20, "s--", color=c,
-                label=f"precompute client, n = {n}")
-        ax.plot(P, np.array(s["relight_rss_haar_bytes"]) / 2**20, "^-.", color=c, alpha=0.7,
-                label=f"relight Haar, n = {n}")
-        ax.plot(P, np.array(s["relight_rss_d6_interval_bytes"]) / 2**20, "v:", color=c,
-                alpha=0.7, label=f"relight D6 interval streamed, n = {n}")
-        ax = axes[1, 0]
-        ax.plot(P, np.array(s["store_bytes"]) / 2**20, "o-", color=c, label=f"n = {n}")
-        if proj:
-            ax.plot([P[-1], 300], [s["store_bytes"][-1] / 2**20, proj["store_bytes"] / 2**20],
-                    ":", color=c)
+        for key, mk, lab in (("peak_rss_worker_bytes", "o-", "precompute worker"),
+                             ("peak_rss_client_bytes", "s--", "precompute client"),
+                             ("haar.peak_rss_bytes", "^-.", "relight Haar streamed"),
+                             ("haar_kept.peak_rss_bytes", "x:", "relight Haar rows kept"),
+                             ("d6_interval.peak_rss_bytes", "v:", "relight D6 streamed")):
+            ax.plot(P, nan(s[key]) / 2**20, mk, color=c, alpha=0.8, label=f"{lab}, n = {n}")
+        axes[1, 0].plot(P, np.array(s["store_bytes"]) / 2**20, "o-", color=c,
+                        label=f"n = {n}, {s['codec'][-1]}")
         ax = axes[1, 1]
-        ax.plot(P, s["frame_haar_s"], "o-", color=c, label=f"Haar streamed, n = {n}")
-        ax.plot(P, s["frame_haar_kept_s"], "s:", color=c, label=f"Haar, rows kept, n = {n}")
-        ax.plot(P, s["frame_d6_interval_s"], "^--", color=c,
-                label=f"D6 interval streamed, n = {n}")
-        ax.plot(P, s["frame_d6_split_kept_s"], "v-.", color=c,
-                label=f"D6 interval split (rows kept), n = {n}")
-    axes[1, 1].plot([0, 300], [0, HAAR_LIMIT_S], color="gray", linewidth=0.8,
-                    label="5 s per 300 k vertices")
-    titles = (("precompute time (s)", "precompute wall time"),
+        for key, mk, lab in (("haar.time_per_frame_s", "o-", "Haar streamed"),
+                             ("haar_kept.time_per_frame_s", "s:", "Haar, rows kept"),
+                             ("d6_interval.time_per_frame_s", "^--", "D6 interval streamed"),
+                             ("d6_interval_split.time_per_frame_s", "v-.",
+                              "D6 interval split (rows kept)")):
+            ax.plot(P, nan(s[key]), mk, color=c, label=f"{lab}, n = {n}")
+    axes[1, 1].axhline(HAAR_STREAMED_TARGET_S, color="gray", linewidth=0.8,
+                       label="1 s per frame (target at 300 k, streamed Haar)")
+    titles = (("precompute time (s)", "precompute, 2 workers"),
               ("peak RSS (MiB)", "peak RSS per process"),
               ("store size (MiB)", "zarr store on disk"),
               ("time per frame (s)", "relight from the store (128 lighting coeffs)"))
@@ -271,32 +268,135 @@ def _chart(points, summary, path):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
     axes[0, 1].set_ylim(bottom=0)
-    fig.suptitle("Knot scene at growing size: precompute on Dask into zarr, relight from it",
-                 fontsize=11)
+    fig.suptitle("Knot scene at growing size: precompute on Dask into zarr, relight from it "
+                 "(every point measured)", fontsize=11)
     fig.tight_layout()
     fig.savefig(path)
+
+
+def _mib(b):
+    return "–" if b is None else f"{b / 2**20:.0f}"
+
+
+def _sec(t, digits=2):
+    return "–" if t is None else f"{t:.{digits}f}"
+
+
+def render_docs(doc, root=ROOT):
+    """The generated blocks of docs/scale.md (``scale-table``, ``scale-claims``) and
+    docs/relighting.md (``scale-summary``) from a scale.json document."""
+    from _docblocks import replace_block
+
+    rows = []
+    for p in sorted(doc["points"], key=lambda p: (p["n"], p["vertices"])):
+        pre, r = p["precompute"], p["relight"]
+        sp = r.get("d6_interval_split", {})
+        kept_d6 = "not run" if "not_run" in sp else \
+            f"{_sec(sp.get('time_per_frame_s'), 3)} [{_sec(sp.get('setup_s'), 0)} s setup, " \
+            f"{_mib(sp.get('peak_rss_bytes'))} MiB]"
+        la0, la1 = p.get("loadavg_start"), p.get("loadavg_end")
+        load = "–" if not la0 else f"{la0[0]:.1f} → {la1[0]:.1f}"
+        rows.append(
+            f"| {p['n']} | {p['vertices']:,} | {_sec(pre['run_s'], 0)} / "
+            f"{_sec(pre.get('compute_cpu_s'), 0)} | {pre['rays_per_s'] / 1e6:.2f} / "
+            f"{(pre.get('rays_per_cpu_s') or 0) / 1e6:.2f} | {_mib(pre['store_bytes'])} "
+            f"({pre.get('codec', 'zstd')}) | {_mib(pre['peak_rss_client_bytes'])} / "
+            f"{_mib(pre['peak_rss_worker_bytes'])} | "
+            f"{_sec(r['haar']['time_per_frame_s'], 3)} [{_sec(r['haar']['read_s'], 3)}] / "
+            f"{_sec(r['haar_kept']['time_per_frame_s'], 3)} | "
+            f"{_sec(r['d6_interval']['time_per_frame_s'], 3)} / {kept_d6} | "
+            f"{_mib(r['haar']['peak_rss_bytes'])} / {_mib(r['haar_kept']['peak_rss_bytes'])} "
+            f"/ {_mib(r['d6_interval']['peak_rss_bytes'])} | "
+            f"{r['haar']['vertex_relative_l2']:.4f} / "
+            f"{r['d6_interval']['vertex_relative_l2']:.4f} | {load} |")
+    m = doc["machine"]
+    table = "\n".join([
+        f"Generated by `benchmarks/bench_scale.py` from `benchmarks/results/scale.json` "
+        f"({'complete' if doc.get('complete') else 'partial: the run was still going'}; "
+        f"{m.get('cpu_count')} cores shared with other jobs, load average "
+        f"{m['loadavg_start'][0]:.1f} at the start, {m['loadavg_now'][0]:.1f} at the last "
+        f"point; every row measured, nothing projected).",
+        "",
+        "| n | vertices | precompute wall / worker CPU (s) | M rays per wall s / per CPU s "
+        "| store MiB (codec) | peak RSS precompute client / worker (MiB) "
+        "| Haar frame (s): streamed [read wait] / rows kept "
+        "| D6 interval frame (s): streamed / split, rows kept "
+        "| relight peak RSS (MiB): Haar streamed / Haar kept / D6 streamed "
+        "| rel. L2 error Haar / D6 (sampled truth) | load average start → end |",
+        "|---|---|---|---|---|---|---|---|---|---|---|"] + rows)
+    claims = []
+    for n_key, rec in doc["summary"].items():
+        ratios = ", ".join(f"{k.replace('.peak_rss_bytes', '')} {v:.2f}×"
+                           for k, v in rec["rss_ratio_largest_to_smallest"].items())
+        P = rec["vertices"]
+        s = rec["series"]
+        claims.append(
+            f"* n = {n_key}, {P[0]:,} → {P[-1]:,} vertices: rays per wall second "
+            f"{', '.join(f'{x / 1e6:.2f} M' for x in s['rays_per_s'])} (per worker CPU "
+            f"second {', '.join(f'{(x or 0) / 1e6:.2f} M' for x in s['rays_per_cpu_s'])}); "
+            f"peak RSS largest / smallest size: {ratios or 'one size only'}.")
+        if rec.get("haar_streamed_at_300k_s") is not None:
+            f = rec["haar_streamed_at_300k_s"]
+            claims.append(f"* Haar streamed at {P[-1]:,} vertices: {f:.2f} s per frame "
+                          f"({'within' if f <= HAAR_STREAMED_TARGET_S else 'over'} the 1 s "
+                          f"target).")
+        else:
+            claims.append(f"* {rec['not_run']}: no 300 k figure (nothing is projected).")
+    not_run = doc.get("not_run") or []
+    claims += [f"* Not run: {x}" for x in not_run]
+    replace_block(os.path.join(root, "docs", "scale.md"), "scale-table", table)
+    replace_block(os.path.join(root, "docs", "scale.md"), "scale-claims", "\n".join(claims))
+    big = max(doc["points"], key=lambda p: p["vertices"]) if doc["points"] else None
+    if big is not None:
+        pre, r = big["precompute"], big["relight"]
+        summary = (f"Largest size measured ({_docline(doc)}): {big['vertices']:,} vertices at "
+                   f"n = {big['n']}, precomputed in {pre['run_s']:.0f} s on 2 workers "
+                   f"({pre['rays_per_s'] / 1e6:.2f} M rays/s), store "
+                   f"{pre['store_bytes'] / 2**20:.0f} MiB; Haar "
+                   f"{r['haar']['time_per_frame_s']:.2f} s per frame streamed, "
+                   f"{r['haar_kept']['time_per_frame_s']:.2f} s with the rows kept "
+                   f"(`benchmarks/results/scale.json`).")
+        replace_block(os.path.join(root, "docs", "relighting.md"), "scale-summary", summary)
+
+
+def _docline(doc):
+    m = doc["machine"]
+    return (f"load average {m['loadavg_start'][0]:.1f} at the start, "
+            f"{m['loadavg_now'][0]:.1f} at the last point, 2 shared cores")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
                     help="tiny scenes at n = 8 (checks the script; writes under /tmp)")
-    ap.add_argument("--with-300k", action="store_true", help="also 300 k vertices at n = 32")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--plan", default=None, metavar="N:SIZE,...",
-                    help="points to run, e.g. 32:64,64:64 (face side : knot size)")
+                    help="points to run, e.g. 32:64,32:182,32:316 (face side : knot size; "
+                         "default %s)" % ",".join(f"{n}:{s}" for n, s in PLAN))
+    ap.add_argument("--d6-kept-max", type=int, default=D6_KEPT_MAX,
+                    help="largest vertex count relit by D6 with the rows kept")
+    ap.add_argument("--docs", action="store_true",
+                    help="only rewrite the generated doc blocks from scale.json")
+    ap.add_argument("--no-checks", action="store_true",
+                    help="skip the serial / kill-and-resume checks")
     args = ap.parse_args(argv)
     os.chdir(ROOT)
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    json_path = os.path.join("benchmarks", "results", "scale.json")
+    if args.docs:
+        import json
+        with open(json_path, encoding="utf-8") as fh:
+            render_docs(json.load(fh))
+        print("rewrote the generated blocks of docs/scale.md and docs/relighting.md")
+        return 0
     if args.quick:
         plan, check, frames, truth_sample = [(8, 8), (8, 16), (16, 8)], (8, 8), 2, 64
         out_dir = tempfile.mkdtemp(prefix="bench_scale_")
         json_path = os.path.join(out_dir, "scale.json")
         fig_path = os.path.join(out_dir, "scale_growth.png")
     else:
-        plan = [(32, 64), (64, 64), (32, 128), (32, 182)] + \
-            ([(32, 316)] if args.with_300k else []) + [(64, 128)]
+        plan = PLAN
         check, frames, truth_sample = (32, 32), 3, 512
-        json_path = os.path.join("benchmarks", "results", "scale.json")
         fig_path = os.path.join("docs", "figures", "scale_growth.png")
     if args.plan:
         plan = [tuple(int(v) for v in p.split(":")) for p in args.plan.split(",")]
@@ -307,37 +407,46 @@ def main(argv=None):
     settings = {"scene": "knot", "envmap": "sky", "brdf": "glossy", **KW,
                 "families": [list(f) for f in FAMILIES], "workers": args.workers,
                 "l_budget": 128, "frames": frames, "truth_sample": truth_sample,
+                "d6_kept_max": args.d6_kept_max,
                 "plan": [{"n": n, "size": s} for n, s in plan],
                 "checks_at": {"n": check[0], "size": check[1],
                               "chunk": 64 if args.quick else 512}}
+    not_run = [] if (64, 316) in plan else [
+        "300 k vertices at n = 64 (4 x the rays of n = 32: about 4 x the 300 k precompute "
+        "time at n = 32 on these 2 shared cores, more than this session had)"]
 
     def save(final):
         summary = _summary(points)
-        doc = {"issue": 16, "complete": final,
+        doc = {"issue": 24, "complete": final,
                "machine": {"cpu_count": os.cpu_count(), "loadavg_start": load0,
                            "loadavg_now": os.getloadavg(),
-                           "note": "2 cores shared with other jobs: times are noisy"},
+                           "note": "2 cores shared with other jobs: times are noisy; rays per "
+                                   "CPU second change least with the load"},
                "settings": settings, "points": points, "checks": checks, "summary": summary,
-               "figure": fig_path, "wall_s": time.perf_counter() - t0}
+               "not_run": not_run, "figure": fig_path, "wall_s": time.perf_counter() - t0}
         _chart(points, summary, fig_path)
         write_json(json_path, doc)
+        if not args.quick:
+            render_docs(doc)
         return doc
 
     try:
-        # the checks first, on a small scene: a local-cluster reference, serial, killed
-        check_kw = dict(KW, chunk=64 if args.quick else 512)
-        ref, path = _point(tmp, check[0], check[1], args.workers, 1, 64, False, check_kw)
-        checks = _checks(tmp, check[0], check[1], ref["precompute"]["digest"], args.workers,
-                         check_kw)
-        checks["vertices"] = ref["vertices"]
-        print(f"checks ({ref['vertices']} vertices, n = {check[0]}): serial identical "
-              f"{checks['serial']['identical']}, killed after "
-              f"{checks['kill']['chunks_done_when_killed']} chunks and resumed: identical "
-              f"{checks['kill']['identical']}", flush=True)
-        for sub in ("serial", "killed", os.path.basename(path)):
-            shutil.rmtree(os.path.join(tmp, sub), ignore_errors=True)
+        if not args.no_checks:
+            # the checks first, on a small scene: a local-cluster reference, serial, killed
+            check_kw = dict(KW, chunk=64 if args.quick else 512)
+            ref, path = _point(tmp, check[0], check[1], args.workers, 1, 64, False, check_kw)
+            checks = _checks(tmp, check[0], check[1], ref["precompute"]["digest"],
+                             args.workers, check_kw)
+            checks["vertices"] = ref["vertices"]
+            print(f"checks ({ref['vertices']} vertices, n = {check[0]}): serial identical "
+                  f"{checks['serial']['identical']}, killed after "
+                  f"{checks['kill']['chunks_done_when_killed']} chunks and resumed: identical "
+                  f"{checks['kill']['identical']}", flush=True)
+            for sub in ("serial", "killed", os.path.basename(path)):
+                shutil.rmtree(os.path.join(tmp, sub), ignore_errors=True)
         for n, size in plan:
-            rec, path = _point(tmp, n, size, args.workers, frames, truth_sample, True)
+            rec, path = _point(tmp, n, size, args.workers, frames, truth_sample, True,
+                               d6_kept_max=args.d6_kept_max)
             points.append(rec)
             shutil.rmtree(path, ignore_errors=True)
             save(False)

@@ -159,6 +159,9 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         truth[pos:pos + k] = (b.V.reshape(k, N) * b.T.reshape(k, N)) @ Lflat
         pos += k
     truth_s = time.perf_counter() - t0
+    # the geometry is needed for the truth's rays only: drop this function's references
+    # before the chunks stream (the memory a frame holds does not grow with the scene)
+    scene = b = None
 
     import scipy.sparse as sp
     empty = sp.csr_array((0, N))

@@ -178,9 +178,15 @@ class Scene:
                              f"{self.vertices.shape}")
         if self.faces.size and (self.faces.min() < 0 or self.faces.max() >= len(self.vertices)):
             raise ValueError("faces refer to vertices that do not exist")
-        tri = self.vertices[self.faces]
-        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
-                                    axis=1).sum()
+        # any triangle of nonzero area will do: blocks of faces, no (F, 3, 3) temporaries
+        # (a 600 k-face mesh would hold several hundred MB of them at once)
+        area = 0.0
+        for s in range(0, len(self.faces), 1 << 16):
+            tri = self.vertices[self.faces[s:s + (1 << 16)]]
+            area += 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0],
+                                                  tri[:, 2] - tri[:, 0]), axis=1).sum()
+            if area > 0:
+                break
         if not area > 0:
             raise ValueError("faces: the mesh has zero total area (every triangle is "
                              "degenerate); give a mesh with non-degenerate triangles")
@@ -335,8 +341,13 @@ def _torus_knot(segments, sides, p=2, q=3, tube=0.42):
     faces = _grid_faces(segments, sides, True, True)
     # orient the triangles outwards (agree with the analytic normals)
     v = verts.reshape(-1, 3)
-    fn = np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
-    if np.sum(fn * nrm.reshape(-1, 3)[faces[:, 0]]) < 0:
+    nv = nrm.reshape(-1, 3)
+    agree = 0.0
+    for s in range(0, len(faces), 1 << 16):          # blocks: no (F, 3) temporaries
+        f = faces[s:s + (1 << 16)]
+        fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+        agree += np.sum(fn * nv[f[:, 0]])
+    if agree < 0:
         faces = faces[:, ::-1]
     return v, nrm.reshape(-1, 3), faces
 
@@ -377,7 +388,10 @@ def procedural_scene(size=64):
     verts = np.concatenate([kv, gv])
     normals = np.concatenate([kn, gn])
     faces = np.concatenate([kf, gf + len(kv)])
-    scene = Scene(verts, faces, normals, None, f"knot-{size}").normalized()
+    del kv, kn, kf, gv, gn, gf, fn             # the parts: free before the two Scenes
+    scene = Scene(verts, faces, normals, None, f"knot-{size}")
+    del verts, normals, faces
+    scene = scene.normalized()
     scene.camera = default_camera(scene.vertices, elevation=35.0, azimuth=30.0)
     return scene
 

@@ -121,7 +121,7 @@ def scene_digest(scene):
     for a in (scene.vertices, scene.faces, scene.normals):
         a = np.ascontiguousarray(a)
         h.update(f"{a.dtype.str}{a.shape}".encode())
-        h.update(a.tobytes())
+        h.update(a.reshape(-1).view(np.uint8))     # the bytes of a.tobytes(), not copied
     cam = scene.camera
     for a in (cam.position, cam.focal_point, cam.up):
         h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
@@ -611,7 +611,7 @@ def _chunk_task(scene, cfg, i):
     :func:`_config`); returns ``{"chunk", "start", "stop", "arrays", "timing"}``."""
     from wavetensor.relight._precompute import encode_batches
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     P, chunk = cfg["n_vertices"], cfg["chunk"]
     s, e = i * chunk, min(P, (i + 1) * chunk)
     dtype = np.dtype(cfg["dtype"])
@@ -634,6 +634,7 @@ def _chunk_task(scene, cfg, i):
         for key in tim:
             tim[key] += b.timing[key]
     tim["seconds"] = time.perf_counter() - t0
+    tim["cpu_s"] = time.process_time() - c0        # this process, all its threads
     tim["peak_rss_bytes"] = _peak_rss()
     tim["pid"] = os.getpid()
     return {"chunk": i, "start": s, "stop": e, "arrays": arrays, "timing": tim}
@@ -756,7 +757,8 @@ def _write_chunk(group, path, result, settings_sha256, hook=None):
               "arrays": digests,
               "nnz": {k: int(np.count_nonzero(a)) for k, a in arrays.items()
                       if k.endswith("values")},
-              "rays": int(tim["rays"]), "seconds": tim["seconds"]}
+              "rays": int(tim["rays"]), "seconds": tim["seconds"],
+              "cpu_seconds": tim.get("cpu_s")}
     write_json(_marker_path(path, i), marker)
     if hook is not None:
         hook("marked", i)
@@ -826,9 +828,12 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
         ``resumed_chunks`` (already done and verified), ``repaired_chunks`` (marked but
         damaged, recomputed; ``damaged`` says what was wrong with each),
         ``settings_repaired`` (the settings document was restored), ``wall_s``,
-        ``compute_s`` (sum over the computed chunks), ``cluster_start_s`` (starting or
-        joining the cluster, within ``run_s``),
+        ``compute_s`` (sum over the computed chunks), ``compute_cpu_s`` (the CPU time of
+        the processes that ran them, over those chunks), ``client_cpu_s`` (this process, over
+        the run), ``cluster_start_s`` (starting or joining the cluster, within ``run_s``),
         ``rays``, ``rays_per_s`` (rays of this run per wall second after the start),
+        ``rays_per_cpu_s`` (per CPU second of the chunks: what the load of other jobs on
+        the machine changes least),
         ``store_bytes``, ``peak_rss_client_bytes``, ``peak_rss_worker_bytes`` (largest over
         the processes that ran chunks), ``workers``, ``scheduler`` and the store ``digest``.
     """
@@ -869,20 +874,21 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
     todo = [i for i in range(st.n_chunks) if i not in done]
     cfg = dict(settings, n_vertices=scene.n_vertices, scene_sha256=scene_meta["sha256"],
                brdf_obj=brdf_obj)
-    worker_peak, rays, compute_s, pids = {}, 0, 0.0, set()
+    worker_peak, rays, compute_s, cpu_s, pids = {}, 0, 0.0, 0.0, set()
 
     def record(res):
-        nonlocal rays, compute_s
+        nonlocal rays, compute_s, cpu_s
         _write_chunk(group, path, res, settings_sha256, _hook)
         tim = res["timing"]
         rays += tim["rays"]
         compute_s += tim["seconds"]
+        cpu_s += tim.get("cpu_s") or 0.0
         worker_peak[tim["pid"]] = max(worker_peak.get(tim["pid"], 0), tim["peak_rss_bytes"])
         pids.add(tim["pid"])
 
     from wavetensor.relight._precompute import _bar
 
-    t_run = time.perf_counter()
+    t_run, c_run = time.perf_counter(), time.process_time()
     bar_kw = dict(total=st.n_chunks, initial=len(done), unit="chunk",
                   desc=f"precompute {scene.n_vertices} vtx n={n}")
     start_s = 0.0
@@ -896,6 +902,7 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
         mode, n_workers, start_s = _run_dask(scene, cfg, todo, record, scheduler, workers,
                                              progress, bar_kw)
     run_s = time.perf_counter() - t_run
+    client_cpu_s = time.process_time() - c_run
     st = Store(path)
     return {
         "store": path, "scene": scene.name, "vertices": scene.n_vertices,
@@ -909,6 +916,8 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
         "wall_s": time.perf_counter() - t_start, "run_s": run_s, "compute_s": compute_s,
         "cluster_start_s": start_s, "rays": rays,
         "rays_per_s": rays / (run_s - start_s) if run_s > start_s and rays else None,
+        "compute_cpu_s": cpu_s, "client_cpu_s": client_cpu_s,
+        "rays_per_cpu_s": rays / cpu_s if cpu_s > 0 and rays else None,
         "store_bytes": st.nbytes(), "peak_rss_client_bytes": _peak_rss(),
         "peak_rss_worker_bytes": max(worker_peak.values()) if worker_peak else None,
         "digest": st.digest() if st.complete else None,
