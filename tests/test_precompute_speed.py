@@ -147,10 +147,18 @@ def test_codecs_store_the_same_rows(tmp_path, codec):
     assert a["digest"] == b["digest"]
     sa, sb = open_store(a["store"]), open_store(b["store"])
     assert sb.settings["codec"] == codec and sb.verify() == sa.n_chunks
+    assert sa.n_vertices % sa.chunk                   # a partial last chunk too
     for i in range(sa.n_chunks):
         ra, rb = sa.read_chunk(i, "haar", "haar"), sb.read_chunk(i, "haar", "haar")
         for x, y in zip(ra[2] + ra[3], rb[2] + rb[3]):
             assert np.array_equal(x, y)
+        s, e = sa.chunk_range(i)
+        for st in (sa, sb):                           # the direct read is zarr's read
+            for name in st._names():
+                direct = st._read_rows(name, i, s, e)
+                assert st._direct[name] is not None
+                assert np.array_equal(direct, st._array_of(name)[s:e])
+                assert direct.dtype == st._array_of(name).dtype
     with open(os.path.join(b["store"], "V", "haar", "values", "zarr.json")) as fh:
         meta = json.load(fh)
     names = [c["name"] for c in meta["codecs"]]
