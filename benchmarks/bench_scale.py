@@ -283,8 +283,9 @@ def _sec(t, digits=2):
 
 
 def render_docs(doc, root=ROOT):
-    """The generated blocks of docs/scale.md (``scale-table``, ``scale-claims``) and
-    docs/relighting.md (``scale-summary``) from a scale.json document."""
+    """The generated blocks of docs/scale.md (``scale-table``, ``scale-claims``),
+    docs/relighting.md (``scale-summary``) and README.md (``readme-scale``) from a scale.json
+    document."""
     from _docblocks import replace_block
 
     rows = []
@@ -357,12 +358,61 @@ def render_docs(doc, root=ROOT):
                    f"{r['haar_kept']['time_per_frame_s']:.2f} s with the rows kept "
                    f"(`benchmarks/results/scale.json`).")
         replace_block(os.path.join(root, "docs", "relighting.md"), "scale-summary", summary)
+        sizes = ", ".join(f"{p['vertices']:,}" for p in sorted(doc["points"],
+                                                              key=lambda p: p["vertices"]))
+        readme = (f"  sizes {sizes} vertices at n = {big['n']}; at {big['vertices']:,}: "
+                  f"precompute {pre['run_s'] / 60:.1f} min on 2 workers "
+                  f"({pre['rays_per_s'] / 1e6:.2f} M rays per second, "
+                  f"{(pre.get('rays_per_cpu_s') or 0) / 1e6:.2f} M per worker CPU second; "
+                  f"{_docline(doc)}), store {pre['store_bytes'] / 2**20:.0f} MiB "
+                  f"({pre.get('codec')}); Haar {r['haar']['time_per_frame_s']:.2f} s per frame "
+                  f"streamed, {r['haar_kept']['time_per_frame_s']:.2f} s with the rows kept; "
+                  f"peak RSS of the streamed Haar relighting "
+                  f"{_mib(r['haar']['peak_rss_bytes'])} MiB (see docs/scale.md for every "
+                  f"size and ratio).")
+        replace_block(os.path.join(root, "README.md"), "readme-scale", readme)
 
 
 def _docline(doc):
     m = doc["machine"]
     return (f"load average {m['loadavg_start'][0]:.1f} at the start, "
             f"{m['loadavg_now'][0]:.1f} at the last point, 2 shared cores")
+
+
+def _merge(paths, out):
+    """One document from the points of several runs (each point as measured; a point of a
+    later document replaces one of the same (n, size)), the first checks found, the load
+    averages of all; the summary, chart and docs recomputed from the points."""
+    import json
+
+    docs = []
+    for p in paths:
+        with open(p, encoding="utf-8") as fh:
+            docs.append(json.load(fh))
+    points = {}
+    for d in docs:
+        for p in d["points"]:
+            points[(p["n"], p["size"])] = p
+    pts = sorted(points.values(), key=lambda p: (p["n"], p["vertices"]))
+    first = docs[0]
+    summary = _summary(pts)
+    doc = dict(first, points=pts, summary=summary,
+               complete=all(d.get("complete") for d in docs),
+               checks=next((d["checks"] for d in docs if d.get("checks")), None),
+               merged_from=[{"path": os.path.relpath(p, ROOT), "complete": d.get("complete"),
+                             "machine": d["machine"], "plan": d["settings"]["plan"]}
+                            for p, d in zip(paths, docs)],
+               not_run=sorted({x for d in docs for x in d.get("not_run") or []}))
+    doc["machine"] = dict(first["machine"],
+                          loadavg_start=min((d["machine"]["loadavg_start"] for d in docs),
+                                            key=lambda v: v[0]),
+                          loadavg_now=docs[-1]["machine"]["loadavg_now"])
+    fig = os.path.join("docs", "figures", "scale_growth.png")
+    _chart(pts, summary, fig)
+    write_json(out, doc)
+    render_docs(doc)
+    print(f"merged {len(pts)} points into {out}; rewrote the docs and {fig}")
+    return 0
 
 
 def main(argv=None):
@@ -379,10 +429,18 @@ def main(argv=None):
                     help="only rewrite the generated doc blocks from scale.json")
     ap.add_argument("--no-checks", action="store_true",
                     help="skip the serial / kill-and-resume checks")
+    ap.add_argument("--out", default=None, metavar="JSON",
+                    help="write the document here (default benchmarks/results/scale.json)")
+    ap.add_argument("--merge", nargs="+", default=None, metavar="JSON",
+                    help="only merge the points (and checks) of these documents, in order, "
+                         "into --out (or scale.json) and rewrite the docs")
+    ap.add_argument("--note", default=None, help="a note recorded with every point of this run")
     args = ap.parse_args(argv)
     os.chdir(ROOT)
     sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
-    json_path = os.path.join("benchmarks", "results", "scale.json")
+    json_path = args.out or os.path.join("benchmarks", "results", "scale.json")
+    if args.merge:
+        return _merge(args.merge, json_path)
     if args.docs:
         import json
         with open(json_path, encoding="utf-8") as fh:
@@ -447,6 +505,8 @@ def main(argv=None):
         for n, size in plan:
             rec, path = _point(tmp, n, size, args.workers, frames, truth_sample, True,
                                d6_kept_max=args.d6_kept_max)
+            if args.note:
+                rec["note"] = args.note
             points.append(rec)
             shutil.rmtree(path, ignore_errors=True)
             save(False)

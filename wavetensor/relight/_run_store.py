@@ -95,8 +95,9 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
         errors of the per-vertex radiance on the truth vertices (``vertex_truth``: ``"full"``
         or ``"sampled"``; there is no image, so no ``relative_l2``, which is always an image
         error), median ``time_per_frame_s`` with its parts (``transform_s``, ``contract_s``,
-        ``read_s``, ``bilinear_s``), ``nnz_M``, ``setup_s`` (the untimed warm-up contraction
-        that builds the route's cached structure), and the peak RSS of this process.
+        ``read_s``, ``bilinear_s``) and ``cpu_per_frame_s`` (this process's CPU seconds in that
+        frame, every thread; streamed and Haar rows kept), ``nnz_M``, ``setup_s`` (the untimed
+        warm-up contraction that builds the route's cached structure), and the peak RSS of this process.
 
     Raises
     ------
@@ -201,6 +202,7 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
                "time_per_frame_s": med["total_s"], "times_s": times, "setup_s": setup_s,
                "transform_s": med["transform_s"], "contract_s": med["contract_s"],
                "read_s": med["read_s"], "bilinear_s": med["bilinear_s"],
+               "cpu_per_frame_s": med.get("cpu_s"),
                "nnz_M": med["nnz_M"], "orientation": med["orientation"],
                "stored_per_vertex": med["stored_per_vertex"],
                "vertex_relative_l2": relative_l2(B0[sample], truth), "vertex_truth": kind,
@@ -250,7 +252,7 @@ def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels, cache=None):
     keeps the rows of every chunk once read (as read: int32 indices and float32 values,
     8 bytes per stored coefficient, relit by :func:`_fixed_bilinear`; float64 stores as the
     CSR arrays of :func:`_chunk_rows`)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     Lc = rl.lighting_coefficients(L, lb)
     Lc = Lc[:, None] if Lc.ndim == 1 else Lc
     t1 = time.perf_counter()
@@ -308,6 +310,7 @@ def _frame(st, rl, L, lb, route, vk, tk, bilinear_channels, cache=None):
     t3 = time.perf_counter()
     return B, {"transform_s": t1 - t0, "contract_s": t2 - t1, "read_s": read_s,
                "bilinear_s": bil_s, "total_s": t3 - t0, "nnz_M": M.nnz,
+               "cpu_s": time.process_time() - c0,
                "orientation": orientation,
                "stored_per_vertex": nnz / max(1, st.n_vertices)}
 
