@@ -49,17 +49,55 @@ from wavetensor._atomic import write_json
 from wavetensor._version import __version__
 from wavetensor.relight._defaults import DEFAULT_BOUNDARY
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "DEFAULT_CHUNK", "Store", "StoreDamageError",
-           "open_store", "precompute_store", "verify_store", "scene_digest", "family_triples"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "DEFAULT_CHUNK", "CODECS", "DEFAULT_CODEC", "Store",
+           "StoreDamageError", "open_store", "precompute_store", "verify_store", "scene_digest",
+           "family_triples"]
 
 FORMAT = "wavetensor-store"
-#: 2: per-array chunk digests in the markers and a digest of the settings document (format 1
-#: stores, with one digest per chunk and none of the settings, are refused: precompute again).
-FORMAT_VERSION = 2
+#: 3: the chunks' codec is a setting (``codec``, chosen by measurement: see :data:`CODECS` and
+#: ``benchmarks/bench_codecs.py``), per-array chunk digests in the markers and a digest of the
+#: settings document (since 2).  Stores of formats 1 and 2 are refused: precompute again.
+FORMAT_VERSION = 3
+#: What changed in each format version (the refusal of an old store names it).
+_FORMAT_CHANGES = {1: "one digest per chunk, none of the settings",
+                   2: "chunks compressed with zarr's default zstd, not recorded"}
 #: Vertices per chunk (one Dask task, one zarr chunk, one marker).
 DEFAULT_CHUNK = 2048
 _DONE = "chunks_done"
 _DTYPES = ("float32", "float64")
+
+
+#: The chunk codecs a store can be written with (``codec=``); every one is lossless, and the
+#: rows, digests and relit results do not depend on it.  Measured on the rows of the 12 k knot
+#: store at n = 32 (benchmarks/results/codecs.json; sizes per vertex, reads per chunk of the
+#: four arrays a Haar frame reads, decoded and digested):
+#: plain ``lz4`` (numcodecs' LZ4, outside the zarr 3 specification: zarr warns on every open)
+#: is measured there too but not offered: larger than blosc-lz4 and slower to read.
+CODECS = ("blosc-lz4", "zstd", "none")
+#: The default: the fastest to read among the compressed ones (docs/scale.md, "The store").
+DEFAULT_CODEC = "blosc-lz4"
+
+
+def _codec_kwargs(codec):
+    """``create_array`` keyword arguments of a store codec (zarr 3 codecs)."""
+    from zarr.codecs import BloscCodec, ZstdCodec
+
+    if codec == "none":
+        return {"compressors": None}
+    if codec == "zstd":
+        return {"compressors": ZstdCodec(level=0)}            # zarr's default, format 2's
+    if codec == "blosc-lz4":
+        # byte shuffle groups the bytes of equal significance of the int32 indices and
+        # float32 values; lz4 decodes them at memory speed
+        return {"compressors": BloscCodec(cname="lz4", clevel=5, shuffle="shuffle")}
+    if codec == "lz4":                         # measured (benchmarks/bench_codecs.py) only
+        import warnings
+
+        from zarr.codecs.numcodecs import LZ4
+        with warnings.catch_warnings():        # "not in the Zarr 3 specification"
+            warnings.simplefilter("ignore")
+            return {"compressors": LZ4()}
+    raise ValueError(f"codec {codec!r}: use one of {', '.join(CODECS)}")
 
 
 def _peak_rss():
@@ -83,7 +121,7 @@ def scene_digest(scene):
     for a in (scene.vertices, scene.faces, scene.normals):
         a = np.ascontiguousarray(a)
         h.update(f"{a.dtype.str}{a.shape}".encode())
-        h.update(a.tobytes())
+        h.update(a.reshape(-1).view(np.uint8))     # the bytes of a.tobytes(), not copied
     cam = scene.camera
     for a in (cam.position, cam.focal_point, cam.up):
         h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
@@ -327,7 +365,7 @@ class Store:
         rows = {}
         for name in names:
             try:
-                a = self._array_of(name)[s:e]
+                a = self._read_rows(name, i, s, e)
             except StoreDamageError:
                 raise
             except Exception as exc:  # zarr/numcodecs: a corrupt or truncated chunk file
@@ -337,6 +375,34 @@ class Store:
                               f"deleted, changed or swapped)")
             rows[name] = a
         return rows, None
+
+    def _read_rows(self, name, i, s, e):
+        """Rows ``s:e`` (chunk ``i``) of the stored array ``name``.
+
+        Where the array is laid out as this module writes it (zarr 3, the default chunk key
+        encoding, one chunk per vertex chunk across the whole row, little-endian bytes then
+        blosc, zstd or nothing) the chunk file is read and decoded directly: 4-5x faster than
+        zarr's read of the same chunk (its async pipeline costs about 2-3 ms per array and
+        call here), which bounds the streamed frame.  A missing file reads as the fill value
+        (zeros), as zarr reads it; anything else goes through zarr.
+        """
+        fast = self.__dict__.setdefault("_direct", {})
+        if name not in fast:
+            fast[name] = _direct_decoder(self._array_of(name))
+        how = fast[name]
+        if how is None:
+            return self._array_of(name)[s:e]
+        decode, dtype, shape = how
+        try:
+            with open(os.path.join(self.path, *name.split("/"), "c", str(i), "0"), "rb") as fh:
+                raw = fh.read()
+        except FileNotFoundError:
+            return np.zeros((e - s, shape[1]), dtype)
+        buf = decode(raw)
+        if len(buf) != shape[0] * shape[1] * dtype.itemsize:
+            raise ValueError(f"chunk file of {len(buf)} bytes decoded, "
+                             f"{shape[0] * shape[1] * dtype.itemsize} expected")
+        return np.frombuffer(buf, dtype).reshape(shape)[:e - s]
 
     def _damaged(self, i, problem):
         s, e = self.chunk_range(i)
@@ -393,10 +459,13 @@ class Store:
         return self.n_chunks
 
     def digest(self):
-        """SHA-256 of the settings and of every chunk's digest, in order: equal digests mean
-        equal stores (see :meth:`verify` for the data against the markers)."""
+        """SHA-256 of the settings (all but the codec) and of every chunk's digest, in order:
+        equal digests mean equal rows, whatever the codec (see :meth:`verify` for the data
+        against the markers)."""
         self.check_complete()
-        h = hashlib.sha256(json.dumps(self.settings, sort_keys=True).encode())
+        # the codec only changes how the same rows are compressed: not part of the content
+        content = {k: v for k, v in self.settings.items() if k != "codec"}
+        h = hashlib.sha256(json.dumps(content, sort_keys=True).encode())
         h.update(self.meta["scene"]["sha256"].encode())
         for i in range(self.n_chunks):
             m, problem = self.marker_problem(i)
@@ -437,6 +506,36 @@ class Store:
                 f"{len(self.done())}/{self.n_chunks} chunks)")
 
 
+def _direct_decoder(arr):
+    """``(decode, dtype, chunk shape)`` for reading the chunk files of the zarr array ``arr``
+    directly, or None where its layout is not the one :func:`_create_or_check` writes (then
+    zarr reads it)."""
+    import numcodecs
+
+    try:
+        meta = arr.metadata.to_dict()
+        codecs = [c["name"] for c in meta["codecs"]]
+        first = meta["codecs"][0].get("configuration", {})
+        key = meta["chunk_key_encoding"]
+        shape = tuple(meta["chunk_grid"]["configuration"]["chunk_shape"])
+    except (AttributeError, KeyError, IndexError, TypeError):
+        return None
+    dtype = np.dtype(arr.dtype).newbyteorder("<")
+    if codecs[0] != "bytes" or first.get("endian", "little") != "little" \
+            or key.get("name") != "default" \
+            or key.get("configuration", {}).get("separator", "/") != "/" \
+            or len(shape) != 2 or shape[1] != arr.shape[1] or dtype.kind not in "if":
+        return None
+    rest = codecs[1:]
+    if rest == []:
+        return (bytes, dtype, shape)
+    if rest == ["blosc"]:
+        return (numcodecs.Blosc().decode, dtype, shape)     # blosc frames describe themselves
+    if rest == ["zstd"]:
+        return (numcodecs.Zstd().decode, dtype, shape)
+    return None
+
+
 def _list(items, limit=8):
     items = list(items)
     text = ", ".join(map(str, items[:limit]))
@@ -444,9 +543,13 @@ def _list(items, limit=8):
 
 
 def _old_format(path, version):
+    was = _FORMAT_CHANGES.get(version)
     return (f"store {path!r} has format version {version!r}; this wavetensor reads format "
-            f"{FORMAT_VERSION} (per-array chunk digests and a settings digest since format "
-            f"2): precompute it again into a new --store folder (or delete this one first)")
+            f"{FORMAT_VERSION} (the chunk codec recorded in the settings since format 3, "
+            f"per-array chunk digests and a settings digest since format 2"
+            + (f"; format {version}: {was}" if was else "")
+            + "): rerun 'wavetensor precompute' into a new --store folder (or delete this "
+            "one first) to precompute it again")
 
 
 def _check_meta(path, meta):
@@ -566,7 +669,7 @@ def _chunk_task(scene, cfg, i):
     :func:`_config`); returns ``{"chunk", "start", "stop", "arrays", "timing"}``."""
     from wavetensor.relight._precompute import encode_batches
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     P, chunk = cfg["n_vertices"], cfg["chunk"]
     s, e = i * chunk, min(P, (i + 1) * chunk)
     dtype = np.dtype(cfg["dtype"])
@@ -589,6 +692,7 @@ def _chunk_task(scene, cfg, i):
         for key in tim:
             tim[key] += b.timing[key]
     tim["seconds"] = time.perf_counter() - t0
+    tim["cpu_s"] = time.process_time() - c0        # this process, all its threads
     tim["peak_rss_bytes"] = _peak_rss()
     tim["pid"] = os.getpid()
     return {"chunk": i, "start": s, "stop": e, "arrays": arrays, "timing": tim}
@@ -598,7 +702,7 @@ def _chunk_task(scene, cfg, i):
 # writing
 # ---------------------------------------------------------------------------------------------
 def _settings(scene, n, brdf, triples, boundary, v_budget, t_budget, epsilon, chunk, dtype,
-              brdf_spec=None):
+              brdf_spec=None, codec=DEFAULT_CODEC):
     from wavetensor.relight._precompute import BATCH_ELEMENTS, batch_vertices
     from wavetensor.relight._visibility import DEFAULT_EPSILON
 
@@ -612,7 +716,7 @@ def _settings(scene, n, brdf, triples, boundary, v_budget, t_budget, epsilon, ch
         "v_budget": _check_budget(v_budget, N, "v_budget"),
         "t_budget": _check_budget(t_budget, N, "t_budget"),
         "epsilon": float(DEFAULT_EPSILON if epsilon is None else epsilon),
-        "chunk": int(chunk), "dtype": dtype,
+        "chunk": int(chunk), "dtype": dtype, "codec": codec,
         "batch": batch_vertices(n), "batch_elements": BATCH_ELEMENTS,
         "wavetensor_version": __version__,
     }
@@ -687,7 +791,8 @@ def _create_or_check(path, settings, scene_meta):
         for k in keys:
             for what, dt in (("indices", "int32"), ("values", settings["dtype"])):
                 g.create_array(f"{factor}/{_node(k)}/{what}", shape=(P, K), dtype=dt,
-                               chunks=(min(chunk, max(P, 1)), K), fill_value=0)
+                               chunks=(min(chunk, max(P, 1)), K), fill_value=0,
+                               **_codec_kwargs(settings["codec"]))
     os.makedirs(os.path.join(path, _DONE), exist_ok=True)
     g.attrs["wavetensor"] = meta            # last: the store exists from here on
     return g, meta["sha256"], False
@@ -710,7 +815,8 @@ def _write_chunk(group, path, result, settings_sha256, hook=None):
               "arrays": digests,
               "nnz": {k: int(np.count_nonzero(a)) for k, a in arrays.items()
                       if k.endswith("values")},
-              "rays": int(tim["rays"]), "seconds": tim["seconds"]}
+              "rays": int(tim["rays"]), "seconds": tim["seconds"],
+              "cpu_seconds": tim.get("cpu_s")}
     write_json(_marker_path(path, i), marker)
     if hook is not None:
         hook("marked", i)
@@ -719,7 +825,7 @@ def _write_chunk(group, path, result, settings_sha256, hook=None):
 def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db3"),),
                      boundary=DEFAULT_BOUNDARY, v_budget=128, t_budget=128, brdf="glossy",
                      exponent=32.0, size=64, up="y", chunk=None, scheduler=None, workers=None,
-                     dtype="float32", epsilon=None, progress=True, _hook=None):
+                     dtype="float32", codec=None, epsilon=None, progress=True, _hook=None):
     """Precompute a scene's truncated visibility and transport rows into a zarr store.
 
     Runs the chunks that the store does not hold yet (all of them for a new store), so
@@ -764,6 +870,10 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
         the chunks serially in this process, without Dask.
     dtype : {"float32", "float64"}
         Type of the stored values.
+    codec : {"blosc-lz4", "zstd", "lz4", "none"}, optional
+        Compression of the chunks (default :data:`DEFAULT_CODEC`, chosen by measurement:
+        docs/scale.md); part of the settings.  Lossless: the rows, the markers and
+        :meth:`Store.digest` do not depend on it.
     epsilon : float, optional
         Ray offset (see :func:`~wavetensor.relight.visibility`).
     progress : bool
@@ -776,9 +886,12 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
         ``resumed_chunks`` (already done and verified), ``repaired_chunks`` (marked but
         damaged, recomputed; ``damaged`` says what was wrong with each),
         ``settings_repaired`` (the settings document was restored), ``wall_s``,
-        ``compute_s`` (sum over the computed chunks), ``cluster_start_s`` (starting or
-        joining the cluster, within ``run_s``),
+        ``compute_s`` (sum over the computed chunks), ``compute_cpu_s`` (the CPU time of
+        the processes that ran them, over those chunks), ``client_cpu_s`` (this process, over
+        the run), ``cluster_start_s`` (starting or joining the cluster, within ``run_s``),
         ``rays``, ``rays_per_s`` (rays of this run per wall second after the start),
+        ``rays_per_cpu_s`` (per CPU second of the chunks: what the load of other jobs on
+        the machine changes least),
         ``store_bytes``, ``peak_rss_client_bytes``, ``peak_rss_worker_bytes`` (largest over
         the processes that ran chunks), ``workers``, ``scheduler`` and the store ``digest``.
     """
@@ -787,6 +900,9 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
     t_start = time.perf_counter()
     if dtype not in _DTYPES:
         raise ValueError(f"dtype {dtype!r}: use 'float32' or 'float64'")
+    codec = DEFAULT_CODEC if codec is None else codec
+    if codec not in CODECS:
+        raise ValueError(f"codec {codec!r}: use one of {', '.join(CODECS)}")
     if boundary not in ("periodic", "interval"):
         raise ValueError(f"boundary {boundary!r}: use 'periodic' or 'interval'")
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n & (n - 1):
@@ -807,7 +923,8 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
     brdf_obj = resolve_brdf(brdf, exponent)
     path = os.fspath(store)
     settings = _settings(scene, n, brdf_obj, triples, boundary, v_budget, t_budget, epsilon,
-                         chunk, dtype, [brdf, float(exponent)] if isinstance(brdf, str) else None)
+                         chunk, dtype, [brdf, float(exponent)] if isinstance(brdf, str) else None,
+                         codec)
     scene_meta = _scene_meta(scene, spec)
     group, settings_sha256, settings_repaired = _create_or_check(path, settings, scene_meta)
     st = Store(path)
@@ -815,20 +932,21 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
     todo = [i for i in range(st.n_chunks) if i not in done]
     cfg = dict(settings, n_vertices=scene.n_vertices, scene_sha256=scene_meta["sha256"],
                brdf_obj=brdf_obj)
-    worker_peak, rays, compute_s, pids = {}, 0, 0.0, set()
+    worker_peak, rays, compute_s, cpu_s, pids = {}, 0, 0.0, 0.0, set()
 
     def record(res):
-        nonlocal rays, compute_s
+        nonlocal rays, compute_s, cpu_s
         _write_chunk(group, path, res, settings_sha256, _hook)
         tim = res["timing"]
         rays += tim["rays"]
         compute_s += tim["seconds"]
+        cpu_s += tim.get("cpu_s") or 0.0
         worker_peak[tim["pid"]] = max(worker_peak.get(tim["pid"], 0), tim["peak_rss_bytes"])
         pids.add(tim["pid"])
 
     from wavetensor.relight._precompute import _bar
 
-    t_run = time.perf_counter()
+    t_run, c_run = time.perf_counter(), time.process_time()
     bar_kw = dict(total=st.n_chunks, initial=len(done), unit="chunk",
                   desc=f"precompute {scene.n_vertices} vtx n={n}")
     start_s = 0.0
@@ -842,12 +960,13 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
         mode, n_workers, start_s = _run_dask(scene, cfg, todo, record, scheduler, workers,
                                              progress, bar_kw)
     run_s = time.perf_counter() - t_run
+    client_cpu_s = time.process_time() - c_run
     st = Store(path)
     return {
         "store": path, "scene": scene.name, "vertices": scene.n_vertices,
         "faces": scene.n_faces, "n": n, "families": [list(t) for t in triples],
         "boundary": boundary, "v_budget": settings["v_budget"], "t_budget": settings["t_budget"],
-        "dtype": dtype, "chunk": chunk, "chunks": st.n_chunks, "computed_chunks": len(todo),
+        "dtype": dtype, "codec": codec, "chunk": chunk, "chunks": st.n_chunks, "computed_chunks": len(todo),
         "resumed_chunks": len(done), "repaired_chunks": len(damaged),
         "damaged": [{"chunk": i, "problem": p} for i, p in sorted(damaged.items())],
         "settings_repaired": settings_repaired, "complete": st.complete, "scheduler": mode,
@@ -855,6 +974,8 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
         "wall_s": time.perf_counter() - t_start, "run_s": run_s, "compute_s": compute_s,
         "cluster_start_s": start_s, "rays": rays,
         "rays_per_s": rays / (run_s - start_s) if run_s > start_s and rays else None,
+        "compute_cpu_s": cpu_s, "client_cpu_s": client_cpu_s,
+        "rays_per_cpu_s": rays / cpu_s if cpu_s > 0 and rays else None,
         "store_bytes": st.nbytes(), "peak_rss_client_bytes": _peak_rss(),
         "peak_rss_worker_bytes": max(worker_peak.values()) if worker_peak else None,
         "digest": st.digest() if st.complete else None,
