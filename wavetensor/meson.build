@@ -32,6 +32,12 @@ py.install_sources(
    'relight/baselines/_sh.py'],
   subdir: 'wavetensor/relight/baselines')
 
+# The interactive viewer (issue 23): a viser page in the browser, the `view` extra.
+py.install_sources(
+  ['relight/viewer/__init__.py', 'relight/viewer/_browser.py', 'relight/viewer/_glb.py',
+   'relight/viewer/_model.py', 'relight/viewer/_frames.py', 'relight/viewer/_server.py'],
+  subdir: 'wavetensor/relight/viewer')
+
 # The real HDR maps shipped with the application, usable by name (CC0; licence beside them).
 py.install_sources(
   ['relight/data/hdri/courtyard.exr', 'relight/data/hdri/forest.exr',

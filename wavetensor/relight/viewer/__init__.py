@@ -1,0 +1,2 @@
+"""Interactive relighting viewer (placeholder during development)."""
+__all__ = []
