@@ -55,7 +55,7 @@ class ViserTarget:
     def __init__(self, vertices, faces, port):
         import viser
 
-        from wavetensor.relight.viewer._glb import GlbMesh
+        from _glb import GlbMesh
 
         self.server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
         self.glb = GlbMesh(vertices, faces)

@@ -32,9 +32,9 @@ py.install_sources(
    'relight/baselines/_sh.py'],
   subdir: 'wavetensor/relight/baselines')
 
-# The interactive viewer (issue 23): a viser page in the browser, the `view` extra.
+# The interactive viewer (issue 23): a trame + trame-vtk page in the browser, the `view` extra.
 py.install_sources(
-  ['relight/viewer/__init__.py', 'relight/viewer/_browser.py', 'relight/viewer/_glb.py',
+  ['relight/viewer/__init__.py', 'relight/viewer/_browser.py',
    'relight/viewer/_model.py', 'relight/viewer/_frames.py', 'relight/viewer/_server.py'],
   subdir: 'wavetensor/relight/viewer')
 

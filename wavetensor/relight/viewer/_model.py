@@ -1,0 +1,488 @@
+"""What the viewer computes: one relit frame per set of parameters, framework-free.
+
+:class:`ViewerModel` holds a scene's per-vertex data once (rays cast once) and relights a frame
+for a :class:`FrameParams` — the map's rotation, the method, the bases and their boundary, the
+three budgets, the exposure — returning a :class:`Frame`: linear radiance per vertex, display
+colours, the relighting time alone, the error against the pixel-domain truth on a vertex sample
+and the coefficients used.
+
+**The view hook.**  :meth:`ViewerModel.frame` takes a ``camera`` argument: the page passes the
+camera it shows.  Until view-dependent BRDF tables exist (issue 21) the transport is the one
+precomputed for the scene camera's view of each vertex, :attr:`ViewerModel.view_dependent` is
+False, the camera is not used and every frame says so (``Frame.view``).  A per-frame view plugs
+in by overriding :meth:`ViewerModel.radiance` (``(params, camera) -> (P, 3) radiance``) and
+setting ``view_dependent = True``; the page then sends each camera move as a frame request.
+
+Row sources: :class:`PixelSource` (ray-cast V and T kept in pixels; every basis and baseline is
+encoded from them on demand, cached) and :class:`ExpandedSource` (a finer mesh whose vertices
+take the rows of a parent vertex: used to time large meshes without precomputing them).
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+__all__ = ["FrameParams", "Frame", "ViewerModel", "PixelSource", "ExpandedSource", "METHODS",
+           "display_colours"]
+
+#: The methods offered, and what each is.
+METHODS = {
+    "haar": "Haar triple product, closed form (Ng et al. 2004); families haar,haar,haar",
+    "split": "triple product, split route (Haar visibility, smooth T and L, e.g. D6 = db3)",
+    "basis": "triple product, factored contraction (any bases)",
+    "pixel": "pixel domain: V·T per vertex stored, one matrix product (the truth itself)",
+    "double": "double product V·T in the lighting's basis (Ng et al. 2003; fixed view)",
+    "sh": "spherical harmonics of V·T, degree from the lighting budget (Sloan et al. 2002)",
+}
+_CACHE_ITEMS = 8
+
+
+@dataclass(frozen=True)
+class FrameParams:
+    """The parameters of one frame (every field has a page control).
+
+    Attributes
+    ----------
+    rotate_env : float
+        Degrees the environment map is turned about the up axis.
+    method : str
+        One of :data:`METHODS`.
+    families : tuple of str
+        Bases of visibility, transport and lighting (``haar``, ``db3`` = D6, ...).
+    boundary : {"interval", "periodic"}
+        Wavelets on each cube face.
+    v_budget, t_budget, l_budget : int
+        Coefficients kept per vertex (V, T) and of the lighting.
+    exposure : float
+        Stops applied before tone mapping (display only).
+    """
+
+    rotate_env: float = 0.0
+    method: str = "haar"
+    families: tuple = ("haar", "haar", "haar")
+    boundary: str = "interval"
+    v_budget: int = 64
+    t_budget: int = 64
+    l_budget: int = 64
+    exposure: float = 0.0
+
+    def checked(self, N):
+        """These parameters, validated against N = 6 n^2 coefficients (ValueError naming the
+        control and the fix)."""
+        from wavetensor._families import canonical as canonical_family
+
+        if self.method not in METHODS:
+            raise ValueError(f"method {self.method!r}: choose one of {', '.join(METHODS)}")
+        if self.boundary not in ("interval", "periodic"):
+            raise ValueError(f"boundary {self.boundary!r}: choose 'interval' or 'periodic'")
+        fams = tuple(str(f).strip().lower() for f in self.families)
+        if len(fams) != 3 or not all(fams):
+            raise ValueError(f"families {','.join(self.families)!r}: give three bases V,T,L, "
+                             f"e.g. haar,db3,db3")
+        try:
+            fams = tuple(canonical_family(f) for f in fams)
+        except (ValueError, KeyError) as exc:
+            raise ValueError(f"families {','.join(self.families)}: {exc}") from None
+        for name in ("v_budget", "t_budget", "l_budget"):
+            b = getattr(self, name)
+            if isinstance(b, bool) or not isinstance(b, (int, np.integer)) or not 1 <= b <= N:
+                raise ValueError(f"{name} = {b!r}: give a whole number from 1 to {N} "
+                                 f"(6 n^2 coefficients at this map size)")
+        for name in ("rotate_env", "exposure"):
+            if not math.isfinite(float(getattr(self, name))):
+                raise ValueError(f"{name} = {getattr(self, name)!r}: give a finite number")
+        if abs(float(self.exposure)) > 20:
+            raise ValueError(f"exposure = {self.exposure}: give a number of stops in [-20, 20]")
+        from wavetensor.relight._inputs import route_for
+        if self.method in ("haar", "split", "basis"):
+            route_for(fams, self.method, self.boundary)     # the route's own clear errors
+        return replace(self, families=fams, v_budget=int(self.v_budget),
+                       t_budget=int(self.t_budget), l_budget=int(self.l_budget),
+                       rotate_env=float(self.rotate_env), exposure=float(self.exposure))
+
+
+@dataclass
+class Frame:
+    """One relit frame.
+
+    Attributes
+    ----------
+    params : FrameParams
+        What was asked (checked).
+    radiance : (P, 3) array
+        Linear radiance per vertex.
+    colours : (P, 3) uint8 array
+        Display values (:func:`display_colours`).
+    relight_s : float
+        The relighting alone (lighting transform, contraction, per-vertex products).
+    error : float
+        Relative L2 error of the radiance against the pixel-domain truth on ``truth_count``
+        vertices (``truth_kind``: ``"full"`` or ``"sampled"``).
+    coefficients : dict
+        ``stored_per_vertex`` (V and T, or V·T, numbers per vertex), ``lighting`` (lighting
+        coefficients used) and ``nnz_M`` where the route forms the lighting matrix.
+    view : str
+        ``"precomputed"`` (the scene camera's view, fixed) or ``"camera"``.
+    timing : dict
+        ``relight_s``, ``truth_s`` (the sample's truth), ``colour_s``.
+    """
+
+    params: FrameParams
+    radiance: np.ndarray
+    colours: np.ndarray
+    relight_s: float
+    error: float
+    truth_kind: str
+    truth_count: int
+    coefficients: dict
+    view: str
+    timing: dict = field(default_factory=dict)
+
+    def readout(self):
+        """The page's readout: a JSON-ready dict."""
+        return {"method": self.params.method, "families": list(self.params.families),
+                "relight_ms": 1e3 * self.relight_s, "error": self.error,
+                "truth": f"{self.truth_kind} ({self.truth_count} vertices)",
+                "coefficients": self.coefficients, "view": self.view}
+
+
+def display_colours(radiance, exposure=0.0):
+    """Linear radiance to 8-bit sRGB display values, as the PNG views are made: Reinhard
+    ``x / (1 + x)`` after ``2**exposure``, then the sRGB curve (vtk.js shows direct colour
+    scalars as they are).
+
+    Parameters
+    ----------
+    radiance : (P, C) array
+    exposure : float
+        Stops.
+
+    Returns
+    -------
+    (P, 3) uint8 array
+    """
+    from wavetensor.relight._envmap import tonemap
+
+    x = tonemap(radiance, "reinhard", exposure)
+    if x.ndim == 1:
+        x = x[:, None]
+    if x.shape[1] == 1:
+        x = np.repeat(x, 3, axis=1)
+    return np.clip(x[:, :3] * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+
+def _spec(family, boundary):
+    return family if boundary == "periodic" or family == "haar" else f"{family}:interval"
+
+
+class PixelSource:
+    """Per-vertex data from ray casting, kept in pixels; rows encoded on demand.
+
+    Parameters
+    ----------
+    scene : Scene
+    n : int
+        Cube-map face side.
+    brdf : BRDF
+    truth_sample : int
+        Vertices of the truth sample (all when the scene has fewer).
+    seed : int
+        Seed of the sample.
+    progress : bool
+        Progress bar on stderr while the rays are cast.
+    """
+
+    def __init__(self, scene, n, brdf, truth_sample=1024, seed=0, progress=False):
+        from wavetensor._config import MemoryBudgetError, get_memory_budget
+        from wavetensor.relight.baselines._products import precompute_products
+
+        self.scene, self.n, self.brdf = scene, int(n), brdf
+        self.N = 6 * self.n * self.n
+        self.P = scene.n_vertices
+        need = self.P * self.N * (8 + 8 + 1)
+        if need > get_memory_budget():
+            raise MemoryBudgetError(
+                f"the viewer keeps V, T and V·T in pixels: {self.P} vertices x {self.N} "
+                f"pixels need {need / 2**30:.1f} GiB, over the memory budget; use a smaller n "
+                f"(--n), fewer vertices (--size) or a store (--store)")
+        t0 = time.perf_counter()
+        pre = precompute_products(scene, self.n, brdf, {}, v_families=(), t_families=(),
+                                  double_bases=(), budget=None, pixel_steps=(0,),
+                                  factor_steps=(0,), progress=progress)
+        self.V, self.T = pre.pixel_factors[0]
+        self.VT = pre.pixel_products[0].reshape(self.P, self.N)
+        self.precompute_s = time.perf_counter() - t0
+        self.sample = _sample(self.P, truth_sample, seed)
+        self.truth_kind = "full" if len(self.sample) == self.P else "sampled"
+        self.VT_sample = self.VT[self.sample]
+        self._cache = OrderedDict()
+
+    def _cached(self, key, make):
+        if key in self._cache:
+            self._cache.move_to_end(key)
+            return self._cache[key]
+        val = make()
+        self._cache[key] = val
+        while len(self._cache) > _CACHE_ITEMS:
+            self._cache.popitem(last=False)
+        return val
+
+    def _coeffs(self, what, spec):
+        from wavetensor._transforms import forward
+        from wavetensor.relight._precompute import basis_spec
+
+        def make():
+            fam, bd = basis_spec(spec)
+            X = {"V": self.V, "T": self.T, "VT": self.VT}[what]
+            X = np.asarray(X, np.float64).reshape(self.P, 6, self.n, self.n)
+            return forward(X, fam, shape=(6, self.n, self.n), boundary=bd).reshape(self.P, -1)
+        return self._cached(("coeffs", what, spec), make)
+
+    def rows(self, what, spec, budget):
+        """Truncated CSR rows (P, N) of ``what`` (``"V"``, ``"T"`` or ``"VT"``) in basis
+        ``spec`` (``"db3:interval"``, ...), ``budget`` largest per vertex."""
+        from wavetensor.relight._precompute import fixed_to_csr, truncate_fixed
+
+        def make():
+            return fixed_to_csr(*truncate_fixed(self._coeffs(what, spec), budget), self.N)
+        return self._cached(("rows", what, spec, budget), make)
+
+    def sh_transport(self, degree):
+        """V·T projected on real SH up to ``degree``: (P, (degree + 1)^2)."""
+        from wavetensor.relight.baselines._sh import cube_sh_basis
+
+        return self._cached(("sh", degree),
+                            lambda: self.VT @ cube_sh_basis(self.n, degree))
+
+    def pixel_products(self):
+        """V·T in pixels, (P, N)."""
+        return self.VT
+
+    def truth(self, L):
+        """The pixel-domain truth on :attr:`sample` under ``L`` (6, n, n, C)."""
+        return self.VT_sample @ np.asarray(L, np.float64).reshape(self.N, -1)
+
+
+class ExpandedSource:
+    """A finer mesh whose vertex ``i`` takes every row of ``source``'s vertex ``parent[i]``.
+
+    Synthesised data for timing: the frame's work is that of ``len(parent)`` vertices with the
+    source's row sparsity; the shading is the coarse mesh's.  The truth sample is the parent's
+    truth on the sampled vertices' parents.
+    """
+
+    def __init__(self, source, parent, truth_sample=1024, seed=0):
+        self.source = source
+        self.parent = np.asarray(parent, dtype=np.int64)
+        self.n, self.N, self.P = source.n, source.N, len(self.parent)
+        self.sample = _sample(self.P, truth_sample, seed)
+        self.truth_kind = "full" if len(self.sample) == self.P else "sampled"
+        self._VT_sample = source.VT[self.parent[self.sample]]
+        self.precompute_s = source.precompute_s
+        self._cache = OrderedDict()
+
+    def _cached(self, key, make):
+        return PixelSource._cached(self, key, make)
+
+    def rows(self, what, spec, budget):
+        import scipy.sparse as sp
+        return self._cached(("rows", what, spec, budget),
+                            lambda: sp.csr_array(self.source.rows(what, spec, budget)[self.parent]))
+
+    def sh_transport(self, degree):
+        return self._cached(("sh", degree), lambda: self.source.sh_transport(degree)[self.parent])
+
+    def pixel_products(self):
+        return self._cached(("pixel",), lambda: self.source.VT[self.parent])
+
+    def truth(self, L):
+        return self._VT_sample @ np.asarray(L, np.float64).reshape(self.N, -1)
+
+
+def _sample(P, k, seed):
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+        raise ValueError(f"truth_sample = {k!r}: give a positive number of vertices")
+    if P <= k:
+        return np.arange(P)
+    return np.sort(np.random.default_rng(seed).choice(P, int(k), replace=False))
+
+
+class ViewerModel:
+    """A scene's per-vertex data and the relighting of frames from it.
+
+    Parameters
+    ----------
+    source : PixelSource or ExpandedSource
+        The per-vertex data.
+    envmap : (6, n, n, 3) array
+        The environment map at the source's face side.
+    vertices, faces : arrays
+        The mesh shown (``len(vertices)`` equals the source's vertex count).
+    name : str
+        The scene's name, for the page.
+    camera : Camera, optional
+        The first view (the scene's camera).
+
+    Notes
+    -----
+    Thread use: the viewer calls :meth:`frame` from one worker thread at a time; the caches
+    are not shared with other threads.
+    """
+
+    #: The transport is the scene camera's view (no view-dependent BRDF tables: issue 21).
+    view_dependent = False
+    VIEW_NOTE = ("view: the precomputed one. The BRDF's view dependence is baked for the scene "
+                 "camera (view-dependent tables: issue 21); orbiting moves the camera, not the "
+                 "shading.")
+
+    def __init__(self, source, envmap, vertices, faces, name="scene", camera=None):
+        from wavetensor.relight._inputs import check_envmap
+
+        self.source = source
+        self.n, self.N, self.P = source.n, source.N, source.P
+        self.L = check_envmap(envmap, self.n)
+        self.vertices = np.asarray(vertices, np.float64)
+        self.faces = np.asarray(faces, np.int64)
+        if len(self.vertices) != self.P:
+            raise ValueError(f"the mesh has {len(self.vertices)} vertices, the data {self.P}")
+        self.name = name
+        self.camera = camera
+        self._relighters = OrderedDict()
+
+    @classmethod
+    def from_scene(cls, scene="knot", envmap="sky", *, n=8, brdf="glossy", exponent=32.0,
+                   size=64, up="y", subdivide=0, truth_sample=1024, progress=False):
+        """Cast the rays of ``scene`` once (at face side ``n``) and hold what every method needs.
+
+        Parameters
+        ----------
+        scene, envmap, brdf, exponent, size, up, subdivide
+            As for :func:`wavetensor.relight.relight`.
+        n : int
+            Cube-map face side (a power of two).
+        truth_sample : int
+            Vertices of the pixel-domain truth the error is measured on (all, when fewer).
+        progress : bool
+            A progress bar while the rays are cast.
+
+        Returns
+        -------
+        ViewerModel
+        """
+        from wavetensor.relight._inputs import resolve_brdf, resolve_envmap, resolve_scene
+        from wavetensor.relight._view import subdivide_scene
+
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n & (n - 1):
+            raise ValueError(f"n = {n!r}: give a power of two >= 2 (the cube map's face side)")
+        scene = subdivide_scene(resolve_scene(scene, size, up), subdivide)
+        L = resolve_envmap(envmap, int(n))
+        src = PixelSource(scene, int(n), resolve_brdf(brdf, exponent), truth_sample,
+                          progress=progress)
+        return cls(src, L, scene.vertices, scene.faces, name=scene.name, camera=scene.camera)
+
+    def envmap(self, rotate_env=0.0):
+        """The map turned by ``rotate_env`` degrees about the up axis."""
+        from wavetensor.relight._view import rotated_envmap
+        return rotated_envmap(self.L, float(rotate_env))
+
+    def _relighter(self, p):
+        from wavetensor.relight._relighter import WaveletRelighter
+
+        key = (p.method, p.families, p.boundary, p.v_budget, p.t_budget)
+        if key in self._relighters:
+            self._relighters.move_to_end(key)
+            return self._relighters[key]
+        fv, ft, fl = p.families
+        src, n = self.source, self.n
+        if p.method == "pixel":
+            from wavetensor.relight.baselines._pixel import StoredPixelRelighter
+            rl = StoredPixelRelighter(src.pixel_products().reshape(self.P, 6, n, n))
+        elif p.method == "double":
+            from wavetensor.relight._precompute import basis_key
+            from wavetensor.relight.baselines._double import DoubleRelighter
+            basis = basis_key(_spec(fl, p.boundary))
+            rl = DoubleRelighter.from_coefficients(src.rows("VT", basis, p.t_budget), n, basis,
+                                                   p.t_budget)
+        elif p.method == "sh":
+            rl = None                      # per degree, see _sh
+        else:
+            bd = "periodic" if p.families == ("haar", "haar", "haar") else p.boundary
+            rl = WaveletRelighter.from_coefficients(
+                src.rows("V", _spec(fv, bd), p.v_budget), src.rows("T", _spec(ft, bd), p.t_budget),
+                (6, n, n), p.families, p.v_budget, p.t_budget, boundary=bd)
+        self._relighters[key] = rl
+        while len(self._relighters) > _CACHE_ITEMS:
+            self._relighters.popitem(last=False)
+        return rl
+
+    def radiance(self, params, L, camera=None):
+        """Relit radiance (P, 3) under the (turned) map ``L`` and the coefficients used, for
+        checked ``params``.
+
+        ``camera`` is the hook of a per-frame view (issue 21); it is not used while
+        :attr:`view_dependent` is False.
+
+        Returns
+        -------
+        (ndarray, dict, float)
+            Radiance, the coefficients record and the relighting time in seconds.
+        """
+        p = params
+        rl = self._relighter(p)
+        if p.method == "sh":
+            from wavetensor.relight.baselines._sh import SHRelighter, sh_count, sh_degree_for
+            d = sh_degree_for(p.l_budget)
+            sh = SHRelighter(self.source.sh_transport(d), self.n, d)
+            t0 = time.perf_counter()
+            B = sh.relight(L)
+            dt = time.perf_counter() - t0
+            return B, {"stored_per_vertex": float(sh_count(d)), "lighting": sh_count(d),
+                       "sh_degree": d}, dt
+        t0 = time.perf_counter()
+        if p.method == "pixel":
+            B = rl.relight(L)
+        elif p.method == "double":
+            B = rl.relight(L, p.l_budget)
+        else:
+            B = rl.relight(L, p.l_budget, method=p.method)
+        dt = time.perf_counter() - t0
+        coeffs = {"stored_per_vertex": float(rl.stored_per_vertex),
+                  "lighting": self.N if p.method == "pixel" else p.l_budget}
+        nnz = getattr(rl, "last_timing", {}).get("nnz_M")
+        if nnz is not None:
+            coeffs["nnz_M"] = int(nnz)
+        return B, coeffs, dt
+
+    def frame(self, params, camera=None):
+        """Relight one frame.
+
+        Parameters
+        ----------
+        params : FrameParams
+            The frame's parameters (checked here: ValueError naming the control).
+        camera : Camera, optional
+            The page's camera (see the module's *view hook*).
+
+        Returns
+        -------
+        Frame
+        """
+        from wavetensor.relight._metrics import relative_l2
+
+        p = params.checked(self.N)
+        L = self.envmap(p.rotate_env)
+        B, coeffs, dt = self.radiance(p, L, camera if self.view_dependent else None)
+        B = np.asarray(B, np.float64)
+        t0 = time.perf_counter()
+        truth = self.source.truth(L)
+        t1 = time.perf_counter()
+        err = relative_l2(B[self.source.sample], truth)
+        colours = display_colours(B, p.exposure)
+        t2 = time.perf_counter()
+        return Frame(p, B, colours, dt, err, self.source.truth_kind, len(self.source.sample),
+                     coeffs, "camera" if self.view_dependent else "precomputed",
+                     {"relight_s": dt, "truth_s": t1 - t0, "colour_s": t2 - t1})
