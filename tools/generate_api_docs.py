@@ -14,7 +14,8 @@ TARGET = os.path.join(HERE, "..", "docs", "api.md")
 
 
 #: The public modules documented, in order: the core and the relighting application.
-MODULES = ("wavetensor", "wavetensor.relight", "wavetensor.relight.baselines")
+MODULES = ("wavetensor", "wavetensor.relight", "wavetensor.relight.baselines",
+           "wavetensor.relight.viewer")
 
 
 def render() -> str:

@@ -49,7 +49,7 @@ py.install_sources(
   ['cli/__init__.py', 'cli/__main__.py', 'cli/_common.py', 'cli/_scene_args.py', 'cli/_families.py',
    'cli/_build.py', 'cli/_tensor_args.py', 'cli/_cache.py', 'cli/_slice.py', 'cli/_relight.py',
    'cli/_relight_report.py', 'cli/_relight_checks.py',
-   'cli/_demo.py', 'cli/_bench.py', 'cli/_precompute.py', 'cli/_store.py'],
+   'cli/_demo.py', 'cli/_bench.py', 'cli/_precompute.py', 'cli/_store.py', 'cli/_view.py'],
   subdir: 'wavetensor/cli')
 
 # The shipped read-only tensor database (docs/design.md §5), installed as wavetensor/tensors.

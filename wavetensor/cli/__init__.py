@@ -41,6 +41,7 @@ COMMANDS = [
     "relight",
     "bench",
     "demo",
+    "view",
 ]
 
 def build_parser() -> argparse.ArgumentParser:

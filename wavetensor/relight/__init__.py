@@ -7,7 +7,9 @@ frames relit by ``B_p = Σ C_ijk V_i T_j L_k`` through the binding tensors, the 
 contraction or Ng et al.'s Haar closed form, and compared with the pixel-domain ground truth.
 
 This subpackage is imported on demand (``import wavetensor`` does not load it) and needs the
-``app`` extras (PyVista, trimesh, embreex, OpenImageIO, scikit-image).
+``app`` extras (PyVista, trimesh, embreex, OpenImageIO, scikit-image); :func:`view`, the
+interactive browser viewer (:mod:`wavetensor.relight.viewer`), also needs the ``view`` extra
+and is imported on first use.
 
 Examples
 --------
@@ -91,7 +93,17 @@ __all__ = [
     "transport",
     "verify_store",
     "vertex_metrics",
+    "view",
     "visibility",
     "write_cube_faces",
     "write_image",
 ]
+
+
+def __getattr__(name):
+    # The viewer (wavetensor.relight.viewer, the `view` extra) is imported on first use only.
+    if name == "view":
+        from wavetensor.relight.viewer import view
+
+        return view
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
