@@ -93,9 +93,10 @@ class TrameTarget:
         pts = vtk.vtkPoints()
         pts.SetData(numpy_to_vtk(np.asarray(vertices, np.float32), deep=True))
         poly.SetPoints(pts)
-        cells = np.hstack([np.full((len(faces), 1), 3), faces]).astype(np.int64).ravel()
+        offsets = np.arange(0, 3 * len(faces) + 1, 3, dtype=np.int64)
         ca = vtk.vtkCellArray()
-        ca.SetCells(len(faces), numpy_to_vtkIdTypeArray(cells, deep=True))
+        ca.SetData(numpy_to_vtkIdTypeArray(offsets, deep=True),
+                   numpy_to_vtkIdTypeArray(np.asarray(faces, np.int64).ravel(), deep=True))
         poly.SetPolys(ca)
         self.poly, self.P = poly, len(vertices)
         self._set(0)

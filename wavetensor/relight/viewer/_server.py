@@ -25,7 +25,7 @@ import numpy as np
 from wavetensor.relight.viewer._frames import LatestWorker
 from wavetensor.relight.viewer._model import METHODS, FrameParams
 
-__all__ = ["ViewerApp", "METHOD_DEFAULT_FAMILIES"]
+__all__ = ["ViewerApp", "METHOD_DEFAULT_FAMILIES", "families_for"]
 
 #: Families a method switches to when the current ones do not suit it.
 METHOD_DEFAULT_FAMILIES = {"haar": ("haar", "haar", "haar"), "split": ("haar", "db3", "db3"),
@@ -34,6 +34,36 @@ _COUNTER = itertools.count()
 #: Readout and control names of the page's state (the browser test reads the readouts).
 _CONTROLS = ("rotate_env", "method", "fam_v", "fam_t", "fam_l", "boundary", "v_budget",
              "t_budget", "l_budget", "exposure", "compare")
+
+
+def families_for(method, families, boundary="interval"):
+    """The bases a switch to ``method`` keeps or picks: the current ones where they suit it
+    (and are not all Haar for a smooth route), else :data:`METHOD_DEFAULT_FAMILIES`.
+
+    Parameters
+    ----------
+    method : str
+    families : tuple of str
+        The current (V, T, L) bases.
+    boundary : str
+
+    Returns
+    -------
+    tuple of str
+    """
+    from wavetensor.relight._inputs import route_for
+
+    fams = tuple(str(f).strip().lower() for f in families)
+    want = METHOD_DEFAULT_FAMILIES.get(method)
+    if want is None:
+        return tuple(families)
+    if method != "haar" and fams == ("haar", "haar", "haar"):
+        return want
+    try:
+        route_for(fams, method, boundary)
+    except ValueError:
+        return want
+    return tuple(families)
 
 
 def _png_data_url(rgb):
@@ -104,9 +134,10 @@ class ViewerApp:
         pts = vtk.vtkPoints()
         pts.SetData(numpy_to_vtk(np.ascontiguousarray(v, np.float32), deep=True))
         poly.SetPoints(pts)
-        cells = np.hstack([np.full((len(f), 1), 3), f]).astype(np.int64).ravel()
+        offsets = np.arange(0, 3 * len(f) + 1, 3, dtype=np.int64)
         ca = vtk.vtkCellArray()
-        ca.SetCells(len(f), numpy_to_vtkIdTypeArray(cells, deep=True))
+        ca.SetData(numpy_to_vtkIdTypeArray(offsets, deep=True),
+                   numpy_to_vtkIdTypeArray(np.asarray(f, np.int64).ravel(), deep=True))
         poly.SetPolys(ca)
         self._set_colours(poly, np.full((len(v), 3), 90, np.uint8))
         mapper = vtk.vtkPolyDataMapper()
@@ -229,13 +260,8 @@ class ViewerApp:
         s = self.server.state
         fams = (s.fam_v, s.fam_t, s.fam_l)
         m = method or s.method
-        if method is not None and m in METHOD_DEFAULT_FAMILIES:
-            want = METHOD_DEFAULT_FAMILIES[m]
-            try:
-                from wavetensor.relight._inputs import route_for
-                route_for(tuple(f.lower() for f in fams), m, s.boundary)
-            except ValueError:
-                fams = want
+        if method is not None:
+            fams = families_for(m, fams, s.boundary)
         return FrameParams(rotate_env=_num(s.rotate_env, "light"), method=m,
                            families=fams, boundary=s.boundary,
                            v_budget=_int(s.v_budget, "V budget"),
@@ -245,13 +271,9 @@ class ViewerApp:
 
     def _on_change(self, method=None, **_):
         s = self.server.state
-        if method in METHOD_DEFAULT_FAMILIES and getattr(self, "_last_method", None) != method:
-            fams = (s.fam_v, s.fam_t, s.fam_l)
-            try:
-                from wavetensor.relight._inputs import route_for
-                route_for(tuple(str(f).lower() for f in fams), method, s.boundary)
-            except ValueError:
-                s.fam_v, s.fam_t, s.fam_l = METHOD_DEFAULT_FAMILIES[method]
+        if method is not None and getattr(self, "_last_method", method) != method:
+            fams = families_for(method, (s.fam_v, s.fam_t, s.fam_l), s.boundary)
+            s.fam_v, s.fam_t, s.fam_l = fams
         self._last_method = method
         self.request()
 
@@ -389,6 +411,8 @@ class ViewerApp:
             pass
         if self._thread is not None:
             self._thread.join(10)
+        if not self._thread.is_alive() and not loop.is_running():
+            loop.close()
         self._loop = None
 
 
