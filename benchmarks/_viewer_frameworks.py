@@ -54,7 +54,6 @@ class ViserTarget:
 
     def __init__(self, vertices, faces, port):
         import viser
-
         from _glb import GlbMesh
 
         self.server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)

@@ -71,8 +71,9 @@ def _versions():
             out[pkg] = version(pkg)
         except Exception:               # noqa: BLE001 - absent package
             out[pkg] = None
-    from wavetensor.relight.viewer._browser import chromium_path
     import subprocess
+
+    from wavetensor.relight.viewer._browser import chromium_path
     path = chromium_path()
     out["chromium"] = (subprocess.run([path, "--version"], capture_output=True, text=True)
                        .stdout.strip() if path else None)
@@ -83,10 +84,10 @@ def _versions():
 # frameworks
 # ---------------------------------------------------------------------------------------
 def bench_frameworks(repeats, sizes=SIZES, names=("trame", "viser")):
-    from playwright.sync_api import sync_playwright
-
     from _sidechannel import SideChannel
     from _viewer_frameworks import TARGETS, torus
+    from playwright.sync_api import sync_playwright
+
     from wavetensor.relight.viewer import _browser as B
 
     out = {}
