@@ -129,6 +129,167 @@ def bench_frameworks(repeats, sizes=SIZES, names=("trame", "viser")):
     return out
 
 
+# ---------------------------------------------------------------------------------------
+# the viewer itself
+# ---------------------------------------------------------------------------------------
+KNOT_SIZES = {12_000: 64, 300_000: 316}        # knot-64: 12,417 vertices; knot-316: 300,201
+MODELS = {"haar": ("haar", ("haar", "haar", "haar")), "d6_split": ("split", ("haar", "db3", "db3"))}
+
+
+def _rss():
+    with open("/proc/self/status", encoding="ascii") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    return None
+
+
+def _models(n):
+    """knot-64 precomputed at n, and knot-316 with each vertex given the rows of its nearest
+    knot-64 vertex (synthesised: see the module docstring)."""
+    from scipy.spatial import cKDTree
+
+    from wavetensor.relight import load_scene
+    from wavetensor.relight.viewer import ExpandedSource, ViewerModel
+
+    t0 = time.perf_counter()
+    small = ViewerModel.from_scene("knot", "sky", n=n, size=KNOT_SIZES[12_000], progress=False)
+    pre_s = time.perf_counter() - t0
+    fine = load_scene("knot", size=KNOT_SIZES[300_000])
+    parent = cKDTree(small.vertices).query(fine.vertices)[1]
+    big = ViewerModel(ExpandedSource(small.source, parent), small.L, fine.vertices, fine.faces,
+                      name=f"{fine.name} (rows of knot-64's nearest vertex)", camera=fine.camera)
+    return {12_000: small, 300_000: big}, pre_s
+
+
+def _open(pw, app):
+    from wavetensor.relight.viewer import _browser as B
+
+    browser, page = B.launch(pw, 1280, 800)
+    page.goto(app.url)
+    B.wait_canvas(page, timeout_s=300)
+    page.wait_for_function("() => /ready/.test(document.querySelector('#wt-status')?.innerText"
+                           " || '')", timeout=300_000)
+    B.wait_canvas(page, timeout_s=300, settle_frames=5)
+    return browser, page
+
+
+def bench_view(repeats, n=8):
+    from playwright.sync_api import sync_playwright
+
+    from wavetensor.relight.viewer import FrameParams, serve
+    from wavetensor.relight.viewer import _browser as B
+
+    models, pre_s = _models(n)
+    out = {"n": n, "precompute_knot64_s": pre_s, "runs": {}}
+    with sync_playwright() as pw:
+        for P, model in models.items():
+            for key, (method, fams) in MODELS.items():
+                app = serve(model, FrameParams(method=method, families=fams, v_budget=64,
+                                               t_budget=64, l_budget=64))
+                rec = {"vertices": model.P, "method": method, "families": list(fams),
+                       "budgets": [64, 64, 64]}
+                try:
+                    assert app.wait_frame(1, 600)
+                    browser, page = _open(pw, app)
+                    try:
+                        if P == 12_000 and key == "haar":
+                            _screenshot(page, "viewer_knot.png")
+                        page_ms, relight_ms, server_ms, apply_ms = [], [], [], []
+                        for r in range(repeats + 1):          # the first is a warm-up
+                            shown = app.frames_shown
+                            angle = 37.0 * (r + 1) % 360
+                            res = B.time_repaint(
+                                page, f"window.trame.state.set('rotate_env', {angle});",
+                                thresh=0.5, timeout_s=300)
+                            app.wait_frame(shown + 1, 300)
+                            app.worker.wait_idle(300)
+                            B.wait_canvas(page, timeout_s=300, settle_frames=3)
+                            if r and res["ms"] is not None:
+                                page_ms.append(res["ms"])
+                                relight_ms.append(1e3 * app.last_frame.relight_s)
+                                server_ms.append(1e3 * app.last_compute_s)
+                                apply_ms.append(1e3 * app.last_apply_s)
+                        rec.update({"page_ms": page_ms, "relight_ms": relight_ms,
+                                    "server_frame_ms": server_ms, "apply_ms": apply_ms,
+                                    "median_page_ms": statistics.median(page_ms),
+                                    "median_relight_ms": statistics.median(relight_ms),
+                                    "error": app.last_frame.error,
+                                    "truth": f"{app.last_frame.truth_kind} "
+                                             f"({app.last_frame.truth_count} vertices)",
+                                    "coefficients": app.last_frame.coefficients})
+                        print(f"viewer P={model.P:7d} {key:8s}: page request->repaint "
+                              f"{rec['median_page_ms']:.0f} ms, relight alone "
+                              f"{rec['median_relight_ms']:.0f} ms", flush=True)
+                        if P == 12_000 and key == "d6_split":
+                            shown = app.frames_shown
+                            page.evaluate("() => window.trame.state.set('compare', 'haar')")
+                            app.wait_frame(shown + 1, 300)
+                            app.worker.wait_idle(300)
+                            B.wait_canvas(page, timeout_s=300, settle_frames=5)
+                            _screenshot(page, "viewer_compare.png")
+                    finally:
+                        browser.close()
+                finally:
+                    app.close()
+                out["runs"][f"{key}_{P}"] = rec
+    return out, models[12_000]
+
+
+def _screenshot(page, name):
+    path = os.path.join(ROOT, "docs", "figures", name)
+    page.screenshot(path=path)
+    return path
+
+
+def bench_soak(model, changes=200, rounds=3):
+    """``rounds`` bursts of ``changes`` light changes from the page; RSS after each."""
+    import gc
+
+    from playwright.sync_api import sync_playwright
+
+    from wavetensor.relight.viewer import FrameParams, serve
+    from wavetensor.relight.viewer import _browser as B
+
+    app = serve(model, FrameParams())
+    out = {"changes_per_round": changes, "rounds": []}
+    try:
+        assert app.wait_frame(1, 300)
+        with sync_playwright() as pw:
+            browser, page = _open(pw, app)
+            try:
+                out["rss_before_bytes"] = _rss()
+                for r in range(rounds):
+                    sub0, sup0, shown0 = app.worker.submitted, app.worker.superseded, \
+                        app.frames_shown
+                    t0 = time.perf_counter()
+                    page.evaluate(
+                        """async (k) => { for (let i = 0; i < k; i++) {
+                             window.trame.state.set('rotate_env', (i * 7.3) % 360);
+                             await new Promise(r => setTimeout(r, 2)); } }""", changes)
+                    sent_s = time.perf_counter() - t0
+                    app.worker.wait_idle(300)
+                    gc.collect()
+                    res = B.time_repaint(page, "window.trame.state.set('rotate_env', "
+                                               f"{100 + 40 * r});", thresh=0.5, timeout_s=120)
+                    app.worker.wait_idle(300)
+                    out["rounds"].append({
+                        "sent_s": sent_s, "settled_s": time.perf_counter() - t0,
+                        "requests": app.worker.submitted - sub0,
+                        "superseded": app.worker.superseded - sup0,
+                        "frames_shown": app.frames_shown - shown0,
+                        "failed": app.worker.failed,
+                        "after_burst_repaint_ms": res["ms"], "rss_bytes": _rss()})
+                    print(f"soak round {r}: {out['rounds'][-1]}", flush=True)
+            finally:
+                browser.close()
+        rss = [x["rss_bytes"] for x in out["rounds"]]
+        out["rss_growth_after_first_round_bytes"] = rss[-1] - rss[0]
+    finally:
+        app.close()
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--only", choices=("frameworks", "viewer", "soak"), action="append")
@@ -142,12 +303,30 @@ def main(argv=None):
         doc.setdefault("machine", {}).update(_machine())
         doc["versions"] = _versions()
         if "frameworks" in parts:
+            load0 = list(os.getloadavg())
             doc["frameworks"] = {"what": "request (performance.now() before the page's fetch "
                                          "that makes the server push new per-vertex colours) "
                                          "to the first animation frame whose canvas differs, "
                                          "ms, in headless Chromium (SwiftShader WebGL)",
                                  "repeats": args.repeats,
                                  "results": bench_frameworks(args.repeats, args.sizes)}
+            doc["frameworks"]["loadavg"] = {"start": load0, "end": list(os.getloadavg())}
+            _save(doc)
+        model = None
+        if "viewer" in parts:
+            load0 = list(os.getloadavg())
+            doc["viewer"], model = bench_view(args.repeats)
+            doc["viewer"]["what"] = ("the page sets the light (trame state, as the slider does)"
+                                     " and times to the first animation frame whose canvas "
+                                     "differs; relight_ms is the relighting alone (server)")
+            doc["viewer"]["loadavg"] = {"start": load0, "end": list(os.getloadavg())}
+            _save(doc)
+        if "soak" in parts:
+            if model is None:
+                model = _models(8)[0][12_000]
+            load0 = list(os.getloadavg())
+            doc["soak"] = bench_soak(model)
+            doc["soak"]["loadavg"] = {"start": load0, "end": list(os.getloadavg())}
         doc["machine"]["loadavg_end"] = list(os.getloadavg())
         _save(doc)
     return 0

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# System libraries for off-screen rendering (PyVista/VTK through EGL or OSMesa).
+# System libraries for off-screen rendering (PyVista/VTK through EGL or OSMesa), and Debian's
+# chromium: the headless browser that tests/test_viewer_browser.py drives through Playwright
+# (pointed at /usr/bin/chromium: no browser download).
 #
 # Idempotent: installs only what is missing, through apt, as root or with password-less sudo.
 # It never blocks the command after it: without apt, root or sudo (or when apt fails) it prints
-# what to install and exits 0 — the core library needs none of these, only the pictures and
-# the relighting views do.
+# what to install and exits 0 — the core library needs none of these, only the pictures, the
+# relighting views and the viewer's browser test do (that test skips without chromium).
 set -uo pipefail
-pkgs=(libegl1 libgl1-mesa-dri libosmesa6 libgl1 libxrender1)
+pkgs=(libegl1 libgl1-mesa-dri libosmesa6 libgl1 libxrender1 chromium)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
@@ -16,7 +18,7 @@ if [ ${#missing[@]} -eq 0 ]; then
   exit 0
 fi
 advise() {
-  echo "install_system_deps: $1; off-screen rendering needs these GL libraries:" >&2
+  echo "install_system_deps: $1; off-screen rendering and the browser test need:" >&2
   echo "  ${missing[*]}" >&2
   echo "  (Debian/Ubuntu: sudo apt-get install ${missing[*]}); continuing without them" >&2
   exit 0

@@ -320,6 +320,7 @@ class ViewerApp:
 
         seq, t_req, main, comp = req
         f1, f2 = res
+        self.last_compute_s = seconds
         t0 = time.perf_counter()
         self._set_colours(self.poly, f1.colours)
         show2 = f2 is not None and not isinstance(f2, Exception)
