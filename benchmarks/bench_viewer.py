@@ -111,7 +111,6 @@ def bench_frameworks(repeats, sizes=SIZES, names=("trame", "viser")):
                     for r in range(repeats + 1):       # the first is a warm-up
                         k += 1
                         res = B.time_repaint(page, side.trigger_js(k), timeout_s=120)
-                        t = target.push  # noqa: F841 - keep a reference for clarity
                         if r and res["ms"] is not None:
                             ms.append(res["ms"])
                             push_s.append(res["sent_ms"])
@@ -290,6 +289,123 @@ def bench_soak(model, changes=200, rounds=3):
     return out
 
 
+# ---------------------------------------------------------------------------------------
+# the docs
+# ---------------------------------------------------------------------------------------
+def _load_text(rec):
+    la = rec.get("loadavg")
+    if not la:
+        return "load average not recorded"
+    return (f"load average {la['start'][0]:.1f} at the start, {la['end'][0]:.1f} at the end "
+            f"(2 cores, shared with other work)")
+
+
+def render_frameworks(doc):
+    fw = doc["frameworks"]
+    res = fw["results"]
+    sizes = sorted({int(p) for r in res.values() for p in r}, key=int)
+    lines = [f"Median request to repaint over {fw['repeats']} updates after one warm-up, ms "
+             f"({_load_text(fw)}; {doc['versions'].get('chromium')}, trame "
+             f"{doc['versions'].get('trame')}, trame-vtk {doc['versions'].get('trame-vtk')}, "
+             f"viser {doc['versions'].get('viser')}):", "",
+             "| vertices | " + " | ".join(res) + " | faster |",
+             "|---:|" + "---:|" * len(res) + "---|"]
+    for P in sizes:
+        row = {name: res[name].get(str(P), {}).get("median_ms") for name in res}
+        best = min((v, k) for k, v in row.items() if v is not None)[1]
+        lines.append(f"| {res[next(iter(res))][str(P)]['vertices']:,} | "
+                     + " | ".join(f"{row[k]:.0f}" if row[k] is not None else "—" for k in res)
+                     + f" | {best} |")
+    wins = {min((res[k][str(P)]["median_ms"], k) for k in res)[1] for P in sizes}
+    lines += ["", (f"**{wins.pop()} is faster at every size, and the viewer is built on it**; "
+                   f"the other is not a dependency (only this benchmark imports it)."
+                   if len(wins) == 1 else "Neither framework is faster at every size.")]
+    return "\n".join(lines)
+
+
+def render_latency(doc):
+    v = doc["viewer"]
+    lines = [f"Median of {len(next(iter(v['runs'].values()))['page_ms'])} light changes after "
+             f"one warm-up, ms ({_load_text(v)}); n = {v['n']}, budgets 64/64/64:", "",
+             "| vertices | method | page: request to repaint | relighting alone | server frame "
+             "(relight + truth sample + colours) | paint (colours to vtk.js) | error (vs truth) |",
+             "|---:|---|---:|---:|---:|---:|---:|"]
+    for r in v["runs"].values():
+        label = {"haar": "Haar closed form", "split": "D6 split (haar,db3,db3)"}[r["method"]]
+        lines.append(f"| {r['vertices']:,} | {label} | {r['median_page_ms']:.0f} | "
+                     f"{r['median_relight_ms']:.0f} | "
+                     f"{statistics.median(r['server_frame_ms']):.0f} | "
+                     f"{statistics.median(r['apply_ms']):.0f} | {r['error']:.4f} "
+                     f"({r['truth']}) |")
+    lines += ["", f"Rays cast once for knot-64 at n = {v['n']}: "
+                  f"{v['precompute_knot64_s']:.1f} s."]
+    return "\n".join(lines)
+
+
+def render_soak(doc):
+    s = doc["soak"]
+    mb = 2 ** 20
+    lines = [f"{len(s['rounds'])} bursts of {s['changes_per_round']} light changes sent by the "
+             f"page as fast as it can (2 ms apart), knot-64, Haar ({_load_text(s)}); after each "
+             f"burst one more change is timed to the repaint and the server's resident memory "
+             f"is read:", "",
+             "| burst | requests | superseded | frames shown | sent in (s) | settled in (s) | "
+             "next change to repaint (ms) | RSS (MiB) |", "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for i, r in enumerate(s["rounds"]):
+        ms = r["after_burst_repaint_ms"]
+        lines.append(f"| {i + 1} | {r['requests']} | {r['superseded']} | {r['frames_shown']} | "
+                     f"{r['sent_s']:.2f} | {r['settled_s']:.2f} | "
+                     f"{'—' if ms is None else f'{ms:.0f}'} | {r['rss_bytes'] / mb:.1f} |")
+    lines += ["", f"RSS before the first burst {s['rss_before_bytes'] / mb:.1f} MiB; from the "
+                  f"first burst to the last it changed by "
+                  f"{s['rss_growth_after_first_round_bytes'] / mb:+.1f} MiB; frames failed: "
+                  f"{s['rounds'][-1]['failed']}."]
+    return "\n".join(lines)
+
+
+def chart(doc, path=FIG):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=110)
+    for name, res in doc["frameworks"]["results"].items():
+        pts = sorted((r["vertices"], r["median_ms"]) for r in res.values() if r.get("median_ms"))
+        ax.plot(*zip(*pts), "o-", label=f"{name}: colour update, request to repaint")
+    if "viewer" in doc:
+        for key, mk in (("haar", "s"), ("d6_split", "^")):
+            runs = sorted((r["vertices"], r["median_page_ms"], r["median_relight_ms"])
+                          for k, r in doc["viewer"]["runs"].items() if k.startswith(key + "_"))
+            if runs:
+                P, page, rel = zip(*runs)
+                ax.plot(P, page, mk + "--", label=f"viewer, {key}: request to repaint")
+                ax.plot(P, rel, mk + ":", label=f"viewer, {key}: relighting alone")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("vertices")
+    ax.set_ylabel("ms")
+    ax.set_title("Per-vertex colour updates in headless Chromium (software WebGL)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def write_docs(doc):
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    from _docblocks import replace_block
+
+    if "frameworks" in doc:
+        replace_block(DOC, "viewer-frameworks", render_frameworks(doc))
+    if "viewer" in doc:
+        replace_block(DOC, "viewer-latency", render_latency(doc))
+    if "soak" in doc:
+        replace_block(DOC, "viewer-soak", render_soak(doc))
+    if "frameworks" in doc:
+        chart(doc)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--only", choices=("frameworks", "viewer", "soak"), action="append")
@@ -329,6 +445,7 @@ def main(argv=None):
             doc["soak"]["loadavg"] = {"start": load0, "end": list(os.getloadavg())}
         doc["machine"]["loadavg_end"] = list(os.getloadavg())
         _save(doc)
+    write_docs(doc)
     return 0
 
 

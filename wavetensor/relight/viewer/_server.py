@@ -164,11 +164,9 @@ class ViewerApp:
         width = float(np.ptp(v[:, 0])) if len(v) else 1.0
         self.poly, self.actor = self._polydata((0.0, 0.0, 0.0))
         self.poly2, self.actor2 = self._polydata((1.15 * width, 0.0, 0.0))
-        self.actor2.SetVisibility(False)
         ren = vtk.vtkRenderer()
         ren.SetBackground(0.12, 0.12, 0.14)
         ren.AddActor(self.actor)
-        ren.AddActor(self.actor2)
         cam = self.model.camera if getattr(self.model, "camera", None) is not None else None
         ren.ResetCamera()
         if cam is not None:
@@ -326,7 +324,11 @@ class ViewerApp:
         show2 = f2 is not None and not isinstance(f2, Exception)
         if show2:
             self._set_colours(self.poly2, f2.colours)
-        self.actor2.SetVisibility(bool(show2))
+        # the compare actor is in the scene only while shown: vtk.js gets no hidden mesh
+        if show2 and not self.renderer.HasViewProp(self.actor2):
+            self.renderer.AddActor(self.actor2)
+        elif not show2 and self.renderer.HasViewProp(self.actor2):
+            self.renderer.RemoveActor(self.actor2)
         cross = cube_to_cross(self.model.envmap(f1.params.rotate_env))
         img = tonemap(cross, "reinhard", f1.params.exposure)
         with self.server.state as s:
