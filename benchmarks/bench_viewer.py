@@ -264,8 +264,9 @@ def bench_soak(model, changes=200, rounds=3):
                     t0 = time.perf_counter()
                     page.evaluate(
                         """async (k) => { for (let i = 0; i < k; i++) {
-                             window.trame.state.set('rotate_env', (i * 7.3) % 360);
-                             await new Promise(r => setTimeout(r, 2)); } }""", changes)
+                             await window.trame.trigger('wt_set',
+                                                        [{rotate_env: (i * 7.3) % 360}]); } }""",
+                        changes)
                     sent_s = time.perf_counter() - t0
                     app.worker.wait_idle(300)
                     gc.collect()
@@ -346,9 +347,10 @@ def render_soak(doc):
     s = doc["soak"]
     mb = 2 ** 20
     lines = [f"{len(s['rounds'])} bursts of {s['changes_per_round']} light changes sent by the "
-             f"page as fast as it can (2 ms apart), knot-64, Haar ({_load_text(s)}); after each "
-             f"burst one more change is timed to the repaint and the server's resident memory "
-             f"is read:", "",
+             f"page one after the other, each as soon as the server has the last "
+             f"(`trame.trigger('wt_set', ...)`, a round trip each), knot-64, Haar, in a process "
+             f"of its own ({_load_text(s)}); after each burst one more change is timed to the "
+             f"repaint and the server's resident memory is read:", "",
              "| burst | requests | superseded | frames shown | sent in (s) | settled in (s) | "
              "next change to repaint (ms) | RSS (MiB) |", "|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for i, r in enumerate(s["rounds"]):
@@ -404,6 +406,18 @@ def write_docs(doc):
         replace_block(DOC, "viewer-soak", render_soak(doc))
     if "frameworks" in doc:
         chart(doc)
+        res = doc["frameworks"]["results"]
+        big = str(max(int(p) for p in res["trame"]))
+        line = (f"  (request to repaint at {res['trame'][big]['vertices']:,} vertices: trame "
+                f"{res['trame'][big]['median_ms']:.0f} ms, viser {res['viser'][big]['median_ms']:.0f}"
+                f" ms; {_load_text(doc['frameworks'])})")
+        if "viewer" in doc:
+            runs = doc["viewer"]["runs"]
+            h, d = runs.get("haar_12000"), runs.get("d6_split_12000")
+            if h and d:
+                line += (f"; the viewer at 12 k vertices repaints {h['median_page_ms']:.0f} ms "
+                         f"(Haar) and {d['median_page_ms']:.0f} ms (D6) after the request")
+        replace_block(os.path.join(ROOT, "README.md"), "viewer-readme", line + ".")
 
 
 def main(argv=None):

@@ -121,6 +121,7 @@ class ViewerApp:
         self._build_scene()
         self._build_ui()
         s.change(*_CONTROLS)(self._on_change)
+        self.server.trigger("wt_set")(self.set_controls)
         self.worker = LatestWorker(self._compute, self._deliver, self._fail)
 
     # ---------------------------------------------------------------- vtk scene
@@ -274,6 +275,30 @@ class ViewerApp:
             s.fam_v, s.fam_t, s.fam_l = fams
         self._last_method = method
         self.request()
+
+    def set_controls(self, values):
+        """Set page controls from a dict (``{"rotate_env": 30}``); the page's scripts call it
+        as ``trame.trigger("wt_set", [{...}])``, which resolves once the server has it.
+
+        Parameters
+        ----------
+        values : dict
+            Control names (``rotate_env``, ``method``, ``fam_v``, ``fam_t``, ``fam_l``,
+            ``boundary``, ``v_budget``, ``t_budget``, ``l_budget``, ``exposure``,
+            ``compare``) and values.
+
+        Returns
+        -------
+        int
+            The number of requests filed so far.
+        """
+        bad = sorted(set(values) - set(_CONTROLS)) if isinstance(values, dict) else ["?"]
+        if bad:
+            self.server.state.r_message = (f"unknown control(s) {', '.join(map(str, bad))}: "
+                                           f"use {', '.join(_CONTROLS)}")
+            return self.worker.submitted
+        self.server.state.update(values)
+        return self.worker.submitted
 
     def request(self):
         """File a frame for the page's current controls (the newest request wins)."""
