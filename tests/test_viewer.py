@@ -155,6 +155,8 @@ def test_cli_registers_view_and_refuses_bad_options(capsys):
     assert "port 70000" in capsys.readouterr().err
     assert main(["view", "--image-size", "64x64", "--no-browser"]) == 2
     assert "--image-size" in capsys.readouterr().err
+    assert main(["view", "--store", "somewhere", "--size", "8", "--no-browser"]) == 2
+    assert "with --store" in capsys.readouterr().err
 
 
 def test_missing_extra_names_the_install_command(monkeypatch):
@@ -170,3 +172,40 @@ def test_lazy_view_entry_point():
     from wavetensor.relight.viewer import view
 
     assert R.view is view and "view" in R.__all__
+
+
+def test_store_rows_are_viewed_with_their_bases_and_lower_budgets(tmp_path, model):
+    pytest.importorskip("zarr")
+    from wavetensor.relight import precompute_store
+
+    path = str(tmp_path / "store")
+    precompute_store(path, scene="knot", size=8, n=8, families=[["haar", "db3", "db3"]],
+                     boundary="interval", v_budget=48, t_budget=48, chunk=100, workers=0,
+                     dtype="float64", progress=False)
+    sm = ViewerModel.from_store(path, "sky")
+    assert sm.P == model.P and sm.source.truth_kind == "full"
+    p = sm.first_params(FrameParams())            # haar,haar,haar is not in the store
+    assert p.families == ("haar", "db3", "db3") and p.method == "split" and p.v_budget == 48
+    f = sm.frame(FrameParams(method="split", families=("haar", "db3", "db3"), v_budget=32,
+                             t_budget=48, rotate_env=20.0))
+    g = model.frame(FrameParams(method="split", families=("haar", "db3", "db3"), v_budget=32,
+                                t_budget=48, rotate_env=20.0))
+    np.testing.assert_allclose(f.radiance, g.radiance, rtol=1e-6, atol=1e-9)
+    assert f.error == pytest.approx(g.error, rel=1e-5)
+    for bad, words in ((FrameParams(method="pixel"), "method 'pixel'"),
+                       (FrameParams(method="split", families=("haar", "db2", "db2")),
+                        "the store holds haar,db3,db3"),
+                       (FrameParams(method="split", families=("haar", "db3", "db3"),
+                                    v_budget=64), "keeps 48")):
+        with pytest.raises(ValueError, match=words):
+            sm.frame(bad)
+
+
+def test_retruncate_rows_keeps_the_largest_per_row():
+    import scipy.sparse as sp
+
+    from wavetensor.relight.viewer._model import retruncate_rows
+
+    A = sp.csr_array(np.array([[0.0, 3.0, -5.0, 1.0], [2.0, 0.0, 0.0, 0.0], [1.0, -1.0, 4.0, 0.5]]))
+    B = retruncate_rows(A, 2).toarray()
+    np.testing.assert_array_equal(B, [[0, 3, -5, 0], [2, 0, 0, 0], [1, 0, 4, 0]])

@@ -65,8 +65,8 @@ def register(subparsers):
                         help="vertices of the pixel-domain truth the error is measured on "
                              "(default %(default)s)")
     parser.add_argument("--store", type=chk.nonempty("store folder"), default=None,
-                        metavar="DIR", help="a store from 'wavetensor precompute' (not "
-                                            "supported yet: refused with a message)")
+                        metavar="DIR", help="view a store from 'wavetensor precompute' (its "
+                                            "scene, n, bases and budgets; haar/split/basis)")
     parser.add_argument("--host", default="127.0.0.1",
                         help="address to bind (default %(default)s: this machine only)")
     parser.add_argument("--port", type=_port, default=8080, metavar="P",
@@ -82,6 +82,9 @@ def run(args):
 
     chk.check_scene_options(args)
     chk.refuse_given(args, ["image_size"], "to view (the page renders the mesh itself)")
+    if args.store is not None:
+        chk.refuse_given(args, ["scene", "size", "up", "brdf", "exponent", "n", "subdivide"],
+                         "with --store (the store holds the scene, n and BRDF)")
     require_view_deps()
     if any(b is None for b in (args.v_budget, args.t_budget, args.l_budget)):
         raise ValueError("--v-budget/--t-budget/--l-budget 'all': give a number (the page's "

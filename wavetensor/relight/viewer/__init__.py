@@ -28,12 +28,13 @@ from wavetensor.relight.viewer._model import (
     Frame,
     FrameParams,
     PixelSource,
+    StoreSource,
     ViewerModel,
     display_colours,
 )
 
 __all__ = ["METHODS", "ExpandedSource", "Frame", "FrameParams", "LatestWorker", "PixelSource",
-           "ViewerModel", "display_colours", "require_view_deps", "serve", "view"]
+           "StoreSource", "ViewerModel", "display_colours", "require_view_deps", "serve", "view"]
 
 #: Modules of the ``view`` extra, and the distribution each comes from.
 VIEW_MODULES = (("trame", "trame"), ("trame_vtk", "trame-vtk"), ("trame_vuetify", "trame-vuetify"),
@@ -94,8 +95,9 @@ def view(scene="knot", envmap="sky", *, n=8, brdf="glossy", exponent=32.0, size=
     n : int
         Cube-map face side (a power of two); the rays are cast once, at this size.
     store : str, optional
-        Not supported yet: a store's rows are fixed to its bases and budgets; the viewer
-        re-encodes every basis from pixels.  Raises ValueError.
+        A store of ``wavetensor precompute``: its rows are viewed (its scene, n, bases,
+        boundary and budgets or lower; the triple-product methods only) and the scene
+        options are not used.
     families : tuple of str, optional
         The first frame's bases (default: the method's).
     method : str, optional
@@ -126,10 +128,6 @@ def view(scene="knot", envmap="sky", *, n=8, brdf="glossy", exponent=32.0, size=
     ViewerApp or None
     """
     require_view_deps()
-    if store is not None:
-        raise ValueError(f"store = {store!r}: the viewer does not read stores yet (their rows "
-                         f"are fixed to one set of bases and budgets); view the scene itself "
-                         f"(scene=..., n=...) instead")
     from wavetensor.relight.viewer._server import METHOD_DEFAULT_FAMILIES
 
     method = method or "haar"
@@ -140,9 +138,13 @@ def view(scene="knot", envmap="sky", *, n=8, brdf="glossy", exponent=32.0, size=
     params = FrameParams(rotate_env=rotate_env, method=method, families=tuple(families),
                          boundary=boundary, v_budget=v_budget, t_budget=t_budget,
                          l_budget=l_budget, exposure=exposure)
-    model = ViewerModel.from_scene(scene, envmap, n=n, brdf=brdf, exponent=exponent,
-                                   size=size, up=up, subdivide=subdivide,
-                                   truth_sample=truth_sample, progress=progress)
+    if store is not None:
+        model = ViewerModel.from_store(store, envmap, truth_sample=truth_sample)
+        params = model.first_params(params)
+    else:
+        model = ViewerModel.from_scene(scene, envmap, n=n, brdf=brdf, exponent=exponent,
+                                       size=size, up=up, subdivide=subdivide,
+                                       truth_sample=truth_sample, progress=progress)
     params = params.checked(model.N)            # clear errors before the server starts
     app = serve(model, params, host=host, port=port)
     if announce is not None:

@@ -14,8 +14,10 @@ in by overriding :meth:`ViewerModel.radiance` (``(params, camera) -> (P, 3) radi
 setting ``view_dependent = True``; the page then sends each camera move as a frame request.
 
 Row sources: :class:`PixelSource` (ray-cast V and T kept in pixels; every basis and baseline is
-encoded from them on demand, cached) and :class:`ExpandedSource` (a finer mesh whose vertices
-take the rows of a parent vertex: used to time large meshes without precomputing them).
+encoded from them on demand, cached), :class:`StoreSource` (the rows of a store of
+``wavetensor precompute``: its bases, its budgets or lower) and :class:`ExpandedSource` (a
+finer mesh whose vertices take the rows of a parent vertex: used to time large meshes without
+precomputing them).
 """
 from __future__ import annotations
 
@@ -26,8 +28,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-__all__ = ["FrameParams", "Frame", "ViewerModel", "PixelSource", "ExpandedSource", "METHODS",
-           "display_colours"]
+__all__ = ["FrameParams", "Frame", "ViewerModel", "PixelSource", "ExpandedSource", "StoreSource",
+           "METHODS", "display_colours", "retruncate_rows"]
 
 #: The methods offered, and what each is.
 METHODS = {
@@ -303,6 +305,152 @@ class ExpandedSource:
         return self._VT_sample @ np.asarray(L, np.float64).reshape(self.N, -1)
 
 
+def retruncate_rows(rows, budget):
+    """CSR rows cut to their ``budget`` largest magnitudes each, for budgets below what a
+    store kept: the rule of :func:`~wavetensor.relight._relighter.keep_largest` (magnitudes
+    rounded to 2^-40 of the row's largest, ties to the lower index), so a store's rows cut to
+    k are the rows truncated to k directly.
+
+    Parameters
+    ----------
+    rows : scipy.sparse CSR array (P, N)
+    budget : int
+
+    Returns
+    -------
+    scipy.sparse.csr_array
+    """
+    import scipy.sparse as sp
+
+    rows = sp.csr_array(rows)
+    counts = np.diff(rows.indptr)
+    if not len(counts) or counts.max() <= budget:
+        return rows
+    from wavetensor.relight._relighter import TIE_PRECISION
+
+    rows.sort_indices()
+    owner = np.repeat(np.arange(rows.shape[0]), counts)
+    mag = np.abs(rows.data.astype(np.float64))
+    peak = np.zeros(rows.shape[0])
+    np.maximum.at(peak, owner, mag)
+    key = np.rint(mag / np.where(peak > 0, peak, 1.0)[owner] / TIE_PRECISION)
+    order = np.lexsort((rows.indices, -key, owner))
+    rank = np.arange(len(order)) - np.repeat(rows.indptr[:-1], counts)
+    keep = np.sort(order[rank < budget])
+    ptr = np.zeros(rows.shape[0] + 1, dtype=np.int64)
+    np.cumsum(np.minimum(counts, budget), out=ptr[1:])
+    return sp.csr_array((rows.data[keep], rows.indices[keep], ptr), shape=rows.shape)
+
+
+class StoreSource:
+    """Rows read from a store of ``wavetensor precompute`` (all chunks, checked as read).
+
+    A store holds V and T rows in its own bases and budgets only: the triple-product methods
+    (``haar``, ``split``, ``basis``) run on those bases at those budgets or lower (re-cut per
+    row); the pixel domain and the baselines, which need V·T per vertex, are refused with a
+    message.  The truth on the sample is the pixel sum, its rays cast once here.
+
+    Parameters
+    ----------
+    store : str
+        The store's folder.
+    truth_sample : int
+        Vertices of the truth sample.
+    seed : int
+        Seed of the sample.
+    brdf : BRDF or str, optional
+        The store's BRDF when it was made with an object (checked against its record).
+    """
+
+    def __init__(self, store, truth_sample=1024, seed=0, brdf=None):
+        from wavetensor.relight._inputs import resolve_brdf
+        from wavetensor.relight._precompute import encode_batches
+        from wavetensor.relight._run_store import _store_brdf
+        from wavetensor.relight._store import _keys, open_store
+
+        st = open_store(store)
+        st.check_complete()
+        s = st.settings
+        self.store, self.settings = st, s
+        self.n, self.N, self.P = st.n, st.N, st.n_vertices
+        self.boundary = s["boundary"]
+        self.triples = [tuple(t) for t in s["families"]]
+        self.keys = {t: _keys(t, self.boundary) for t in self.triples}
+        self.v_budget, self.t_budget = s["v_budget"], s["t_budget"]
+        self.scene = st.rebuild_scene()
+        t0 = time.perf_counter()
+        self.sample = _sample(self.P, truth_sample, seed)
+        self.truth_kind = "full" if len(self.sample) == self.P else "sampled"
+        brdf = _store_brdf(s, brdf, resolve_brdf)
+        VT = np.zeros((len(self.sample), self.N))
+        pos = 0
+        for b in encode_batches(self.scene, self.n, brdf, self.sample, (), (), None, None,
+                                epsilon=s["epsilon"]):
+            k = len(b.idx)
+            VT[pos:pos + k] = (b.V.reshape(k, self.N) * b.T.reshape(k, self.N))
+            pos += k
+        self.VT_sample = VT
+        self.precompute_s = time.perf_counter() - t0
+        self._rows = {}
+        self._cache = OrderedDict()
+
+    def _cached(self, key, make):
+        return PixelSource._cached(self, key, make)
+
+    def check(self, params):
+        """ValueError unless ``params`` is something the store holds."""
+        if params.method not in ("haar", "split", "basis"):
+            raise ValueError(f"method {params.method!r} needs V·T per vertex, which a store "
+                             f"does not keep (it holds V and T rows apart): use haar, split or "
+                             f"basis, or view the scene itself")
+        if tuple(params.families) not in self.triples:
+            raise ValueError(f"families {','.join(params.families)}: the store holds "
+                             f"{'; '.join(','.join(t) for t in self.triples)}")
+        if params.boundary != self.boundary:
+            raise ValueError(f"boundary {params.boundary!r}: the store's rows are on "
+                             f"{self.boundary!r} faces")
+        for what, b, have in (("v_budget", params.v_budget, self.v_budget),
+                              ("t_budget", params.t_budget, self.t_budget)):
+            if have is not None and b > have:
+                raise ValueError(f"{what} = {b}: the store keeps {have} per vertex; give "
+                                 f"{have} or fewer")
+
+    def _whole(self, vk, tk):
+        import scipy.sparse as sp
+
+        from wavetensor.relight._run_store import _chunk_rows
+
+        if (vk, tk) not in self._rows:
+            vs, ts = [], []
+            for i in range(self.store.n_chunks):
+                _, _, (vi, vv), (ti, tv) = self.store.read_chunk(i, vk, tk)
+                for (ind, val), acc in (((vi, vv), vs), ((ti, tv), ts)):
+                    acc.append(sp.csr_array(_chunk_rows(ind, val)[::-1],
+                                            shape=(ind.shape[0], self.N)))
+            self._rows[vk, tk] = (sp.csr_array(sp.vstack(vs)), sp.csr_array(sp.vstack(ts)))
+        return self._rows[vk, tk]
+
+    def rows(self, what, spec, budget):
+        from wavetensor.relight._precompute import basis_key
+
+        key = basis_key(spec)
+        for vk, tk in self.keys.values():
+            if (what == "V" and vk == key) or (what == "T" and tk == key):
+                V, T = self._whole(vk, tk)
+                return self._cached(("rows", what, key, budget),
+                                    lambda: retruncate_rows(V if what == "V" else T, budget))
+        raise ValueError(f"the store holds no {what} rows in {key!r}")
+
+    def sh_transport(self, degree):
+        raise ValueError("method 'sh' needs V·T per vertex, which a store does not keep")
+
+    def pixel_products(self):
+        raise ValueError("method 'pixel' needs V·T per vertex, which a store does not keep")
+
+    def truth(self, L):
+        return self.VT_sample @ np.asarray(L, np.float64).reshape(self.N, -1)
+
+
 def _sample(P, k, seed):
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
         raise ValueError(f"truth_sample = {k!r}: give a positive number of vertices")
@@ -383,6 +531,46 @@ class ViewerModel:
         src = PixelSource(scene, int(n), resolve_brdf(brdf, exponent), truth_sample,
                           progress=progress)
         return cls(src, L, scene.vertices, scene.faces, name=scene.name, camera=scene.camera)
+
+    @classmethod
+    def from_store(cls, store, envmap="sky", *, truth_sample=1024, brdf=None):
+        """The rows of a store (``wavetensor precompute``), its scene rebuilt.
+
+        Parameters
+        ----------
+        store : str
+            The store's folder.
+        envmap : str or ndarray
+            The map (resampled to the store's n).
+        truth_sample : int
+            Vertices of the pixel-domain truth (its rays are cast here).
+        brdf : BRDF or str, optional
+            Only for a store made with a BRDF object.
+
+        Returns
+        -------
+        ViewerModel
+        """
+        from wavetensor.relight._inputs import resolve_envmap
+
+        src = StoreSource(store, truth_sample, brdf=brdf)
+        sc = src.scene
+        return cls(src, resolve_envmap(envmap, src.n), sc.vertices, sc.faces,
+                   name=f"{sc.name} (store)", camera=sc.camera)
+
+    def first_params(self, params):
+        """``params`` adapted to what the source holds (a store's bases, boundary, budgets)."""
+        st = getattr(self.source, "triples", None)
+        if st is None:
+            return params
+        fams = params.families if tuple(params.families) in st else st[0]
+        method = params.method if params.method in ("haar", "split", "basis") else "basis"
+        if method == "haar" and fams != ("haar", "haar", "haar"):
+            method = "split" if fams[0] == "haar" else "basis"
+        vb = min(params.v_budget, self.source.v_budget or params.v_budget)
+        tb = min(params.t_budget, self.source.t_budget or params.t_budget)
+        return replace(params, families=tuple(fams), method=method,
+                       boundary=self.source.boundary, v_budget=vb, t_budget=tb)
 
     def envmap(self, rotate_env=0.0):
         """The map turned by ``rotate_env`` degrees about the up axis."""
@@ -474,6 +662,9 @@ class ViewerModel:
         from wavetensor.relight._metrics import relative_l2
 
         p = params.checked(self.N)
+        check = getattr(self.source, "check", None)
+        if check is not None:
+            check(p)
         L = self.envmap(p.rotate_env)
         B, coeffs, dt = self.radiance(p, L, camera if self.view_dependent else None)
         B = np.asarray(B, np.float64)

@@ -101,6 +101,8 @@ class ViewerApp:
         self.frames_shown = 0
         self._seq = itertools.count(1)
         self._loop = None
+        self._paint_lock = threading.Lock()
+        self._to_paint = None
         self._started = threading.Event()
         self._thread = None
         self.server = get_server(f"wavetensor-view-{next(_COUNTER)}", client_type="vue3")
@@ -324,8 +326,20 @@ class ViewerApp:
         return f1, f2
 
     def _deliver(self, req, res, seconds):
-        if self._loop is not None and not self.worker.has_pending:
-            self._loop.call_soon_threadsafe(self._apply, req, res, seconds)
+        # Every finished frame is painted, newest first: a result waits in one slot and the
+        # loop paints whatever is there when it gets to it (a drag keeps repainting, and a
+        # paint never queues behind stale ones).
+        with self._paint_lock:
+            scheduled = self._to_paint is not None
+            self._to_paint = (req, res, seconds)
+        if not scheduled and self._loop is not None:
+            self._loop.call_soon_threadsafe(self._paint_latest)
+
+    def _paint_latest(self):
+        with self._paint_lock:
+            job, self._to_paint = self._to_paint, None
+        if job is not None:
+            self._apply(*job)
 
     def _fail(self, req, exc):
         msg = str(exc) if isinstance(exc, (ValueError, TypeError, MemoryError)) else \
