@@ -60,13 +60,15 @@ def test_readme_example_runs():
 
 @pytest.mark.parametrize("module", ["wavetensor._families", "wavetensor._transforms",
                                     "wavetensor._tensor", "wavetensor._connection",
-                                    "wavetensor._quadrature", "wavetensor.relight"])
+                                    "wavetensor._quadrature", "wavetensor.relight",
+                                    "wavetensor.relight.viewer",
+                                    "wavetensor.relight.viewer._frames"])
 def test_docstring_examples(module):
     """The numpydoc Examples sections run (against the installed package)."""
     import doctest
     import importlib
 
-    if module == "wavetensor.relight":
+    if module.startswith("wavetensor.relight"):
         pytest.importorskip("trimesh")
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0

@@ -419,7 +419,8 @@ class ViewerApp:
         self._thread.start()
         if not self._started.wait(timeout) or failed:
             raise OSError(f"the viewer could not listen on {self.host}:{self.port}"
-                          + (f": {failed[0]}" if failed else " (timed out)"))
+                          + (f": {failed[0]}" if failed else " (timed out)")
+                          + "; choose another port (--port P, port=P; 0: any free port)")
         self._loop.call_soon_threadsafe(self.request)
         return self
 
