@@ -20,10 +20,11 @@ WebGL on SwiftShader: software rendering on the 2 CPU cores, no GPU):
   then the server must still answer and its resident memory must be flat (RSS sampled).
 
 Writes benchmarks/results/viewer.json, docs/figures/viewer_latency.png, the viewer screenshots
-docs/figures/viewer_*.png and the generated blocks of docs/viewer.md.
+docs/figures/viewer_knot.png and viewer_compare.png (``screenshots``), and the generated blocks
+of docs/viewer.md and README.md.
 
-Usage: python benchmarks/bench_viewer.py [--only frameworks|viewer|soak] [--repeats R]
-       [--doc-only]
+Usage: python benchmarks/bench_viewer.py [--only frameworks|viewer|soak|screenshots]
+       [--repeats R] [--doc-only]
 """
 from __future__ import annotations
 
@@ -192,8 +193,6 @@ def bench_view(repeats, n=8):
                     assert app.wait_frame(1, 600)
                     browser, page = _open(pw, app)
                     try:
-                        if P == 12_000 and key == "haar":
-                            _screenshot(page, "viewer_knot.png")
                         page_ms, relight_ms, server_ms, apply_ms = [], [], [], []
                         for r in range(repeats + 1):          # the first is a warm-up
                             shown = app.frames_shown
@@ -220,19 +219,43 @@ def bench_view(repeats, n=8):
                         print(f"viewer P={model.P:7d} {key:8s}: page request->repaint "
                               f"{rec['median_page_ms']:.0f} ms, relight alone "
                               f"{rec['median_relight_ms']:.0f} ms", flush=True)
-                        if P == 12_000 and key == "d6_split":
-                            shown = app.frames_shown
-                            page.evaluate("() => window.trame.state.set('compare', 'haar')")
-                            app.wait_frame(shown + 1, 300)
-                            app.worker.wait_idle(300)
-                            B.wait_canvas(page, timeout_s=300, settle_frames=5)
-                            _screenshot(page, "viewer_compare.png")
                     finally:
                         browser.close()
                 finally:
                     app.close()
                 out["runs"][f"{key}_{P}"] = rec
     return out, models[12_000]
+
+
+def screenshots(n=8):
+    """docs/figures/viewer_knot.png (knot-64, Haar, the light turned) and viewer_compare.png
+    (D6 split beside Haar on the same frame), taken in headless Chromium."""
+    from playwright.sync_api import sync_playwright
+
+    from wavetensor.relight.viewer import FrameParams, ViewerModel, serve
+    from wavetensor.relight.viewer import _browser as B
+
+    model = ViewerModel.from_scene("knot", "sky", n=n, size=KNOT_SIZES[12_000])
+    app = serve(model, FrameParams(rotate_env=120.0))
+    out = []
+    try:
+        assert app.wait_frame(1, 300)
+        with sync_playwright() as pw:
+            browser, page = _open(pw, app)
+            try:
+                out.append(_screenshot(page, "viewer_knot.png"))
+                for values in ({"method": "split"}, {"compare": "haar"}):
+                    shown = app.frames_shown
+                    page.evaluate(f"() => window.trame.trigger('wt_set', [{json.dumps(values)}])")
+                    app.wait_frame(shown + 1, 300)
+                    app.worker.wait_idle(300)
+                    B.wait_canvas(page, timeout_s=300, settle_frames=5)
+                out.append(_screenshot(page, "viewer_compare.png"))
+            finally:
+                browser.close()
+    finally:
+        app.close()
+    return [os.path.relpath(p, ROOT) for p in out]
 
 
 def _screenshot(page, name):
@@ -422,14 +445,15 @@ def write_docs(doc):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--only", choices=("frameworks", "viewer", "soak"), action="append")
+    ap.add_argument("--only", choices=("frameworks", "viewer", "soak", "screenshots"),
+                    action="append")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--sizes", type=lambda s: tuple(int(x) for x in s.split(",")), default=SIZES)
     ap.add_argument("--doc-only", action="store_true")
     args = ap.parse_args(argv)
     doc = _load()
     if not args.doc_only:
-        parts = args.only or ["frameworks", "viewer", "soak"]
+        parts = args.only or ["frameworks", "viewer", "soak", "screenshots"]
         doc.setdefault("machine", {}).update(_machine())
         doc["versions"] = _versions()
         if "frameworks" in parts:
@@ -457,6 +481,8 @@ def main(argv=None):
             load0 = list(os.getloadavg())
             doc["soak"] = bench_soak(model)
             doc["soak"]["loadavg"] = {"start": load0, "end": list(os.getloadavg())}
+        if "screenshots" in parts:
+            doc["screenshots"] = screenshots()
         doc["machine"]["loadavg_end"] = list(os.getloadavg())
         _save(doc)
     write_docs(doc)

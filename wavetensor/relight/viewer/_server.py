@@ -164,13 +164,19 @@ class ViewerApp:
     def _build_scene(self):
         vtk = self._vtk
         v = self.model.vertices
-        width = float(np.ptp(v[:, 0])) if len(v) else 1.0
+        cam = getattr(self.model, "camera", None)
+        # the compare mesh sits to the right of the first as the first camera sees it
+        if cam is not None:
+            right = np.cross(cam.focal_point - cam.position, cam.up)
+        else:
+            right = np.array([1.0, 0.0, 0.0])
+        right = right / max(np.linalg.norm(right), 1e-300)
+        extent = float(np.abs((v - v.mean(axis=0)) @ right).max()) if len(v) else 1.0
         self.poly, self.actor = self._polydata((0.0, 0.0, 0.0))
-        self.poly2, self.actor2 = self._polydata((1.15 * width, 0.0, 0.0))
+        self.poly2, self.actor2 = self._polydata(2.2 * extent * right)
         ren = vtk.vtkRenderer()
         ren.SetBackground(0.12, 0.12, 0.14)
         ren.AddActor(self.actor)
-        cam = self.model.camera if getattr(self.model, "camera", None) is not None else None
         ren.ResetCamera()
         if cam is not None:
             c = ren.GetActiveCamera()
@@ -364,9 +370,10 @@ class ViewerApp:
         if show2:
             self._set_colours(self.poly2, f2.colours)
         # the compare actor is in the scene only while shown: vtk.js gets no hidden mesh
-        if show2 and not self.renderer.HasViewProp(self.actor2):
+        toggled = bool(show2) != bool(self.renderer.HasViewProp(self.actor2))
+        if show2 and toggled:
             self.renderer.AddActor(self.actor2)
-        elif not show2 and self.renderer.HasViewProp(self.actor2):
+        elif toggled:
             self.renderer.RemoveActor(self.actor2)
         cross = cube_to_cross(self.model.envmap(f1.params.rotate_env))
         img = tonemap(cross, "reinhard", f1.params.exposure)
@@ -381,7 +388,12 @@ class ViewerApp:
             s.r_status = "ready"
             s.r_server = (f"server {1e3 * seconds:.0f} ms/frame; requests {self.worker.submitted},"
                           f" superseded {self.worker.superseded}")
+        if toggled:                             # frame one mesh, or both side by side
+            self.renderer.ResetCamera()
+            self.renderer.GetActiveCamera().Zoom(1.5 if show2 else 1.0)
         self.view.update()
+        if toggled:
+            self.view.push_camera()
         self.last_apply_s = time.perf_counter() - t0
         self.last_frame = f1
 
