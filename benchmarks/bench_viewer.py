@@ -213,8 +213,8 @@ def bench_view(repeats, n=8):
                                     "median_page_ms": statistics.median(page_ms),
                                     "median_relight_ms": statistics.median(relight_ms),
                                     "error": app.last_frame.error,
-                                    "truth": f"{app.last_frame.truth_kind} "
-                                             f"({app.last_frame.truth_count} vertices)",
+                                    "truth": f"{app.last_frame.truth_kind}, "
+                                             f"{app.last_frame.truth_count} vertices",
                                     "coefficients": app.last_frame.coefficients})
                         print(f"viewer P={model.P:7d} {key:8s}: page request->repaint "
                               f"{rec['median_page_ms']:.0f} ms, relight alone "
@@ -360,7 +360,7 @@ def render_latency(doc):
                      f"{r['median_relight_ms']:.0f} | "
                      f"{statistics.median(r['server_frame_ms']):.0f} | "
                      f"{statistics.median(r['apply_ms']):.0f} | {r['error']:.4f} "
-                     f"({r['truth']}) |")
+                     f"({r['truth'].replace(' (', ', ').rstrip(')')}) |")
     lines += ["", f"Rays cast once for knot-64 at n = {v['n']}: "
                   f"{v['precompute_knot64_s']:.1f} s."]
     return "\n".join(lines)
@@ -374,14 +374,18 @@ def render_soak(doc):
              f"(`trame.trigger('wt_set', ...)`, a round trip each), knot-64, Haar, in a process "
              f"of its own ({_load_text(s)}); after each burst one more change is timed to the "
              f"repaint and the server's resident memory is read:", "",
-             "| burst | requests | superseded | frames shown | sent in (s) | settled in (s) | "
+             "| burst | requests received | superseded | frames painted | sent in (s) | "
+             "settled in (s) | "
              "next change to repaint (ms) | RSS (MiB) |", "|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for i, r in enumerate(s["rounds"]):
         ms = r["after_burst_repaint_ms"]
         lines.append(f"| {i + 1} | {r['requests']} | {r['superseded']} | {r['frames_shown']} | "
                      f"{r['sent_s']:.2f} | {r['settled_s']:.2f} | "
                      f"{'—' if ms is None else f'{ms:.0f}'} | {r['rss_bytes'] / mb:.1f} |")
-    lines += ["", f"RSS before the first burst {s['rss_before_bytes'] / mb:.1f} MiB; from the "
+    lines += ["", "Requests received count the burst and the timed change after it; superseded "
+                  "requests were replaced while waiting and never computed; every computed frame "
+                  "is painted, newest first.",
+              "", f"RSS before the first burst {s['rss_before_bytes'] / mb:.1f} MiB; from the "
                   f"first burst to the last it changed by "
                   f"{s['rss_growth_after_first_round_bytes'] / mb:+.1f} MiB; frames failed: "
                   f"{s['rounds'][-1]['failed']}."]
@@ -431,16 +435,22 @@ def write_docs(doc):
         chart(doc)
         res = doc["frameworks"]["results"]
         big = str(max(int(p) for p in res["trame"]))
-        line = (f"  (request to repaint at {res['trame'][big]['vertices']:,} vertices: trame "
-                f"{res['trame'][big]['median_ms']:.0f} ms, viser {res['viser'][big]['median_ms']:.0f}"
-                f" ms; {_load_text(doc['frameworks'])})")
+        line = ("* **Interactive viewer** (`docs/viewer.md`): `wavetensor view` serves a local "
+                "page where the light turns as you drag the map, methods and budgets switch "
+                "live, and each frame reads out its time and its error against the pixel truth; "
+                "built on trame + trame-vtk, chosen over viser by timing per-vertex colour "
+                f"updates in headless Chromium (request to repaint at "
+                f"{res['trame'][big]['vertices']:,} vertices: trame "
+                f"{res['trame'][big]['median_ms']:.0f} ms, viser "
+                f"{res['viser'][big]['median_ms']:.0f} ms; {_load_text(doc['frameworks'])})")
         if "viewer" in doc:
             runs = doc["viewer"]["runs"]
             h, d = runs.get("haar_12000"), runs.get("d6_split_12000")
             if h and d:
                 line += (f"; the viewer at 12 k vertices repaints {h['median_page_ms']:.0f} ms "
                          f"(Haar) and {d['median_page_ms']:.0f} ms (D6) after the request")
-        replace_block(os.path.join(ROOT, "README.md"), "viewer-readme", line + ".")
+        line += ".\n\n  ![the viewer](docs/figures/viewer_knot.png)"
+        replace_block(os.path.join(ROOT, "README.md"), "viewer-readme", line)
 
 
 def main(argv=None):
