@@ -23,6 +23,9 @@ Writes benchmarks/results/viewer.json, docs/figures/viewer_latency.png, the view
 docs/figures/viewer_knot.png and viewer_compare.png (``screenshots``), and the generated blocks
 of docs/viewer.md and README.md.
 
+Needs the ``view`` and ``test`` extras, Debian's ``chromium``, and for ``frameworks`` also
+``pip install viser`` (the framework not chosen: nothing else imports it).
+
 Usage: python benchmarks/bench_viewer.py [--only frameworks|viewer|soak|screenshots]
        [--repeats R] [--doc-only]
 """

@@ -209,3 +209,36 @@ def test_retruncate_rows_keeps_the_largest_per_row():
     A = sp.csr_array(np.array([[0.0, 3.0, -5.0, 1.0], [2.0, 0.0, 0.0, 0.0], [1.0, -1.0, 4.0, 0.5]]))
     B = retruncate_rows(A, 2).toarray()
     np.testing.assert_array_equal(B, [[0, 3, -5, 0], [2, 0, 0, 0], [1, 0, 4, 0]])
+
+
+def test_ctrl_c_stops_the_command_cleanly():
+    """``wavetensor view`` serves until SIGINT, then stops the server and the worker: exit 0,
+    no traceback."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import urllib.request
+
+    pytest.importorskip("trame")
+    pytest.importorskip("trame_vtk")
+    env = dict(os.environ, WAVETENSOR_DEBUG="0")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "wavetensor.cli", "view", "--size", "4", "--n", "4",
+         "--v-budget", "16", "--t-budget", "16", "--l-budget", "16", "--port", "0",
+         "--no-browser", "--no-progress"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        line = proc.stdout.readline()
+        assert "serving http://127.0.0.1:" in line, (line, proc.stderr.read())
+        url = line.split("serving ")[1].split()[0]
+        with urllib.request.urlopen(url, timeout=30) as resp:
+            assert resp.status == 200
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, err
+    assert "stopped" in err and "Traceback" not in err
