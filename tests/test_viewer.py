@@ -6,7 +6,10 @@ import time
 import numpy as np
 import pytest
 
-from wavetensor.relight.viewer import (
+pytestmark = pytest.mark.app
+pytest.importorskip("trimesh")
+
+from wavetensor.relight.viewer import (  # noqa: E402
     METHODS,
     ExpandedSource,
     FrameParams,
@@ -14,9 +17,6 @@ from wavetensor.relight.viewer import (
     ViewerModel,
     display_colours,
 )
-
-pytestmark = pytest.mark.app
-pytest.importorskip("trimesh")
 
 
 @pytest.fixture(scope="module")
