@@ -249,10 +249,12 @@ def screenshots(n=8):
                 out.append(_screenshot(page, "viewer_knot.png"))
                 for values in ({"method": "split"}, {"compare": "haar"}):
                     shown = app.frames_shown
-                    page.evaluate(f"() => window.trame.trigger('wt_set', [{json.dumps(values)}])")
+                    B.time_repaint(page, f"await window.trame.trigger('wt_set', "
+                                         f"[{json.dumps(values)}]);", thresh=0.5, timeout_s=300)
                     app.wait_frame(shown + 1, 300)
                     app.worker.wait_idle(300)
-                    B.wait_canvas(page, timeout_s=300, settle_frames=5)
+                    time.sleep(2.0)
+                    B.wait_canvas(page, timeout_s=300, settle_frames=10)
                 out.append(_screenshot(page, "viewer_compare.png"))
             finally:
                 browser.close()

@@ -390,7 +390,7 @@ class ViewerApp:
                           f" superseded {self.worker.superseded}")
         if toggled:                             # frame one mesh, or both side by side
             self.renderer.ResetCamera()
-            self.renderer.GetActiveCamera().Zoom(1.5 if show2 else 1.0)
+            self.renderer.GetActiveCamera().Zoom(1.3 if show2 else 1.0)
         self.view.update()
         if toggled:
             self.view.push_camera()
