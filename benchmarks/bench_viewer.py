@@ -75,12 +75,13 @@ def _versions():
             out[pkg] = version(pkg)
         except Exception:               # noqa: BLE001 - absent package
             out[pkg] = None
-    import subprocess
+    from playwright.sync_api import sync_playwright
 
-    from wavetensor.relight.viewer._browser import chromium_path
-    path = chromium_path()
-    out["chromium"] = (subprocess.run([path, "--version"], capture_output=True, text=True)
-                       .stdout.strip() if path else None)
+    from wavetensor.relight.viewer import _browser as B
+    with sync_playwright() as pw:
+        browser, _ = B.launch(pw)
+        out["chromium"] = f"Chromium {browser.version} ({B.chromium_path()})"
+        browser.close()
     return out
 
 
