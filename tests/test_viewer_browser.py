@@ -107,6 +107,7 @@ def test_page_loads_drags_switches_and_screenshots(app, browser, tmp_path):
     assert B_diff(sig0, sig1) > 0.5, "the canvas did not change after turning the light"
     readout1 = page.inner_text("#wt-readout")
     assert readout1 != readout0, "the readouts did not update"
+    assert re.search(r"request to result received \d+ ms", page.inner_text("#wt-page-time"))
 
     # switch the method through the drop-down: D6 by the split route
     n1 = _frame_no(page)

@@ -115,7 +115,7 @@ class ViewerApp:
             "methods": list(METHODS), "compare_methods": ["none"] + list(METHODS),
             "budget_max": model.N,
             "r_main": "", "r_compare": "", "r_message": "", "r_status": "starting",
-            "r_frame": 0, "r_server": "", "env_img": "",
+            "r_frame": 0, "r_server": "", "env_img": "", "wt_t0": 0, "page_ms": None,
             "title": f"wavetensor view: {model.name}, {model.P:,} vertices, cube map "
                      f"6x{model.n}x{model.n}",
             "view_note": model.VIEW_NOTE if not model.view_dependent else "",
@@ -193,7 +193,7 @@ class ViewerApp:
     # ---------------------------------------------------------------- page
     def _build_ui(self):
         from trame.ui.vuetify3 import SinglePageWithDrawerLayout
-        from trame.widgets import html
+        from trame.widgets import client, html
         from trame.widgets import vtk as vtkw
         from trame.widgets import vuetify3 as v3
 
@@ -244,6 +244,12 @@ class ViewerApp:
                                label="compare with (right)", density="compact",
                                hide_details=True, id="wt-compare")
             with layout.content:
+                # the page's own clock: a control change stamps wt_t0, the next frame's arrival
+                # reads page_ms (request to result received, measured in the browser)
+                for name in _CONTROLS:
+                    client.ClientStateChange(value=name, change="wt_t0 = Date.now()")
+                client.ClientStateChange(value="r_frame",
+                                         change="wt_t0 && (page_ms = Date.now() - wt_t0)")
                 with html.Div(style="position: relative; width: 100%; height: 100%;"):
                     view = vtkw.VtkLocalView(self.render_window, id="wt-view")
                     self.view = view
@@ -255,6 +261,9 @@ class ViewerApp:
                                  v_show="r_compare")
                         html.Div("{{ r_status }} · frame {{ r_frame }} · {{ r_server }}",
                                  id="wt-status")
+                        html.Div("page: request to result received {{ page_ms }} ms "
+                                 "(this browser's clock)", id="wt-page-time",
+                                 v_show="page_ms !== null")
                         html.Div("{{ view_note }}", id="wt-view-note",
                                  style="color: #fc6;", v_show="view_note")
                         html.Div("{{ r_message }}", id="wt-message",
