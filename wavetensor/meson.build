@@ -44,6 +44,12 @@ py.install_sources(
 install_subdir('relight/data/tables',
   install_dir: py.get_install_dir() / 'wavetensor' / 'relight' / 'data')
 
+# The interactive viewer (issue 23): a trame + trame-vtk page in the browser, the `view` extra.
+py.install_sources(
+  ['relight/viewer/__init__.py', 'relight/viewer/_browser.py',
+   'relight/viewer/_model.py', 'relight/viewer/_frames.py', 'relight/viewer/_server.py'],
+  subdir: 'wavetensor/relight/viewer')
+
 # The real HDR maps shipped with the application, usable by name (CC0; licence beside them).
 py.install_sources(
   ['relight/data/hdri/courtyard.exr', 'relight/data/hdri/forest.exr',
@@ -56,7 +62,7 @@ py.install_sources(
    'cli/_build.py', 'cli/_tensor_args.py', 'cli/_cache.py', 'cli/_slice.py', 'cli/_relight.py',
    'cli/_relight_report.py', 'cli/_relight_checks.py', 'cli/_relight_dynamic.py',
    'cli/_build_tables.py',
-   'cli/_demo.py', 'cli/_bench.py', 'cli/_precompute.py', 'cli/_store.py'],
+   'cli/_demo.py', 'cli/_bench.py', 'cli/_precompute.py', 'cli/_store.py', 'cli/_view.py'],
   subdir: 'wavetensor/cli')
 
 # The shipped read-only tensor database (docs/design.md §5), installed as wavetensor/tensors.
