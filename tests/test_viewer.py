@@ -39,6 +39,25 @@ def test_every_method_relights_a_frame_with_its_error_and_coefficients(model, me
         assert f.error < 1e-12
 
 
+@pytest.mark.parametrize("method", ["haar", "split", "basis"])
+def test_the_camera_turns_the_shading(model, method):
+    """Away from the precomputed camera the triple-product methods take the transport from
+    the BRDF's view-dependent table, measured against the exact per-view sum there."""
+    p = FrameParams(method=method, families=_FAMS[method], orbit=90.0)
+    f = model.frame(p)
+    assert model.view_dependent and f.view == "camera"
+    assert 0 <= f.error < 0.25
+    fixed = model.frame(FrameParams(**{**p.__dict__, "orbit": 0.0}))
+    assert fixed.view == "precomputed"
+    assert np.abs(f.radiance - fixed.radiance).max() > 1e-3 * np.abs(fixed.radiance).max()
+    cam = model.camera_for(90.0)
+    truth = model.view_truth(model.envmap(0.0), cam)
+    assert np.isclose(np.linalg.norm(f.radiance[model.source.sample] - truth)
+                      / np.linalg.norm(truth), f.error)
+    other = model.frame(FrameParams(method="pixel", families=_FAMS["pixel"], orbit=90.0))
+    assert other.view == "precomputed"          # no table for V·T stored at one view
+
+
 def test_untruncated_triple_product_equals_the_truth(model):
     N = model.N
     f = model.frame(FrameParams(method="basis", families=("haar", "db3", "db3"),

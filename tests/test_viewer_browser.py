@@ -127,6 +127,15 @@ def test_page_loads_drags_switches_and_screenshots(app, browser, tmp_path):
     page.wait_for_function("() => document.querySelector('#wt-readout-compare').innerText"
                            ".includes('right: haar')", timeout=60_000)
     _settle(page)
+    # turn the camera: the shading follows it (the BRDF's view-dependent table)
+    sig2 = B.canvas_signature(page)
+    n3 = _frame_no(page)
+    page.evaluate("() => window.trame.state.set('orbit', 90)")
+    _wait_new_frame(page, n3)
+    page.wait_for_function("() => document.querySelector('#wt-readout').innerText"
+                           ".includes('view: camera 90')", timeout=60_000)
+    _settle(page)
+    assert B_diff(sig2, B.canvas_signature(page)) > 0.5, "the view did not turn"
     shot = tmp_path / "viewer.png"
     page.screenshot(path=str(shot))
     assert shot.stat().st_size > 10_000

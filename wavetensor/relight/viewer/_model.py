@@ -6,12 +6,14 @@ three budgets, the exposure — returning a :class:`Frame`: linear radiance per 
 colours, the relighting time alone, the error against the pixel-domain truth on a vertex sample
 and the coefficients used.
 
-**The view hook.**  :meth:`ViewerModel.frame` takes a ``camera`` argument: the page passes the
-camera it shows.  Until view-dependent BRDF tables exist (issue 21) the transport is the one
-precomputed for the scene camera's view of each vertex, :attr:`ViewerModel.view_dependent` is
-False, the camera is not used and every frame says so (``Frame.view``).  A per-frame view plugs
-in by overriding :meth:`ViewerModel.radiance` (``(params, camera) -> (P, 3) radiance``) and
-setting ``view_dependent = True``; the page then sends each camera move as a frame request.
+**The view.**  With per-vertex pixels (:class:`PixelSource`) and a BRDF that has
+view-dependent tables (Lambert, Phong), :attr:`ViewerModel.view_dependent` is True: each
+frame's camera (``FrameParams.orbit`` degrees about the up axis, when not 0, or a ``camera``
+given to :meth:`ViewerModel.frame`) sets the transport of the triple-product methods through
+the BRDF table (:mod:`wavetensor.relight.dynamic`; ``split`` becomes the grouped ``entry`` route), and
+the error is measured against the exact per-view pixel sum at that camera.  Otherwise (a store,
+Blinn, the pixel and baseline methods) the transport is the scene camera's, and every frame
+says so (``Frame.view``).
 
 Row sources: :class:`PixelSource` (ray-cast V and T kept in pixels; every basis and baseline is
 encoded from them on demand, cached), :class:`StoreSource` (the rows of a store of
@@ -61,6 +63,10 @@ class FrameParams:
         Coefficients kept per vertex (V, T) and of the lighting.
     exposure : float
         Stops applied before tone mapping (display only).
+    orbit : float
+        Degrees the camera is turned about the up axis from the scene's camera (a changing
+        view: the triple-product methods take the transport from the BRDF's view-dependent
+        table at that camera, docs/dynamic.md).
     """
 
     rotate_env: float = 0.0
@@ -71,6 +77,7 @@ class FrameParams:
     t_budget: int = 64
     l_budget: int = 64
     exposure: float = 0.0
+    orbit: float = 0.0
 
     def checked(self, N):
         """These parameters, validated against N = 6 n^2 coefficients (ValueError naming the
@@ -94,7 +101,7 @@ class FrameParams:
             if isinstance(b, bool) or not isinstance(b, (int, np.integer)) or not 1 <= b <= N:
                 raise ValueError(f"{name} = {b!r}: give a whole number from 1 to {N} "
                                  f"(6 n^2 coefficients at this map size)")
-        for name in ("rotate_env", "exposure"):
+        for name in ("rotate_env", "exposure", "orbit"):
             if not math.isfinite(float(getattr(self, name))):
                 raise ValueError(f"{name} = {getattr(self, name)!r}: give a finite number")
         if abs(float(self.exposure)) > 20:
@@ -104,7 +111,8 @@ class FrameParams:
             route_for(fams, self.method, self.boundary)     # the route's own clear errors
         return replace(self, families=fams, v_budget=int(self.v_budget),
                        t_budget=int(self.t_budget), l_budget=int(self.l_budget),
-                       rotate_env=float(self.rotate_env), exposure=float(self.exposure))
+                       rotate_env=float(self.rotate_env), exposure=float(self.exposure),
+                       orbit=float(self.orbit))
 
 
 @dataclass
@@ -481,11 +489,20 @@ class ViewerModel:
     are not shared with other threads.
     """
 
-    #: The transport is the scene camera's view (no view-dependent BRDF tables: issue 21).
+    #: The transport is the scene camera's view (a store, or a BRDF without tables); set per
+    #: model in ``__init__``.
     view_dependent = False
     VIEW_NOTE = ("view: the precomputed one. The BRDF's view dependence is baked for the scene "
                  "camera (view-dependent tables: issue 21); orbiting moves the camera, not the "
                  "shading.")
+
+    #: With per-vertex pixels and a BRDF that has view-dependent tables (Lambert, Phong).
+    VIEW_NOTE_DYNAMIC = ("view: at camera 0° the precomputed one. The camera slider turns the "
+                         "view about the up axis; haar, split (then the grouped entry route) "
+                         "and basis take the transport from the BRDF's view-dependent table "
+                         "at that camera; pixel, double and sh stay at the precomputed view.")
+    #: The methods that follow the camera (their changing-view route).
+    DYNAMIC_ROUTES = {"haar": "haar", "split": "entry", "basis": "basis"}
 
     def __init__(self, source, envmap, vertices, faces, name="scene", camera=None):
         from wavetensor.relight._inputs import check_envmap
@@ -500,6 +517,52 @@ class ViewerModel:
         self.name = name
         self.camera = camera
         self._relighters = OrderedDict()
+        self.view_dependent = False
+        if isinstance(source, PixelSource):
+            from wavetensor.relight.dynamic import table_params
+            try:
+                table_params(source.brdf)
+                self.view_dependent = True
+            except (ValueError, TypeError):
+                pass            # Blinn or per-vertex parameters: no table, the fixed view
+
+    def camera_for(self, orbit):
+        """The camera turned ``orbit`` degrees about the up axis from the scene's."""
+        from wavetensor.relight._view import set_camera
+
+        if not float(orbit) % 360.0:
+            return self.camera
+        return set_camera(self.source.scene, (25.0, 35.0 + float(orbit))).camera
+
+    def _view_relighter(self, p):
+        from wavetensor.relight.dynamic import DEFAULT_RESOLUTION, ViewRelighter
+        from wavetensor.relight.dynamic._table_cache import load_or_build_table
+
+        key = ("view", p.method, p.families, p.boundary, p.v_budget, p.t_budget)
+        if key in self._relighters:
+            self._relighters.move_to_end(key)
+            return self._relighters[key]
+        fv, ft, _ = p.families
+        bd = "periodic" if p.families == ("haar", "haar", "haar") else p.boundary
+        table, _ = load_or_build_table(self.source.brdf, ft, self.n,
+                                       min(DEFAULT_RESOLUTION, max(2, self.n)), p.t_budget, bd,
+                                       progress=False)
+        sc = self.source.scene
+        rl = ViewRelighter(self.source.rows("V", _spec(fv, bd), p.v_budget), table, sc.normals,
+                           sc.vertices, p.families, p.v_budget, boundary=bd)
+        self._relighters[key] = rl
+        while len(self._relighters) > _CACHE_ITEMS:
+            self._relighters.popitem(last=False)
+        return rl
+
+    def view_truth(self, L, camera):
+        """The exact per-view pixel sum on the truth sample at ``camera``."""
+        from wavetensor.relight.dynamic import view_directions, view_truth
+
+        src, idx = self.source, self.source.sample
+        V = np.asarray(src.V).reshape(src.P, 6, self.n, self.n)[idx]
+        views = view_directions(src.scene.vertices[idx], camera)
+        return view_truth(V, src.scene.normals[idx], views, src.brdf, L)
 
     @classmethod
     def from_scene(cls, scene="knot", envmap="sky", *, n=8, brdf="glossy", exponent=32.0,
@@ -620,6 +683,14 @@ class ViewerModel:
             Radiance, the coefficients record and the relighting time in seconds.
         """
         p = params
+        if camera is not None and p.method in self.DYNAMIC_ROUTES:
+            rl = self._view_relighter(p)
+            t0 = time.perf_counter()
+            B = rl.relight(L, p.l_budget, camera=camera, method=self.DYNAMIC_ROUTES[p.method])
+            dt = time.perf_counter() - t0
+            return B, {"stored_per_vertex": float(rl.rl.Vc.nnz / max(1, self.P)),
+                       "lighting": p.l_budget,
+                       "table_entries": int(rl.table.n_entries)}, dt
         rl = self._relighter(p)
         if p.method == "sh":
             from wavetensor.relight.baselines._sh import SHRelighter, sh_count, sh_degree_for
@@ -666,14 +737,17 @@ class ViewerModel:
         if check is not None:
             check(p)
         L = self.envmap(p.rotate_env)
-        B, coeffs, dt = self.radiance(p, L, camera if self.view_dependent else None)
+        if camera is None and self.view_dependent and p.orbit % 360.0:
+            camera = self.camera_for(p.orbit)       # at 0 the precomputed (exact) transport
+        dynamic = self.view_dependent and camera is not None and p.method in self.DYNAMIC_ROUTES
+        B, coeffs, dt = self.radiance(p, L, camera if dynamic else None)
         B = np.asarray(B, np.float64)
         t0 = time.perf_counter()
-        truth = self.source.truth(L)
+        truth = self.view_truth(L, camera) if dynamic else self.source.truth(L)
         t1 = time.perf_counter()
         err = relative_l2(B[self.source.sample], truth)
         colours = display_colours(B, p.exposure)
         t2 = time.perf_counter()
         return Frame(p, B, colours, dt, err, self.source.truth_kind, len(self.source.sample),
-                     coeffs, "camera" if self.view_dependent else "precomputed",
+                     coeffs, "camera" if dynamic else "precomputed",
                      {"relight_s": dt, "truth_s": t1 - t0, "colour_s": t2 - t1})

@@ -33,7 +33,7 @@ METHOD_DEFAULT_FAMILIES = {"haar": ("haar", "haar", "haar"), "split": ("haar", "
 _COUNTER = itertools.count()
 #: Readout and control names of the page's state (the browser test reads the readouts).
 _CONTROLS = ("rotate_env", "method", "fam_v", "fam_t", "fam_l", "boundary", "v_budget",
-             "t_budget", "l_budget", "exposure", "compare")
+             "t_budget", "l_budget", "exposure", "compare", "orbit")
 
 
 def families_for(method, families, boundary="interval"):
@@ -111,14 +111,14 @@ class ViewerApp:
             "rotate_env": p0.rotate_env, "method": p0.method, "fam_v": p0.families[0],
             "fam_t": p0.families[1], "fam_l": p0.families[2], "boundary": p0.boundary,
             "v_budget": p0.v_budget, "t_budget": p0.t_budget, "l_budget": p0.l_budget,
-            "exposure": p0.exposure, "compare": "none",
+            "exposure": p0.exposure, "compare": "none", "orbit": p0.orbit,
             "methods": list(METHODS), "compare_methods": ["none"] + list(METHODS),
             "budget_max": model.N,
             "r_main": "", "r_compare": "", "r_message": "", "r_status": "starting",
             "r_frame": 0, "r_server": "", "env_img": "", "wt_t0": 0, "page_ms": None,
             "title": f"wavetensor view: {model.name}, {model.P:,} vertices, cube map "
                      f"6x{model.n}x{model.n}",
-            "view_note": model.VIEW_NOTE if not model.view_dependent else "",
+            "view_note": model.VIEW_NOTE_DYNAMIC if model.view_dependent else model.VIEW_NOTE,
         })
         self._build_scene()
         self._build_ui()
@@ -218,6 +218,9 @@ class ViewerApp:
                     v3.VSlider(v_model=("rotate_env",), min=0, max=360, step=1,
                                label="light", hide_details=True, density="compact",
                                thumb_label=True, id="wt-light")
+                    v3.VSlider(v_model=("orbit",), min=0, max=360, step=1,
+                               label="camera", hide_details=True, density="compact",
+                               thumb_label=True, id="wt-orbit")
                     v3.VSelect(v_model=("method",), items=("methods",), label="method",
                                density="compact", hide_details=True, id="wt-method")
                     with html.Div(classes="d-flex"):
@@ -237,7 +240,8 @@ class ViewerApp:
                     v3.VSlider(v_model=("exposure",), min=-6, max=6, step=0.25,
                                label="exposure", hide_details=True, density="compact",
                                thumb_label=True)
-                    html.Div("light {{ rotate_env }}° · V {{ v_budget }} · T {{ t_budget }} · "
+                    html.Div("light {{ rotate_env }}° · camera {{ orbit }}° · V {{ v_budget }} · "
+                             "T {{ t_budget }} · "
                              "L {{ l_budget }} · exposure {{ exposure }}",
                              classes="text-caption", id="wt-values")
                     v3.VSelect(v_model=("compare",), items=("compare_methods",),
@@ -283,7 +287,8 @@ class ViewerApp:
                            v_budget=_int(s.v_budget, "V budget"),
                            t_budget=_int(s.t_budget, "T budget"),
                            l_budget=_int(s.l_budget, "L budget"),
-                           exposure=_num(s.exposure, "exposure"))
+                           exposure=_num(s.exposure, "exposure"),
+                           orbit=_num(s.orbit, "camera"))
 
     def _on_change(self, method=None, **_):
         s = self.server.state
@@ -397,11 +402,19 @@ class ViewerApp:
             s.r_status = "ready"
             s.r_server = (f"server {1e3 * seconds:.0f} ms/frame; requests {self.worker.submitted},"
                           f" superseded {self.worker.superseded}")
+        moved = f1.view == "camera" and f1.params.orbit != getattr(self, "_shown_orbit", 0.0)
+        if moved:                               # the frame's camera: shading and view agree
+            cam = self.model.camera_for(f1.params.orbit)
+            vc = self.renderer.GetActiveCamera()
+            vc.SetPosition(*cam.position)
+            vc.SetFocalPoint(*cam.focal_point)
+            vc.SetViewUp(*cam.up)
+            self._shown_orbit = f1.params.orbit
         if toggled:                             # frame one mesh, or both side by side
             self.renderer.ResetCamera()
             self.renderer.GetActiveCamera().Zoom(1.3 if show2 else 1.0)
         self.view.update()
-        if toggled:
+        if toggled or moved:
             self.view.push_camera()
         self.last_apply_s = time.perf_counter() - t0
         self.last_frame = f1
@@ -508,4 +521,6 @@ def _describe(side, f):
              f"{c['lighting']} lighting"]
     if "nnz_M" in c:
         parts[-1] += f", nnz(M) {c['nnz_M']}"
+    if f.view == "camera":
+        parts.append(f"view: camera {f.params.orbit:.0f}° (BRDF table)")
     return " · ".join(parts)
