@@ -110,6 +110,45 @@ static void wt_haar_face_lanes(size_t n, size_t S, double *y, double *out)
     for (size_t k = 0; k < S; ++k) out[k] = y[k];
 }
 
+/* wt_haar_face_lanes writing only the coefficients marked in need (F bytes, canonical order
+ * within the face): the grouped route reads an entry's products only where the vertices that
+ * use it keep visibility coefficients, so the others are neither stored nor (for the detail
+ * coefficients) computed.  The approximations are always formed: the coarser levels need them. */
+static void wt_haar_face_lanes_need(size_t n, size_t S, double *y, double *out,
+                                    const unsigned char *need)
+{
+    for (size_t m = n; m > 1; m >>= 1) {
+        const size_t s = m >> 1;
+        const size_t oh = s * s, ov = 2 * s * s, od = 3 * s * s;
+        for (size_t r = 0; r < s; ++r) {
+            for (size_t c = 0; c < s; ++c) {
+                const double *p00 = y + ((2 * r) * n + 2 * c) * S, *p01 = p00 + S;
+                const double *p10 = y + ((2 * r + 1) * n + 2 * c) * S, *p11 = p10 + S;
+                const size_t i = r * s + c;
+                double *a = y + (r * n + c) * S;
+                if (need[oh + i] | need[ov + i] | need[od + i]) {
+                    double *h = out + (oh + i) * S, *v = out + (ov + i) * S;
+                    double *d = out + (od + i) * S;
+                    for (size_t k = 0; k < S; ++k) {
+                        const double s00 = p00[k], s01 = p01[k], s10 = p10[k], s11 = p11[k];
+                        const double ab = s00 + s01, cd = s10 + s11, pq = s00 - s01;
+                        const double rs = s10 - s11;
+                        h[k] = 0.5 * (ab - cd);
+                        v[k] = 0.5 * (pq + rs);
+                        d[k] = 0.5 * (pq - rs);
+                        a[k] = 0.5 * (ab + cd);
+                    }
+                } else {
+                    for (size_t k = 0; k < S; ++k)
+                        a[k] = 0.5 * ((p00[k] + p01[k]) + (p10[k] + p11[k]));
+                }
+            }
+        }
+    }
+    if (need[0])
+        for (size_t k = 0; k < S; ++k) out[k] = y[k];
+}
+
 int wt_entry_products_haar(size_t U, size_t C, size_t H, size_t n, const double *E,
                            const double *L, double *G, int num_threads)
 {
@@ -164,7 +203,8 @@ int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t
          * while the vertices that use it are gathered) */
         double *y = malloc(F * S * sizeof(double));
         double *g = malloc(N * S * sizeof(double));
-        if (!y || !g) {
+        unsigned char *need = calloc(N, 1);
+        if (!y || !g || !need) {
             #pragma omp atomic write
             status = WT_ERR_NOMEM;
         } else {
@@ -176,11 +216,20 @@ int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t
                     status = WT_ERR_BLOCK;
                     continue;
                 }
+                /* the visibility coefficients the entry's vertices keep: the products needed */
+                for (int64_t t = sptr[u]; t < sptr[u + 1]; ++t) {
+                    const size_t p = (size_t)slist[t] / K;
+                    for (int64_t r = vp[p]; r < vp[p + 1]; ++r) need[vi[r]] = 1;
+                }
                 const double *e = E + (size_t)q * C * N;
                 for (size_t f = 0; f < 6; ++f) {
+                    double *gf = g + f * F * S;
+                    const unsigned char *nf = need + f * F;
                     if (!faces[u * 6 + f]) {
                         /* no kept coefficient on this face: the entry is zero there */
-                        memset(g + f * F * S, 0, F * S * sizeof(double));
+                        for (size_t x = 0; x < F; ++x)
+                            if (nf[x])
+                                for (size_t k = 0; k < S; ++k) gf[x * S + k] = 0.0;
                         continue;
                     }
                     const double *l = L + f * F;
@@ -188,7 +237,7 @@ int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t
                         for (size_t c = 0; c < C; ++c)
                             for (size_t h = 0; h < H; ++h)
                                 y[x * S + c * H + h] = e[c * N + f * F + x] * l[h * N + x];
-                    wt_haar_face_lanes(n, S, y, g + f * F * S);
+                    wt_haar_face_lanes_need(n, S, y, gf, nf);
                 }
                 for (int64_t t = sptr[u]; t < sptr[u + 1]; ++t) {
                     const size_t pk = (size_t)slist[t], p = pk / K;
@@ -205,8 +254,13 @@ int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t
                             slot_out[pk * H + h] += fct * acc[c * H + h];
                     }
                 }
+                for (int64_t t = sptr[u]; t < sptr[u + 1]; ++t) {
+                    const size_t p = (size_t)slist[t] / K;
+                    for (int64_t r = vp[p]; r < vp[p + 1]; ++r) need[vi[r]] = 0;
+                }
             }
         }
+        free(need);
         free(y);
         free(g);
     }
