@@ -114,8 +114,8 @@ static void wt_haar_face_lanes(size_t n, size_t S, double *y, double *out)
  * within the face): the grouped route reads an entry's products only where the vertices that
  * use it keep visibility coefficients, so the others are neither stored nor (for the detail
  * coefficients) computed.  The approximations are always formed: the coarser levels need them. */
-static void wt_haar_face_lanes_need(size_t n, size_t S, double *y, double *out,
-                                    const unsigned char *need)
+static inline __attribute__((always_inline)) void
+wt_haar_face_lanes_need(size_t n, size_t S, double *y, double *out, const unsigned char *need)
 {
     for (size_t m = n; m > 1; m >>= 1) {
         const size_t s = m >> 1;
@@ -149,6 +149,38 @@ static void wt_haar_face_lanes_need(size_t n, size_t S, double *y, double *out,
         for (size_t k = 0; k < S; ++k) out[k] = y[k];
 }
 
+/* One face of an entry's products: y[x, c, h] = e[c, x] l[h, x] (e with row stride N), then
+ * the masked pyramid into out. */
+static inline __attribute__((always_inline)) void
+wt_face_products(size_t n, size_t C, size_t H, size_t N, const double *e, const double *l,
+                 double *y, double *out, const unsigned char *need)
+{
+    const size_t F = n * n, S = C * H;
+    for (size_t x = 0; x < F; ++x)
+        for (size_t c = 0; c < C; ++c)
+            for (size_t h = 0; h < H; ++h)
+                y[x * S + c * H + h] = e[c * N + x] * l[h * N + x];
+    wt_haar_face_lanes_need(n, S, y, out, need);
+}
+
+/* 3 components x 3 colour channels, every colour frame: constant lane counts let the
+ * compiler unroll and vectorise the lane loops (13 % of the route's time measured at n = 64) */
+static void wt_face_products_3x3(size_t n, size_t N, const double *e, const double *l,
+                                 double *y, double *out, const unsigned char *need)
+{
+    wt_face_products(n, 3, 3, N, e, l, y, out, need);
+}
+
+static void wt_face_products_any(size_t n, size_t C, size_t H, size_t N, const double *e,
+                                 const double *l, double *y, double *out,
+                                 const unsigned char *need)
+{
+    if (C == 3 && H == 3)
+        wt_face_products_3x3(n, N, e, l, y, out, need);
+    else
+        wt_face_products(n, C, H, N, e, l, y, out, need);
+}
+
 int wt_entry_products_haar(size_t U, size_t C, size_t H, size_t n, const double *E,
                            const double *L, double *G, int num_threads)
 {
@@ -178,6 +210,38 @@ int wt_entry_products_haar(size_t U, size_t C, size_t H, size_t n, const double 
         free(y);
     }
     return status;
+}
+
+/* The vertex slots t0 .. t1 of one entry: slot_out[pk, h] = w[pk] sum_c a[p, c]
+ * sum_{i in V_p} V_p[i] g[i, c, h]. */
+static inline __attribute__((always_inline)) void
+wt_gather_slots(int64_t t0, int64_t t1, const int64_t *slist, size_t K, size_t C, size_t H,
+                const int64_t *vp, const int64_t *vi, const double *vd, const double *w,
+                const double *a, const double *g, double *slot_out)
+{
+    const size_t S = C * H;
+    for (int64_t t = t0; t < t1; ++t) {
+        const size_t pk = (size_t)slist[t], p = pk / K;
+        double acc[48];
+        for (size_t s = 0; s < S; ++s) acc[s] = 0.0;
+        for (int64_t r = vp[p]; r < vp[p + 1]; ++r) {
+            const double x = vd[r];
+            const double *gi = g + (size_t)vi[r] * S;
+            for (size_t s = 0; s < S; ++s) acc[s] += x * gi[s];
+        }
+        for (size_t c = 0; c < C; ++c) {
+            const double fct = w[pk] * a[p * C + c];
+            for (size_t h = 0; h < H; ++h) slot_out[pk * H + h] += fct * acc[c * H + h];
+        }
+    }
+}
+
+static void wt_gather_slots_3x3(int64_t t0, int64_t t1, const int64_t *slist, size_t K,
+                                const int64_t *vp, const int64_t *vi, const double *vd,
+                                const double *w, const double *a, const double *g,
+                                double *slot_out)
+{
+    wt_gather_slots(t0, t1, slist, K, 3, 3, vp, vi, vd, w, a, g, slot_out);
 }
 
 int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t U,
@@ -232,28 +296,14 @@ int wt_entry_route_haar(size_t P, size_t K, size_t C, size_t H, size_t n, size_t
                                 for (size_t k = 0; k < S; ++k) gf[x * S + k] = 0.0;
                         continue;
                     }
-                    const double *l = L + f * F;
-                    for (size_t x = 0; x < F; ++x)
-                        for (size_t c = 0; c < C; ++c)
-                            for (size_t h = 0; h < H; ++h)
-                                y[x * S + c * H + h] = e[c * N + f * F + x] * l[h * N + x];
-                    wt_haar_face_lanes_need(n, S, y, gf, nf);
+                    wt_face_products_any(n, C, H, N, e + f * F, L + f * F, y, gf, nf);
                 }
-                for (int64_t t = sptr[u]; t < sptr[u + 1]; ++t) {
-                    const size_t pk = (size_t)slist[t], p = pk / K;
-                    double acc[48];
-                    for (size_t s = 0; s < S; ++s) acc[s] = 0.0;
-                    for (int64_t r = vp[p]; r < vp[p + 1]; ++r) {
-                        const double x = vd[r];
-                        const double *gi = g + (size_t)vi[r] * S;
-                        for (size_t s = 0; s < S; ++s) acc[s] += x * gi[s];
-                    }
-                    for (size_t c = 0; c < C; ++c) {
-                        const double fct = w[pk] * a[p * C + c];
-                        for (size_t h = 0; h < H; ++h)
-                            slot_out[pk * H + h] += fct * acc[c * H + h];
-                    }
-                }
+                if (C == 3 && H == 3)
+                    wt_gather_slots_3x3(sptr[u], sptr[u + 1], slist, K, vp, vi, vd, w, a, g,
+                                        slot_out);
+                else
+                    wt_gather_slots(sptr[u], sptr[u + 1], slist, K, C, H, vp, vi, vd, w, a, g,
+                                    slot_out);
                 for (int64_t t = sptr[u]; t < sptr[u + 1]; ++t) {
                     const size_t p = (size_t)slist[t] / K;
                     for (int64_t r = vp[p]; r < vp[p + 1]; ++r) need[vi[r]] = 0;
