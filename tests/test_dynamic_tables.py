@@ -188,3 +188,5 @@ def test_store_orbit(tmp_path, capsys):
     assert "--keep-rows" in capsys.readouterr().err
     assert main(["relight", "--store", store, "--lookup", "nearest", "--no-progress"]) == 2
     assert "without --orbit" in capsys.readouterr().err
+    assert main(["relight", "--store", store, "--method", "entry", "--no-progress"]) == 2
+    assert "changing view" in capsys.readouterr().err

@@ -121,6 +121,9 @@ def relight_store(store, envmap="sky", *, families=None, l_budget=(16, 64, 128),
     from wavetensor.relight._relighter import WaveletRelighter, bilinear_channels
     from wavetensor.relight._store import _keys, _peak_rss, family_triples, open_store
 
+    if orbit is None and method == "entry":
+        raise ValueError("method 'entry' is the route of a changing view: give orbit (--orbit "
+                         "DEG with --keep-rows), or use 'auto', 'haar', 'split' or 'basis'")
     if orbit is not None:
         from wavetensor.relight.dynamic._run import relight_store_orbit
 
