@@ -230,7 +230,7 @@ def test_retruncate_rows_keeps_the_largest_per_row():
     np.testing.assert_array_equal(B, [[0, 3, -5, 0], [2, 0, 0, 0], [1, 0, 4, 0]])
 
 
-def test_ctrl_c_stops_the_command_cleanly():
+def test_ctrl_c_stops_the_command_cleanly(tmp_path):
     """``wavetensor view`` serves until SIGINT, then stops the server and the worker: exit 0,
     no traceback."""
     import os
@@ -246,7 +246,8 @@ def test_ctrl_c_stops_the_command_cleanly():
         [sys.executable, "-m", "wavetensor.cli", "view", "--size", "4", "--n", "4",
          "--v-budget", "16", "--t-budget", "16", "--l-budget", "16", "--port", "0",
          "--no-browser", "--no-progress"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        # outside the checkout: its wavetensor/ has no compiled extensions (a regular install)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=str(tmp_path))
     try:
         line = proc.stdout.readline()
         assert "serving http://127.0.0.1:" in line, (line, proc.stderr.read())
