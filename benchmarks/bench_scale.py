@@ -55,6 +55,8 @@ D6 = ("haar", "db3", "db3")
 FAMILIES = [HAAR, D6]
 KW = dict(families=FAMILIES, boundary="interval", v_budget=128, t_budget=128, chunk=2048)
 TARGET_P = 300_000
+#: the changing view of issue 21: camera and light degrees per frame
+ORBIT_DEG, ORBIT_LIGHT_DEG = 30.0, 15.0
 
 
 def _killable_run(path, kw):
@@ -98,19 +100,59 @@ def _relight(path, triple, frames, truth_sample, keep_rows=False):
     return r
 
 
+def _orbit(path, triple, frames, truth_sample, orbit, rotate_env):
+    """The store's visibility rows kept, the transport from the BRDF table at each frame's
+    camera (docs/dynamic.md): ``orbit`` 0 is a fixed camera through the same route."""
+    method = "haar" if triple == HAAR else "entry"
+    doc = relight_store(path, "sky", families=triple, l_budget=[128], frames=frames,
+                        truth_sample=truth_sample, progress=False, keep_rows=True,
+                        method=method, orbit=orbit, rotate_env=rotate_env)
+    r = doc["results"][0]
+    for key in ("peak_rss_bytes", "truth", "table_bytes", "table_s", "table_source",
+                "table_entries", "table_resolution", "setup_s", "read_s", "orbit",
+                "rotate_env_per_frame", "lookup"):
+        r[key] = doc[key]
+    r["frames"] = [{k: f[k] for k in ("camera", "rotate_env", "time_s", "vertex_relative_l2")}
+                   for f in r["frames"]]
+    return r
+
+
+def _precompute(path, n, size, workers, progress, kw, reuse):
+    """Precompute the store at ``path`` (its record saved beside it), or with ``reuse`` load
+    the record of a complete store an earlier run of this script measured there."""
+    import json
+
+    record = path + ".precompute.json"
+    if reuse and os.path.exists(record):
+        st = open_store(path)                       # refuses an incomplete or damaged store
+        with open(record, encoding="utf-8") as fh:
+            pre = json.load(fh)
+        if st.n_vertices != pre["vertices"] or st.n != n:
+            raise SystemExit(f"{path}: the store does not match {record}")
+        pre["reused_from_earlier_run"] = True
+        return pre
+    shutil.rmtree(path, ignore_errors=True)
+    pre = _in_child(precompute_store, path, "knot", size=size, n=n, workers=workers,
+                    progress=progress, **kw)
+    write_json(record, pre)
+    return pre
+
+
 def _point(tmp, n, size, workers, frames, truth_sample, progress, kw=None,
-           d6_kept_max=D6_KEPT_MAX):
+           d6_kept_max=D6_KEPT_MAX, reuse=False):
     """One size: precompute, then relight (Haar and D6 streamed, Haar with the rows kept, D6
-    with every row kept: the split route, up to ``d6_kept_max`` vertices), each in its own
-    process."""
+    with every row kept: the split route, up to ``d6_kept_max`` vertices, and the grouped
+    entry route whose memory does not grow with the tables; the camera orbiting with Haar and
+    D6), each in its own process."""
     path = os.path.join(tmp, f"knot{size}_n{n}")
     load0 = os.getloadavg()
-    pre = _in_child(precompute_store, path, "knot", size=size, n=n, workers=workers,
-                    progress=progress, **(kw or KW))
+    if kw is not None:
+        pre = _in_child(precompute_store, path, "knot", size=size, n=n, workers=workers,
+                        progress=progress, **kw)
+        return {"n": n, "size": size, "vertices": pre["vertices"], "precompute": pre}, path
+    pre = _precompute(path, n, size, workers, progress, KW, reuse)
     rec = {"n": n, "size": size, "vertices": pre["vertices"], "precompute": pre,
            "relight": {}, "loadavg_start": load0}
-    if kw is not None:
-        return rec, path
     load1 = os.getloadavg()
     rec["relight"]["haar"] = _in_child(_relight, path, HAAR, frames, truth_sample)
     rec["relight"]["haar_kept"] = _in_child(_relight, path, HAAR, frames, truth_sample,
@@ -125,6 +167,12 @@ def _point(tmp, n, size, workers, frames, truth_sample, progress, kw=None,
             "not_run": f"{pre['vertices']} vertices > {d6_kept_max}: the split route's tables "
                        f"grow with the scene (17.0 GiB peak at 300 k measured for issue 24); "
                        f"its bounded-memory route is a separate part of issue 24"}
+    # D6 in bounded memory: the grouped entry route at the store's camera (orbit 0)
+    rec["relight"]["d6_entry_kept"] = _in_child(_orbit, path, D6, frames, truth_sample, 0.0,
+                                                15.0)
+    for name, triple in (("orbit_haar", HAAR), ("orbit_d6", D6)):
+        rec["relight"][name] = _in_child(_orbit, path, triple, frames, truth_sample,
+                                         ORBIT_DEG, ORBIT_LIGHT_DEG)
     rec["loadavg_relight_start"] = load1
     rec["loadavg_end"] = os.getloadavg()
     sp = rec["relight"]["d6_interval_split"]
@@ -137,7 +185,12 @@ def _point(tmp, n, size, workers, frames, truth_sample, progress, kw=None,
           f"{pre['peak_rss_worker_bytes'] / 2**20:.0f} MiB; frame Haar "
           f"{rec['relight']['haar']['time_per_frame_s']:.3f} s streamed, "
           f"{rec['relight']['haar_kept']['time_per_frame_s']:.3f} s kept, D6 "
-          f"{rec['relight']['d6_interval']['time_per_frame_s']:.3f} s streamed, {split}; "
+          f"{rec['relight']['d6_interval']['time_per_frame_s']:.3f} s streamed, {split}, "
+          f"{rec['relight']['d6_entry_kept']['time_per_frame_s']:.3f} s entry (rows kept, "
+          f"setup {rec['relight']['d6_entry_kept']['setup_s']:.1f} s, peak "
+          f"{rec['relight']['d6_entry_kept']['peak_rss_bytes'] / 2**20:.0f} MiB); orbit Haar "
+          f"{rec['relight']['orbit_haar']['time_per_frame_s']:.3f} s, D6 "
+          f"{rec['relight']['orbit_d6']['time_per_frame_s']:.3f} s; "
           f"load {load0[0]:.1f} -> {rec['loadavg_end'][0]:.1f}", flush=True)
     return rec, path
 
@@ -196,9 +249,10 @@ def _summary(points):
             "peak_rss_client_bytes": pre("peak_rss_client_bytes"),
             "peak_rss_worker_bytes": pre("peak_rss_worker_bytes"),
         }
-        for route in ("haar", "haar_kept", "d6_interval", "d6_interval_split"):
+        for route in ("haar", "haar_kept", "d6_interval", "d6_interval_split",
+                      "d6_entry_kept", "orbit_haar", "orbit_d6"):
             for key in ("time_per_frame_s", "read_s", "bilinear_s", "setup_s",
-                        "peak_rss_bytes", "vertex_relative_l2"):
+                        "peak_rss_bytes", "vertex_relative_l2", "table_bytes", "table_s"):
                 series[f"{route}.{key}"] = [get(p, route, key) for p in pts]
         series["loadavg_start"] = [p.get("loadavg_start") for p in pts]
         series["loadavg_end"] = [p.get("loadavg_end") for p in pts]
@@ -345,6 +399,9 @@ def render_docs(doc, root=ROOT):
     not_run = doc.get("not_run") or []
     claims += [f"* Not run: {x}" for x in not_run]
     replace_block(os.path.join(root, "docs", "scale.md"), "scale-table", table)
+    dyn = render_dynamic(doc)
+    replace_block(os.path.join(root, "docs", "scale.md"), "scale-dynamic", dyn)
+    replace_block(os.path.join(root, "docs", "dynamic.md"), "dynamic-scale", dyn)
     replace_block(os.path.join(root, "docs", "scale.md"), "scale-claims", "\n".join(claims))
     big = max(doc["points"], key=lambda p: p["vertices"]) if doc["points"] else None
     if big is not None:
@@ -370,6 +427,53 @@ def render_docs(doc, root=ROOT):
                   f"{_mib(r['haar']['peak_rss_bytes'])} MiB (see docs/scale.md for every "
                   f"size and ratio).")
         replace_block(os.path.join(root, "README.md"), "readme-scale", readme)
+
+
+def render_dynamic(doc):
+    """The table of the routes whose memory does not grow with per-vertex tables: D6 by the
+    grouped entry route at the store's camera (issue 24, D6 in bounded memory) and the camera
+    orbiting with the light turning (issue 21), Haar and D6, from the store's visibility rows
+    and the BRDF tables."""
+    rows = []
+    for p in sorted(doc["points"], key=lambda p: (p["n"], p["vertices"])):
+        r = p["relight"]
+        if "orbit_haar" not in r:
+            continue
+        cells = []
+        for key in ("d6_entry_kept", "orbit_haar", "orbit_d6"):
+            x = r[key]
+            worst = max(f["vertex_relative_l2"] for f in x["frames"])
+            cells.append(f"{_sec(x['time_per_frame_s'], 3)} [{_sec(x['setup_s'], 1)} s setup, "
+                         f"{_mib(x['peak_rss_bytes'])} MiB] {x['vertex_relative_l2']:.4f} / "
+                         f"{worst:.4f}")
+        tables = "; ".join(f"{name} {r[key]['table_bytes'] / 2**20:.1f} MiB, "
+                           f"{r[key]['table_s']:.1f} s ({r[key]['table_source']})"
+                           for name, key in (("D6 fixed camera", "d6_entry_kept"),
+                                             ("Haar orbit", "orbit_haar"),
+                                             ("D6 orbit", "orbit_d6")))
+        la0, la1 = p.get("loadavg_relight_start"), p.get("loadavg_end")
+        load = "–" if not la0 else f"{la0[0]:.1f} → {la1[0]:.1f}"
+        rows.append(f"| {p['n']} | {p['vertices']:,} | " + " | ".join(cells)
+                    + f" | {tables} | {load} |")
+    if not rows:
+        return "No point of scale.json was relit through the BRDF tables yet."
+    return "\n".join([
+        "Generated by `benchmarks/bench_scale.py` from `benchmarks/results/scale.json`: the "
+        "store's visibility rows kept (Haar, 128 per vertex), the transport from the BRDF table "
+        "(Phong s = 32, m = 16, smooth lookup) at each vertex's view, 128 lighting "
+        f"coefficients, median of {doc['settings']['frames']} frames after an untimed warm-up, "
+        "every route in its own process. *D6 entry, fixed camera*: the grouped entry route at "
+        "the store's camera with the map turning 15° per frame (its memory does not grow with "
+        "per-vertex tables, unlike the split route). *Orbit*: the camera turning "
+        f"{ORBIT_DEG:.0f}° and the map {ORBIT_LIGHT_DEG:.0f}° per frame. Cells: time per frame "
+        "(s) [setup: reading the rows, loading or building the table, the route's set-up; peak "
+        "RSS of that process] median / worst frame error (relative L2 against the exact "
+        "per-view pixel sum on the sampled vertices). The table's size and the time to load "
+        "it from the store's `brdf-tables/` (or to build it: `built`) are in the next column.",
+        "",
+        "| n | vertices | D6 entry, fixed camera | orbit, Haar | orbit, D6 entry "
+        "| table: bytes, time (source) | load average start → end |",
+        "|---|---|---|---|---|---|---|"] + rows)
 
 
 def _status(doc):
@@ -442,6 +546,12 @@ def main(argv=None):
                     help="only merge the points (and checks) of these documents, in order, "
                          "into --out (or scale.json) and rewrite the docs")
     ap.add_argument("--note", default=None, help="a note recorded with every point of this run")
+    ap.add_argument("--stores", default=None, metavar="DIR",
+                    help="keep each point's store (and its precompute record) in DIR instead "
+                         "of a temporary folder")
+    ap.add_argument("--reuse", action="store_true",
+                    help="with --stores: a complete store of an earlier run there is relit "
+                         "again, its precompute record (measured by that run) kept")
     args = ap.parse_args(argv)
     os.chdir(ROOT)
     sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
@@ -468,6 +578,10 @@ def main(argv=None):
     t0 = time.perf_counter()
     load0 = os.getloadavg()
     tmp = tempfile.mkdtemp(prefix="wt_scale_")
+    if args.reuse and not args.stores:
+        ap.error("--reuse needs --stores DIR")
+    if args.stores:
+        os.makedirs(args.stores, exist_ok=True)
     points, checks = [], None
     settings = {"scene": "knot", "envmap": "sky", "brdf": "glossy", **KW,
                 "families": [list(f) for f in FAMILIES], "workers": args.workers,
@@ -510,12 +624,14 @@ def main(argv=None):
             for sub in ("serial", "killed", os.path.basename(path)):
                 shutil.rmtree(os.path.join(tmp, sub), ignore_errors=True)
         for n, size in plan:
-            rec, path = _point(tmp, n, size, args.workers, frames, truth_sample, True,
-                               d6_kept_max=args.d6_kept_max)
+            rec, path = _point(args.stores or tmp, n, size, args.workers, frames,
+                               truth_sample, True, d6_kept_max=args.d6_kept_max,
+                               reuse=args.reuse)
             if args.note:
                 rec["note"] = args.note
             points.append(rec)
-            shutil.rmtree(path, ignore_errors=True)
+            if not args.stores:
+                shutil.rmtree(path, ignore_errors=True)
             save(False)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

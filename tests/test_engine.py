@@ -95,6 +95,27 @@ def test_thread_pool_builds_agree_with_serial():
         assert np.array_equal(d0, d1)
 
 
+def test_set_threads_reaches_every_extension_and_leaves_the_numbers_alone():
+    """The thread setting is a variable of the static C library, which every extension links
+    its own copy of: wt.set_threads must set it in each one whose kernels read it (it once
+    reached the status extension only, and emission kept the CPU count)."""
+    from wavetensor._ext import _binding_ext, _status
+
+    job = (("db3", "db3", "db3"), (256,))
+    try:
+        wt.set_threads(1)
+        assert _status.kernel_threads() == 1 and _binding_ext.kernel_threads() == 1
+        one = wt.binding_tensor(*job, cache=False)
+        c1, d1 = one.coords.copy(), one.data.copy()
+        wt.set_threads(3)
+        assert _status.kernel_threads() == 3 and _binding_ext.kernel_threads() == 3
+        three = wt.binding_tensor(*job, cache=False)
+        assert np.array_equal(c1, three.coords) and np.array_equal(d1, three.data)
+    finally:
+        wt.set_threads(None)
+    assert _binding_ext.kernel_threads() == wt.get_threads()
+
+
 def test_standard_layout_is_a_kronecker_product():
     n = 8
     T1 = wt.binding_tensor(("haar", "db2", "db2"), (n,)).todense()

@@ -99,7 +99,13 @@ def set_threads(n=None) -> None:
 
 
 def apply_threads() -> None:
-    """Pass the setting to the C kernels (done at import and by :func:`set_threads`)."""
-    from wavetensor._ext import _status
+    """Pass the setting to the C kernels (done at import and by :func:`set_threads`).
 
-    _status.set_kernel_threads(get_threads())
+    The setting is a variable of the static C library, and each extension module links its own
+    copy of that library: it is set in every extension whose kernels read it (the other
+    kernels take their thread count as an argument)."""
+    from wavetensor._ext import _binding_ext, _status
+
+    n = get_threads()
+    for ext in (_status, _binding_ext):
+        ext.set_kernel_threads(n)

@@ -378,3 +378,17 @@ def product_fixed(int d, int log2n, int logN, int axis, bstart, bcount, bscale, 
                                  &pair_index[0], &pair_weight[0], ptrs, &out)
     check_status(st, "product integral")
     return out
+
+
+def set_kernel_threads(int n):
+    """Threads of this extension's kernels (emission, sorting, branches).
+
+    The thread setting lives in the static C library, and every extension links its own copy
+    of it: :func:`wavetensor.set_threads` sets it in each extension whose kernels read it
+    (``wavetensor._config.apply_threads``)."""
+    ck.wt_set_threads(n)
+
+
+def kernel_threads():
+    """Threads this extension's kernels use now."""
+    return ck.wt_get_threads()
