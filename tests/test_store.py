@@ -190,6 +190,19 @@ def test_local_cluster_store_is_identical_to_serial(serial, tmp_path):
         assert np.array_equal(a._group[name][:], b._group[name][:])
 
 
+def test_workers_rebuild_a_built_in_scene_and_check_its_digest():
+    # Dask workers get a built-in scene as its spec and digest, not as scattered arrays
+    from wavetensor.relight import load_scene
+    from wavetensor.relight._store import _SceneSpec, _worker_scene, scene_digest
+
+    digest = scene_digest(load_scene("knot", size=8))
+    got = _worker_scene(_SceneSpec(("knot", 8, "y"), digest))
+    assert scene_digest(got) == digest
+    assert _worker_scene(_SceneSpec(("knot", 8, "y"), digest)) is got     # built once
+    with pytest.raises(ValueError, match="differs from the client"):
+        _worker_scene(_SceneSpec(("knot", 9, "y"), digest))
+
+
 @pytest.mark.slow
 def test_existing_cluster_by_address(serial, tmp_path):
     distributed = pytest.importorskip("distributed")

@@ -664,12 +664,46 @@ def _intersector(scene, digest):
     return got
 
 
+class _SceneSpec:
+    """A built-in scene as Dask workers receive it: its spec (``resolve_scene``'s arguments)
+    and digest, a few bytes instead of the pickled arrays (27 MB at 300 k vertices, which the
+    client held twice while scattering).  Each worker builds it once (:func:`_worker_scene`)
+    and checks it against the digest."""
+
+    def __init__(self, spec, digest):
+        self.spec, self.digest = tuple(spec), digest
+
+
+_WORKER_SCENE = {}
+
+
+def _worker_scene(scene):
+    """The scene itself, or the one a :class:`_SceneSpec` names, built once per process."""
+    if not isinstance(scene, _SceneSpec):
+        return scene
+    key = (scene.spec, scene.digest)
+    got = _WORKER_SCENE.get(key)
+    if got is None:
+        from wavetensor.relight._inputs import resolve_scene
+
+        got = resolve_scene(*scene.spec)
+        if scene_digest(got) != scene.digest:
+            raise ValueError(f"scene {scene.spec!r} built on this worker differs from the "
+                             f"client's (digest {scene.digest[:12]}): are the workers "
+                             f"running the same wavetensor version?")
+        _WORKER_SCENE.clear()
+        _WORKER_SCENE[key] = got
+    return got
+
+
 def _chunk_task(scene, cfg, i):
     """Compute chunk ``i``: the fixed-width rows of every stored basis (``cfg`` from
-    :func:`_config`); returns ``{"chunk", "start", "stop", "arrays", "timing"}``."""
+    :func:`_config`); returns ``{"chunk", "start", "stop", "arrays", "timing"}``.  ``scene``
+    is a Scene or a :class:`_SceneSpec`."""
     from wavetensor.relight._precompute import encode_batches
 
     t0, c0 = time.perf_counter(), time.process_time()
+    scene = _worker_scene(scene)
     P, chunk = cfg["n_vertices"], cfg["chunk"]
     s, e = i * chunk, min(P, (i + 1) * chunk)
     dtype = np.dtype(cfg["dtype"])
@@ -957,14 +991,20 @@ def precompute_store(store, scene="knot", *, n=32, families=(("haar", "db3", "db
                 record(_chunk_task(scene, cfg, i))
                 bar.update(1)
     else:
-        mode, n_workers, start_s = _run_dask(scene, cfg, todo, record, scheduler, workers,
+        # a built-in scene is rebuilt by each worker from its spec (and checked against its
+        # digest); only a Scene object or a mesh file is scattered as arrays
+        shipped = _SceneSpec(spec, scene_meta["sha256"]) if spec[0] in ("knot", "procedural") \
+            else scene
+        if isinstance(shipped, _SceneSpec):
+            scene = None                    # the client no longer needs the geometry
+        mode, n_workers, start_s = _run_dask(shipped, cfg, todo, record, scheduler, workers,
                                              progress, bar_kw)
     run_s = time.perf_counter() - t_run
     client_cpu_s = time.process_time() - c_run
     st = Store(path)
     return {
-        "store": path, "scene": scene.name, "vertices": scene.n_vertices,
-        "faces": scene.n_faces, "n": n, "families": [list(t) for t in triples],
+        "store": path, "scene": scene_meta["name"], "vertices": scene_meta["n_vertices"],
+        "faces": scene_meta["n_faces"], "n": n, "families": [list(t) for t in triples],
         "boundary": boundary, "v_budget": settings["v_budget"], "t_budget": settings["t_budget"],
         "dtype": dtype, "codec": codec, "chunk": chunk, "chunks": st.n_chunks, "computed_chunks": len(todo),
         "resumed_chunks": len(done), "repaired_chunks": len(damaged),
@@ -1027,7 +1067,8 @@ def _run_dask(scene, cfg, todo, record, scheduler, workers, progress, bar_kw):
             mode = str(scheduler)
             n_workers = len(client.scheduler_info().get("workers", {}))
         start_s = time.perf_counter() - t0
-        scene_f = client.scatter(scene, broadcast=True)
+        scene_f = scene if isinstance(scene, _SceneSpec) else \
+            client.scatter(scene, broadcast=True)
         tag = cfg["scene_sha256"][:12]
         futures = [client.submit(_chunk_task, scene_f, cfg, i, key=f"wt-chunk-{tag}-{i}",
                                  priority=-i, pure=False) for i in todo]
