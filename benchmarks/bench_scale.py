@@ -117,6 +117,27 @@ def _orbit(path, triple, frames, truth_sample, orbit, rotate_env):
     return r
 
 
+def _table_build(path, family):
+    """Build the store material's BRDF table for ``family`` from scratch (no cache): its
+    bytes, seconds and this process's peak RSS."""
+    from wavetensor.relight._inputs import resolve_brdf
+    from wavetensor.relight._run_store import _store_brdf
+    from wavetensor.relight._store import _peak_rss
+    from wavetensor.relight.dynamic._table import DEFAULT_RESOLUTION, build_table
+
+    st = open_store(path)
+    s = st.settings
+    brdf = _store_brdf(s, None, resolve_brdf)
+    boundary = "periodic" if family == "haar" else s["boundary"]
+    t0 = time.perf_counter()
+    table = build_table(brdf, family, n=st.n, resolution=DEFAULT_RESOLUTION,
+                        budget=s["t_budget"], boundary=boundary, progress=False)
+    return {"family": family, "boundary": boundary, "n": st.n,
+            "resolution": DEFAULT_RESOLUTION, "budget": s["t_budget"],
+            "entries": table.n_entries, "bytes": table.nbytes,
+            "build_s": time.perf_counter() - t0, "peak_rss_bytes": _peak_rss()}
+
+
 def _precompute(path, n, size, workers, progress, kw, reuse):
     """Precompute the store at ``path`` (its record saved beside it), or with ``reuse`` load
     the record of a complete store an earlier run of this script measured there."""
@@ -167,6 +188,8 @@ def _point(tmp, n, size, workers, frames, truth_sample, progress, kw=None,
             "not_run": f"{pre['vertices']} vertices > {d6_kept_max}: the split route's tables "
                        f"grow with the scene (17.0 GiB peak at 300 k measured for issue 24); "
                        f"its bounded-memory route is a separate part of issue 24"}
+    # the BRDF tables the changing view takes its transport from, built from scratch
+    rec["tables"] = [_in_child(_table_build, path, fam) for fam in ("haar", "db3")]
     # D6 in bounded memory: the grouped entry route at the store's camera (orbit 0)
     rec["relight"]["d6_entry_kept"] = _in_child(_orbit, path, D6, frames, truth_sample, 0.0,
                                                 15.0)
@@ -403,29 +426,33 @@ def render_docs(doc, root=ROOT):
     replace_block(os.path.join(root, "docs", "scale.md"), "scale-dynamic", dyn)
     replace_block(os.path.join(root, "docs", "dynamic.md"), "dynamic-scale", dyn)
     replace_block(os.path.join(root, "docs", "scale.md"), "scale-claims", "\n".join(claims))
-    big = max(doc["points"], key=lambda p: p["vertices"]) if doc["points"] else None
-    if big is not None:
-        pre, r = big["precompute"], big["relight"]
-        summary = (f"Largest size measured ({_pointload(big)}): {big['vertices']:,} vertices at "
-                   f"n = {big['n']}, precomputed in {pre['run_s']:.0f} s on 2 workers "
-                   f"({pre['rays_per_s'] / 1e6:.2f} M rays/s), store "
-                   f"{pre['store_bytes'] / 2**20:.0f} MiB; Haar "
-                   f"{r['haar']['time_per_frame_s']:.2f} s per frame streamed, "
-                   f"{r['haar_kept']['time_per_frame_s']:.2f} s with the rows kept "
-                   f"(`benchmarks/results/scale.json`).")
+    bigs = _largest_per_n(doc["points"])
+    if bigs:
+        def at(p):
+            pre, r = p["precompute"], p["relight"]
+            text = (f"{p['vertices']:,} vertices at n = {p['n']}: precompute "
+                    f"{pre['run_s'] / 60:.1f} min on 2 workers "
+                    f"({pre['rays_per_s'] / 1e6:.2f} M rays per second, "
+                    f"{(pre.get('rays_per_cpu_s') or 0) / 1e6:.2f} M per worker CPU second; "
+                    f"{_pointload(p)}), store {pre['store_bytes'] / 2**20:.0f} MiB "
+                    f"({pre.get('codec')}); Haar {r['haar']['time_per_frame_s']:.2f} s per "
+                    f"frame streamed, {r['haar_kept']['time_per_frame_s']:.2f} s with the rows "
+                    f"kept")
+            if "d6_entry_kept" in r:
+                e, oh, od = r["d6_entry_kept"], r["orbit_haar"], r["orbit_d6"]
+                text += (f"; D6 by the grouped entry route {e['time_per_frame_s']:.2f} s "
+                         f"(peak RSS {_mib(e['peak_rss_bytes'])} MiB, setup "
+                         f"{e['setup_s']:.0f} s); camera and light changing every frame: Haar "
+                         f"{oh['time_per_frame_s']:.2f} s, D6 {od['time_per_frame_s']:.2f} s")
+            return text
+
+        summary = ("Largest size measured at each face size (`benchmarks/results/scale.json`): "
+                   + "; ".join(at(p) for p in bigs) + ".")
         replace_block(os.path.join(root, "docs", "relighting.md"), "scale-summary", summary)
-        sizes = ", ".join(f"{p['vertices']:,}" for p in sorted(doc["points"],
-                                                              key=lambda p: p["vertices"]))
-        readme = (f"  sizes {sizes} vertices at n = {big['n']}; at {big['vertices']:,}: "
-                  f"precompute {pre['run_s'] / 60:.1f} min on 2 workers "
-                  f"({pre['rays_per_s'] / 1e6:.2f} M rays per second, "
-                  f"{(pre.get('rays_per_cpu_s') or 0) / 1e6:.2f} M per worker CPU second; "
-                  f"{_pointload(big)}), store {pre['store_bytes'] / 2**20:.0f} MiB "
-                  f"({pre.get('codec')}); Haar {r['haar']['time_per_frame_s']:.2f} s per frame "
-                  f"streamed, {r['haar_kept']['time_per_frame_s']:.2f} s with the rows kept; "
-                  f"peak RSS of the streamed Haar relighting "
-                  f"{_mib(r['haar']['peak_rss_bytes'])} MiB (see docs/scale.md for every "
-                  f"size and ratio).")
+        sizes = ", ".join(f"{p['vertices']:,} (n = {p['n']})"
+                          for p in sorted(doc["points"], key=lambda p: (p["n"], p["vertices"])))
+        readme = (f"  sizes {sizes} vertices; at " + "; at ".join(at(p) for p in bigs)
+                  + " (see docs/scale.md for every size and ratio).")
         replace_block(os.path.join(root, "README.md"), "readme-scale", readme)
 
 
@@ -446,11 +473,17 @@ def render_dynamic(doc):
             cells.append(f"{_sec(x['time_per_frame_s'], 3)} [{_sec(x['setup_s'], 1)} s setup, "
                          f"{_mib(x['peak_rss_bytes'])} MiB] {x['vertex_relative_l2']:.4f} / "
                          f"{worst:.4f}")
-        tables = "; ".join(f"{name} {r[key]['table_bytes'] / 2**20:.1f} MiB, "
-                           f"{r[key]['table_s']:.1f} s ({r[key]['table_source']})"
-                           for name, key in (("D6 fixed camera", "d6_entry_kept"),
-                                             ("Haar orbit", "orbit_haar"),
-                                             ("D6 orbit", "orbit_d6")))
+        if p.get("tables"):
+            tables = "; ".join(
+                f"{'D6' if t['family'] == 'db3' else 'Haar'} {t['entries']} entries, "
+                f"{t['bytes'] / 2**20:.1f} MiB, built in {t['build_s']:.1f} s (peak "
+                f"{_mib(t['peak_rss_bytes'])} MiB)" for t in p["tables"])
+        else:
+            tables = "; ".join(f"{name} {r[key]['table_bytes'] / 2**20:.1f} MiB, "
+                               f"{r[key]['table_s']:.1f} s ({r[key]['table_source']})"
+                               for name, key in (("D6 fixed camera", "d6_entry_kept"),
+                                                 ("Haar orbit", "orbit_haar"),
+                                                 ("D6 orbit", "orbit_d6")))
         la0, la1 = p.get("loadavg_relight_start"), p.get("loadavg_end")
         load = "–" if not la0 else f"{la0[0]:.1f} → {la1[0]:.1f}"
         rows.append(f"| {p['n']} | {p['vertices']:,} | " + " | ".join(cells)
@@ -472,8 +505,25 @@ def render_dynamic(doc):
         "it from the store's `brdf-tables/` (or to build it: `built`) are in the next column.",
         "",
         "| n | vertices | D6 entry, fixed camera | orbit, Haar | orbit, D6 entry "
-        "| table: bytes, time (source) | load average start → end |",
+        "| BRDF tables (built from scratch, or: bytes, time to load or build (source)) "
+        "| load average start → end |",
         "|---|---|---|---|---|---|---|"] + rows)
+
+
+def _not_run(points):
+    """The points issue 24 asks for that ``points`` (dicts with ``n`` and ``size``) lack."""
+    have = {(p["n"], p["size"]) for p in points}
+    return [f"{SIZES[size]} vertices at n = {n}" for n, size in PLAN + [(64, 316)]
+            if (n, size) not in have]
+
+
+def _largest_per_n(points):
+    """The point with the most vertices at each face size, smallest n first."""
+    best = {}
+    for p in points:
+        if p["n"] not in best or p["vertices"] > best[p["n"]]["vertices"]:
+            best[p["n"]] = p
+    return [best[n] for n in sorted(best)]
 
 
 def _status(doc):
@@ -513,7 +563,7 @@ def _merge(paths, out):
                merged_from=[{"path": os.path.relpath(p, ROOT), "complete": d.get("complete"),
                              "machine": d["machine"], "plan": d["settings"]["plan"]}
                             for p, d in zip(paths, docs)],
-               not_run=sorted({x for d in docs for x in d.get("not_run") or []}))
+               not_run=_not_run(pts))
     doc["machine"] = dict(first["machine"],
                           loadavg_start=min((d["machine"]["loadavg_start"] for d in docs),
                                             key=lambda v: v[0]),
@@ -590,9 +640,7 @@ def main(argv=None):
                 "plan": [{"n": n, "size": s} for n, s in plan],
                 "checks_at": {"n": check[0], "size": check[1],
                               "chunk": 64 if args.quick else 512}}
-    not_run = [] if (64, 316) in plan else [
-        "300 k vertices at n = 64 (4 x the rays of n = 32: about 4 x the 300 k precompute "
-        "time at n = 32 on these 2 shared cores, more than this session had)"]
+    not_run = _not_run([{"n": n, "size": s} for n, s in plan])
 
     def save(final):
         summary = _summary(points)

@@ -221,8 +221,9 @@ int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_
     int64_t *which = malloc((size_t)(nx ? nx : 1) * 3 * sizeof(int64_t));
     size_t *start = malloc((N + 1) * sizeof(size_t));
     int64_t *order = malloc(N * sizeof(int64_t));
-    if (!xs || !which || !start || !order) {
-        free(slot); free(rx); free(xs); free(which); free(start); free(order);
+    int64_t *blk_of = malloc(N * sizeof(int64_t));          /* first index -> its block */
+    if (!xs || !which || !start || !order || !blk_of) {
+        free(slot); free(rx); free(xs); free(which); free(start); free(order); free(blk_of);
         return WT_ERR_NOMEM;
     }
     for (int64_t b = 0; b < nbr; ++b)
@@ -234,7 +235,8 @@ int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_
     free(slot);
     const int nt = total > WT_PARALLEL_MIN ? wt_get_threads() : 1;
     int status = WT_OK;
-    #pragma omp parallel for num_threads(nt) schedule(dynamic, 8)
+    /* a few dozen run indices of very different sizes: one per task */
+    #pragma omp parallel for num_threads(nt) schedule(dynamic, 1)
     for (int64_t s = 0; s < nx; ++s) {
         int s2 = run_build(st, which[3 * s], (int)which[3 * s + 1], (int)which[3 * s + 2], xs + s);
         if (s2 != WT_OK) {
@@ -244,10 +246,15 @@ int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_
     }
     free(which);
     if (status != WT_OK) goto done;
-    /* Entries of each first index: sum over its combinations of |row class| x |column class|. */
-    #pragma omp parallel for num_threads(nt) schedule(static)
-    for (size_t blk = 0; blk < nblocks; ++blk) {
-        for (int64_t i = bfirst[blk]; i < bfirst[blk + 1]; ++i) {
+    /* Entries of each first index: sum over its combinations of |row class| x |column class|.
+     * By first index, not by block: the blocks' sizes grow by powers of two, so a static
+     * split of the blocks left one thread with nearly all the indices. */
+    for (size_t blk = 0; blk < nblocks; ++blk)
+        for (int64_t i = bfirst[blk]; i < bfirst[blk + 1]; ++i) blk_of[i] = (int64_t)blk;
+    #pragma omp parallel for num_threads(nt) schedule(dynamic, 64)
+    for (int64_t i = 0; i < (int64_t)N; ++i) {
+        const size_t blk = (size_t)blk_of[i];
+        {
             size_t n = 0;
             for (int64_t p = bptr[blk]; p < bptr[blk + 1]; ++p) {
                 const size_t c = (size_t)bcombo[p];
@@ -302,8 +309,7 @@ int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_
                 const size_t i = (size_t)order[task];
                 const size_t s0 = start[i], n = start[i + 1] - s0;
                 if (n == 0) continue;
-                size_t blk = 0;
-                while ((size_t)bfirst[blk + 1] <= i) ++blk;
+                const size_t blk = (size_t)blk_of[i];
                 const int64_t p0 = bptr[blk], p1 = bptr[blk + 1];
                 /* 1. group sizes per second index */
                 for (int64_t p = p0; p < p1; ++p) {
@@ -428,6 +434,6 @@ int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_
     }
 done:
     for (int64_t s = 0; s < nx; ++s) run_free(xs + s);
-    free(xs); free(rx); free(start); free(order);
+    free(xs); free(rx); free(start); free(order); free(blk_of);
     return status;
 }

@@ -116,6 +116,23 @@ def test_set_threads_reaches_every_extension_and_leaves_the_numbers_alone():
     assert _binding_ext.kernel_threads() == wt.get_threads()
 
 
+@pytest.mark.parametrize("given, expected", [(None, "PASSIVE"), ("active", "active")])
+def test_openmp_wait_policy_is_passive_unless_the_environment_names_one(given, expected):
+    # libgomp reads it once, when loaded: it must be set before any extension is imported
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    if given is not None:
+        env["OMP_WAIT_POLICY"] = given
+    code = ("import sys, wavetensor, os; "
+            "print(os.environ['OMP_WAIT_POLICY'], 'wavetensor._ext._status' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True).stdout.split()
+    assert out == [expected, "True"]
+
+
 def test_standard_layout_is_a_kronecker_product():
     n = 8
     T1 = wt.binding_tensor(("haar", "db2", "db2"), (n,)).todense()

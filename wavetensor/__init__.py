@@ -5,6 +5,8 @@ and continuous), the tensor cache and the sampled-quadrature comparator.  The re
 application is :mod:`wavetensor.relight` (imported on demand); the command line is
 :mod:`wavetensor.cli`.  See docs/design.md §3 for the public API contract.
 """
+# first: the OpenMP settings must be in the environment before libgomp is loaded
+from wavetensor import _openmp  # noqa: F401, I001
 from wavetensor._cache import CacheWarning
 from wavetensor._config import (
                                 MemoryBudgetError,

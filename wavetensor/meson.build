@@ -1,7 +1,7 @@
 # The core (flat, as in PyWavelets), then the bindings, the application and the command line.
 # tests/test_layout.py checks that every module in the tree is listed here.
 py.install_sources(
-  ['__init__.py', '_version.py', 'py.typed', '_atomic.py', '_config.py',
+  ['__init__.py', '_version.py', 'py.typed', '_atomic.py', '_config.py', '_openmp.py',
    '_validation.py', '_families.py', '_filter_data.py', '_transforms.py', '_interval.py',
    '_interval_tables.npz', '_interval_tables.json',
    '_connection.py', '_blocks.py', '_engine.py', '_tensor.py', '_cache.py', '_entry_check.py',
