@@ -374,6 +374,9 @@ def render_docs(doc, root=ROOT):
             f"{_mib(sp.get('peak_rss_bytes'))} MiB]"
         la0, la1 = p.get("loadavg_start"), p.get("loadavg_end")
         load = "–" if not la0 else f"{la0[0]:.1f} → {la1[0]:.1f}"
+        if p.get("precompute_loadavg"):
+            a, b = p["precompute_loadavg"]
+            load = f"precompute {a[0]:.1f} → {b[0]:.1f} (earlier run), relight {load}"
         rows.append(
             f"| {p['n']} | {p['vertices']:,} | {_sec(pre['run_s'], 0)} / "
             f"{_sec(pre.get('compute_cpu_s'), 0)} | {pre['rays_per_s'] / 1e6:.2f} / "
@@ -537,6 +540,10 @@ def _pointload(p):
     a, b = p.get("loadavg_start"), p.get("loadavg_end")
     if not a or not b:
         return "load average not recorded"
+    if p.get("precompute_loadavg"):
+        c, d = p["precompute_loadavg"]
+        return (f"load average {c[0]:.1f} → {d[0]:.1f} over the precompute, {a[0]:.1f} → "
+                f"{b[0]:.1f} over the relighting, 2 shared cores")
     return f"load average {a[0]:.1f} → {b[0]:.1f} over that point, 2 shared cores"
 
 
@@ -553,6 +560,12 @@ def _merge(paths, out):
     points = {}
     for d in docs:
         for p in d["points"]:
+            old = points.get((p["n"], p["size"]))
+            if (old is not None and p["precompute"].get("reused_from_earlier_run")
+                    and old["precompute"].get("digest") == p["precompute"].get("digest")):
+                # relit again from the same store: the precompute's load is the earlier run's
+                p = dict(p, precompute_loadavg=[old.get("precompute_loadavg", [
+                    old.get("loadavg_start"), old.get("loadavg_relight_start")])][0])
             points[(p["n"], p["size"])] = p
     pts = sorted(points.values(), key=lambda p: (p["n"], p["vertices"]))
     first = docs[0]
