@@ -117,8 +117,11 @@ def test_set_threads_reaches_every_extension_and_leaves_the_numbers_alone():
 
 
 @pytest.mark.parametrize("given, expected", [(None, "PASSIVE"), ("active", "active")])
-def test_openmp_wait_policy_is_passive_unless_the_environment_names_one(given, expected):
-    # libgomp reads it once, when loaded: it must be set before any extension is imported
+def test_openmp_wait_policy_is_passive_unless_the_environment_names_one(given, expected,
+                                                                       tmp_path):
+    # libgomp reads it once, when loaded: it must be set before any extension is imported.
+    # The child runs outside the checkout: under a regular install the source tree has no
+    # compiled extensions.
     import os
     import subprocess
     import sys
@@ -129,7 +132,7 @@ def test_openmp_wait_policy_is_passive_unless_the_environment_names_one(given, e
     code = ("import sys, wavetensor, os; "
             "print(os.environ['OMP_WAIT_POLICY'], 'wavetensor._ext._status' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                         text=True, check=True).stdout.split()
+                         text=True, check=True, cwd=tmp_path).stdout.split()
     assert out == [expected, "True"]
 
 
