@@ -85,18 +85,12 @@ class TrameTarget:
         from trame.ui.html import DivLayout
         from trame.widgets import html
         from trame.widgets import vtk as vtkw
-        from vtk.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray
+        from vtk.util.numpy_support import numpy_to_vtk
+
+        from wavetensor.relight.viewer._server import triangle_polydata
 
         self._to_vtk = numpy_to_vtk
-        poly = vtk.vtkPolyData()
-        pts = vtk.vtkPoints()
-        pts.SetData(numpy_to_vtk(np.asarray(vertices, np.float32), deep=True))
-        poly.SetPoints(pts)
-        offsets = np.arange(0, 3 * len(faces) + 1, 3, dtype=np.int64)
-        ca = vtk.vtkCellArray()
-        ca.SetData(numpy_to_vtkIdTypeArray(offsets, deep=True),
-                   numpy_to_vtkIdTypeArray(np.asarray(faces, np.int64).ravel(), deep=True))
-        poly.SetPolys(ca)
+        poly = triangle_polydata(vertices, faces)
         self.poly, self.P = poly, len(vertices)
         self._set(0)
         mapper = vtk.vtkPolyDataMapper()

@@ -564,8 +564,8 @@ def _merge(paths, out):
             if (old is not None and p["precompute"].get("reused_from_earlier_run")
                     and old["precompute"].get("digest") == p["precompute"].get("digest")):
                 # relit again from the same store: the precompute's load is the earlier run's
-                p = dict(p, precompute_loadavg=[old.get("precompute_loadavg", [
-                    old.get("loadavg_start"), old.get("loadavg_relight_start")])][0])
+                p = dict(p, precompute_loadavg=old.get("precompute_loadavg") or [
+                    old.get("loadavg_start"), old.get("loadavg_relight_start")])
             points[(p["n"], p["size"])] = p
     pts = sorted(points.values(), key=lambda p: (p["n"], p["vertices"]))
     first = docs[0]

@@ -254,24 +254,22 @@ int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_
     #pragma omp parallel for num_threads(nt) schedule(dynamic, 64)
     for (int64_t i = 0; i < (int64_t)N; ++i) {
         const size_t blk = (size_t)blk_of[i];
-        {
-            size_t n = 0;
-            for (int64_t p = bptr[blk]; p < bptr[blk + 1]; ++p) {
-                const size_t c = (size_t)bcombo[p];
-                const int has_col = cb->cbranch[c] >= 0;
-                const int64_t rs = cb->rstart[c * d], mu = cb->mult[c * d];
-                const int64_t cs = has_col ? cb->cstart[c * d] : 0;
-                part pr, pc;
-                part_at(xs + rx[2 * c], (i - cs) / mu - rs, &pr);
-                size_t k = (size_t)part_count(&pr);
-                if (has_col) {
-                    part_at(xs + rx[2 * c + 1], (i - cs) % mu, &pc);
-                    k *= (size_t)part_count(&pc);
-                }
-                n += k;
+        size_t n = 0;
+        for (int64_t p = bptr[blk]; p < bptr[blk + 1]; ++p) {
+            const size_t c = (size_t)bcombo[p];
+            const int has_col = cb->cbranch[c] >= 0;
+            const int64_t rs = cb->rstart[c * d], mu = cb->mult[c * d];
+            const int64_t cs = has_col ? cb->cstart[c * d] : 0;
+            part pr, pc;
+            part_at(xs + rx[2 * c], (i - cs) / mu - rs, &pr);
+            size_t k = (size_t)part_count(&pr);
+            if (has_col) {
+                part_at(xs + rx[2 * c + 1], (i - cs) % mu, &pc);
+                k *= (size_t)part_count(&pc);
             }
-            start[i + 1] = n;
+            n += k;
         }
+        start[i + 1] = n;
     }
     start[0] = 0;
     for (size_t i = 0; i < N; ++i) start[i + 1] += start[i];

@@ -66,6 +66,24 @@ def families_for(method, families, boundary="interval"):
     return tuple(families)
 
 
+def triangle_polydata(vertices, faces):
+    """A ``vtkPolyData`` of the triangles ``faces`` (F, 3) over ``vertices`` (P, 3), the
+    points as float32 (what the page draws), no scalars yet."""
+    import vtk
+    from vtk.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray
+
+    poly = vtk.vtkPolyData()
+    pts = vtk.vtkPoints()
+    pts.SetData(numpy_to_vtk(np.ascontiguousarray(vertices, np.float32), deep=True))
+    poly.SetPoints(pts)
+    offsets = np.arange(0, 3 * len(faces) + 1, 3, dtype=np.int64)
+    cells = vtk.vtkCellArray()
+    cells.SetData(numpy_to_vtkIdTypeArray(offsets, deep=True),
+                  numpy_to_vtkIdTypeArray(np.asarray(faces, np.int64).ravel(), deep=True))
+    poly.SetPolys(cells)
+    return poly
+
+
 def _png_data_url(rgb):
     """An (H, W, 3) float image in [0, 1] as a PNG data URL (matplotlib's writer)."""
     import matplotlib.image as mpimg
@@ -129,19 +147,8 @@ class ViewerApp:
     # ---------------------------------------------------------------- vtk scene
     def _polydata(self, offset):
         vtk = self._vtk
-        from vtk.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray
-
         v = self.model.vertices + np.asarray(offset)
-        f = self.model.faces
-        poly = vtk.vtkPolyData()
-        pts = vtk.vtkPoints()
-        pts.SetData(numpy_to_vtk(np.ascontiguousarray(v, np.float32), deep=True))
-        poly.SetPoints(pts)
-        offsets = np.arange(0, 3 * len(f) + 1, 3, dtype=np.int64)
-        ca = vtk.vtkCellArray()
-        ca.SetData(numpy_to_vtkIdTypeArray(offsets, deep=True),
-                   numpy_to_vtkIdTypeArray(np.asarray(f, np.int64).ravel(), deep=True))
-        poly.SetPolys(ca)
+        poly = triangle_polydata(v, self.model.faces)
         self._set_colours(poly, np.full((len(v), 3), 90, np.uint8))
         mapper = vtk.vtkPolyDataMapper()
         mapper.SetInputData(poly)
