@@ -19,8 +19,9 @@
  *   3. over the same combinations, in increasing block of the third factor (their k ranges
  *      are disjoint and increasing: 1-D and 2-D nonstandard blocks are contiguous), copy
  *      each group's run (rotated; 2-D: the outer product of a row and a column run, which is
- *      k-sorted because k = start + t_row side + t_col) to off[j] and advance it.
- * Each entry is written once, at its final place in the caller's coords and data.  Values
+ *      k-sorted because k = start + t_row side + t_col) to off[j] and advance it, in a
+ *      per-thread buffer of i's range that is then copied out in one sequential pass.
+ * Nothing is sorted or moved after it is placed.  Values
  * are the branch values (1-D) or the same row x column products as wt_emit_sorted_first,
  * so the result is bit-identical to it.
  */
@@ -32,6 +33,12 @@
 #include "wt_binding.h"
 #include "wt_status.h"
 #include "wt_threads.h"
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
+
+/* ek2 is read eight lanes at a time (run_rotated): room past its last run */
+#define RUN_PAD 8
 
 /* The run index of one (branch, held canonical position ca, second canonical position cj). */
 typedef struct {
@@ -41,13 +48,19 @@ typedef struct {
     int64_t *sptr;             /* groups of class r: [sptr[r], sptr[r + 1]) */
     int32_t *gj;               /* group -> c_j */
     int64_t *gptr;             /* group -> entries [gptr[g], gptr[g + 1]) */
-    int32_t *ek;               /* entry -> c_k (d = 3) */
-    double *ev;                /* entry -> value */
+    /* Entries twice over, group by group: group g holds [2 gptr[g], 2 gptr[g + 1]), its run
+     * followed by the same run with c_k + n_k.  A rotated run is then one contiguous slice,
+     * [2 gptr[g] + s, + len) with k = ek2 + sk - n_k throughout (s: the entries that do not
+     * wrap), so the emission copies each group in one straight loop: the groups hold ~5
+     * entries on average (1-D n = 1024 db3^3), and two half-loops per group cost more in
+     * mispredicted loop exits than the copying itself. */
+    int32_t *ek2;              /* entry -> c_k (d = 3), doubled */
+    double *ev2;               /* entry -> value, doubled */
 } run_index;
 
 static void run_free(run_index *x)
 {
-    free(x->sptr); free(x->gj); free(x->gptr); free(x->ek); free(x->ev);
+    free(x->sptr); free(x->gj); free(x->gptr); free(x->ek2); free(x->ev2);
 }
 
 static int slide_log(const wt_branch_store *st, int64_t b)
@@ -106,9 +119,9 @@ static int run_build(const wt_branch_store *st, int64_t b, int ca, int cj, run_i
     x->sptr = malloc((size_t)(nres + 1) * sizeof(int64_t));
     x->gj = malloc((size_t)(E ? E : 1) * sizeof(int32_t));
     x->gptr = malloc((size_t)(E + 1) * sizeof(int64_t));
-    x->ek = malloc((size_t)(E ? E : 1) * sizeof(int32_t));
-    x->ev = malloc((size_t)(E ? E : 1) * sizeof(double));
-    if (!ke || !x->sptr || !x->gj || !x->gptr || !x->ek || !x->ev) {
+    x->ek2 = calloc((size_t)(2 * E + RUN_PAD), sizeof(int32_t));
+    x->ev2 = malloc((size_t)(E ? 2 * E : 1) * sizeof(double));
+    if (!ke || !x->sptr || !x->gj || !x->gptr || !x->ek2 || !x->ev2) {
         free(ke); run_free(x); return WT_ERR_NOMEM;
     }
     for (int64_t e = 0; e < E; ++e) {
@@ -131,11 +144,21 @@ static int run_build(const wt_branch_store *st, int64_t b, int ca, int cj, run_i
             x->gj[ng] = vj;
             x->gptr[ng++] = e;
         }
-        x->ek[e] = (int32_t)(key & ((uint64_t)x->mk));
-        x->ev[e] = v[ke[e].e];
     }
     while (r < nres) x->sptr[++r] = ng;
     x->gptr[ng] = E;
+    for (int64_t g = 0; g < ng; ++g) {
+        const int64_t a0 = x->gptr[g], len = x->gptr[g + 1] - a0;
+        int32_t *k2 = x->ek2 + 2 * a0;
+        double *v2 = x->ev2 + 2 * a0;
+        for (int64_t t = 0; t < len; ++t) {
+            const int32_t k = (int32_t)(ke[a0 + t].key & (uint64_t)x->mk);
+            const double val = v[ke[a0 + t].e];
+            k2[t] = k;
+            k2[len + t] = k + (int32_t)(x->mk + 1);
+            v2[t] = v2[len + t] = val;
+        }
+    }
     free(ke);
     return WT_OK;
 }
@@ -143,18 +166,31 @@ static int run_build(const wt_branch_store *st, int64_t b, int ca, int cj, run_i
 /* One part (row or column) of a combination with its held factor at translation t. */
 typedef struct {
     const run_index *x;
-    int64_t g0, g1;            /* groups of t's residue class */
+    int64_t r;                 /* t's residue class */
+    int64_t g0, g1;            /* its groups */
     int64_t sj, sk;            /* shifts of c_j, c_k */
 } part;
 
-static inline void part_at(const run_index *x, int64_t t, part *p)
+/* The class and shifts of t (no read of the run index's arrays). */
+static inline void part_shift(const run_index *x, int64_t t, part *p)
 {
-    const int64_t r = t & (((int64_t)1 << x->la) - 1), m = t >> x->la;
+    const int64_t m = t >> x->la;
     p->x = x;
-    p->g0 = x->sptr[r];
-    p->g1 = x->sptr[r + 1];
+    p->r = t & (((int64_t)1 << x->la) - 1);
     p->sj = (m << x->lj) & x->mj;
     p->sk = (m << x->lk) & x->mk;
+}
+
+static inline void part_groups(part *p)
+{
+    p->g0 = p->x->sptr[p->r];
+    p->g1 = p->x->sptr[p->r + 1];
+}
+
+static inline void part_at(const run_index *x, int64_t t, part *p)
+{
+    part_shift(x, t, p);
+    part_groups(p);
 }
 
 static inline int64_t part_count(const part *p)
@@ -162,14 +198,28 @@ static inline int64_t part_count(const part *p)
     return p->x->gptr[p->g1] - p->x->gptr[p->g0];
 }
 
-/* First entry of group g that wraps (c_k + sk > n_k - 1): the rotated order starts there. */
-static inline int64_t run_split(const run_index *x, int64_t g, int64_t sk)
+/* Start, in the doubled arrays, of group g's run rotated by sk: past its entries that do not
+ * wrap (c_k + sk <= n_k - 1), counted without a data-dependent exit. */
+static inline int64_t run_rotated(const run_index *x, int64_t g, int64_t sk)
 {
-    int64_t e = x->gptr[g];
-    const int64_t e1 = x->gptr[g + 1], lim = x->mk + 1 - sk;
-    if (sk == 0) return e1;
-    while (e < e1 && x->ek[e] < lim) ++e;
-    return e;
+    const int64_t a0 = x->gptr[g], len = x->gptr[g + 1] - a0, lim = x->mk + 1 - sk;
+    const int32_t *k = x->ek2 + 2 * a0;
+#ifdef __SSE2__
+    if (len < 8) {
+        /* the run is sorted, so its entries below lim are a prefix: one compare of eight
+         * lanes (ek2 is padded by RUN_PAD; lanes past the run are masked off) */
+        const __m128i l4 = _mm_set1_epi32((int32_t)lim);
+        const __m128i lo = _mm_cmplt_epi32(_mm_loadu_si128((const __m128i *)k), l4);
+        const __m128i hi = _mm_cmplt_epi32(_mm_loadu_si128((const __m128i *)(k + 4)), l4);
+        const unsigned below = ((unsigned)_mm_movemask_ps(_mm_castsi128_ps(lo))
+                                | ((unsigned)_mm_movemask_ps(_mm_castsi128_ps(hi)) << 4))
+                               & ((1u << len) - 1);
+        return 2 * a0 + __builtin_ctz(~below);
+    }
+#endif
+    int64_t s = 0;
+    for (int64_t t = 0; t < len; ++t) s += k[t] < lim;
+    return 2 * a0 + s;
 }
 
 typedef struct {
@@ -293,12 +343,21 @@ int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_
             order[f0 + q] = f0 + ((ra << ls) | rb);
         }
     }
+    size_t most = 1;                       /* the largest first index's entry count */
+    for (size_t i = 0; i < N; ++i)
+        if (start[i + 1] - start[i] > most) most = start[i + 1] - start[i];
     #pragma omp parallel num_threads(nt)
     {
         size_t *cnt = calloc(N, sizeof(size_t)), *off = malloc(N * sizeof(size_t));
         uint64_t *bits = calloc(N / 64 + 1, sizeof(uint64_t));
         combo_at *zs = malloc((size_t)(bptr[nblocks] > 0 ? bptr[nblocks] : 1) * sizeof(combo_at));
-        if (!cnt || !off || !bits || !zs) {
+        /* Step 3 scatters each group's run to its j's place: into these per-thread buffers
+         * (a first index's entries: at most ~0.4 MB, cache-resident and reused from task to
+         * task), copied out sequentially afterwards.  Scattered stores straight into the
+         * output missed the cache on every group (~5 entries each) and stalled on them. */
+        int64_t *kst = d == 3 ? malloc(most * sizeof(int64_t)) : NULL;
+        double *vst = malloc(most * sizeof(double));
+        if (!cnt || !off || !bits || !zs || (d == 3 && !kst) || !vst) {
             #pragma omp atomic write
             status = WT_ERR_NOMEM;
         } else {
@@ -309,7 +368,10 @@ int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_
                 if (n == 0) continue;
                 const size_t blk = (size_t)blk_of[i];
                 const int64_t p0 = bptr[blk], p1 = bptr[blk + 1];
-                /* 1. group sizes per second index */
+                /* 1. group sizes per second index.  Every combination reads its own run
+                 * index at a place that changes from task to task, and these first reads
+                 * missed the cache and stalled in turn; so all are found first, with each
+                 * next level of the index requested ahead (class -> groups -> runs). */
                 for (int64_t p = p0; p < p1; ++p) {
                     const size_t c = (size_t)bcombo[p];
                     combo_at *z = zs + (p - p0);
@@ -319,10 +381,31 @@ int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_
                     const int64_t c0 = z->has_col ? cs[0] : 0;
                     z->r1 = rs[1]; z->m1 = mu[1]; z->c1 = z->has_col ? cs[1] : 0;
                     if (d == 3) { z->r2 = rs[2]; z->m2 = mu[2]; z->c2 = z->has_col ? cs[2] : 0; }
-                    part_at(xs + rx[2 * c], ((int64_t)i - c0) / mu[0] - rs[0], &z->row);
-                    if (z->has_col)
-                        part_at(xs + rx[2 * c + 1], ((int64_t)i - c0) % mu[0], &z->col);
+                    part_shift(xs + rx[2 * c], ((int64_t)i - c0) / mu[0] - rs[0], &z->row);
+                    __builtin_prefetch(z->row.x->sptr + z->row.r);
+                    if (z->has_col) {
+                        part_shift(xs + rx[2 * c + 1], ((int64_t)i - c0) % mu[0], &z->col);
+                        __builtin_prefetch(z->col.x->sptr + z->col.r);
+                    }
+                }
+                for (int64_t p = p0; p < p1; ++p) {
+                    combo_at *z = zs + (p - p0);
+                    part_groups(&z->row);
+                    __builtin_prefetch(z->row.x->gptr + z->row.g0);
+                    __builtin_prefetch(z->row.x->gj + z->row.g0);
+                    if (z->has_col) {
+                        part_groups(&z->col);
+                        __builtin_prefetch(z->col.x->gptr + z->col.g0);
+                        __builtin_prefetch(z->col.x->gj + z->col.g0);
+                    }
+                }
+                for (int64_t p = p0; p < p1; ++p) {
+                    const combo_at *z = zs + (p - p0);
                     const run_index *X = z->row.x;
+                    if (z->row.g0 < z->row.g1) {
+                        __builtin_prefetch(X->ek2 + 2 * X->gptr[z->row.g0]);
+                        __builtin_prefetch(X->ev2 + 2 * X->gptr[z->row.g0]);
+                    }
                     for (int64_t gr = z->row.g0; gr < z->row.g1; ++gr) {
                         const size_t lr = (size_t)(X->gptr[gr + 1] - X->gptr[gr]);
                         if (!z->has_col) {
@@ -350,7 +433,7 @@ int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_
                         const size_t j = w * 64 + (size_t)__builtin_ctzll(word);
                         word &= word - 1;
                         const size_t m = cnt[j];
-                        off[j] = s0 + pos;
+                        off[j] = pos;
                         for (size_t e = 0; e < m; ++e) c1[pos + e] = (int64_t)j;
                         pos += m;
                         cnt[j] = 0;
@@ -362,59 +445,69 @@ int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_
                     continue;
                 }
                 /* 3. the runs, in increasing block of the last factor for each j */
-                int64_t *ck_out = d == 3 ? coords + 2 * total : NULL;
+                int64_t *ck_out = kst;
+                double *vals_out = vst;
                 for (int64_t p = p0; p < p1; ++p) {
                     const combo_at *z = zs + (p - p0);
                     const run_index *X = z->row.x;
+                    /* k = (r2 + c_k) m2 + c2, c_k = ek2 + sk - n_k on a rotated slice */
+                    const int64_t kbase = (z->r2 + z->row.sk - (X->mk + 1)) * z->m2 + z->c2;
                     for (int64_t gr = z->row.g0; gr < z->row.g1; ++gr) {
-                        const int64_t a0 = X->gptr[gr], a1 = X->gptr[gr + 1];
-                        const int64_t asp = d == 3 ? run_split(X, gr, z->row.sk) : a1;
+                        const int64_t a0 = X->gptr[gr], la = X->gptr[gr + 1] - a0;
                         if (!z->has_col) {
                             const int64_t j = group_j(z, gr, 0);
-                            size_t o = off[j];
-                            if (d == 2) { data[o] = X->ev[a0]; off[j] = o + 1; continue; }
-                            /* rotated run: [asp, a1) then [a0, asp) */
-                            for (int half = 0; half < 2; ++half) {
-                                const int64_t e0 = half ? a0 : asp, e1 = half ? asp : a1;
-                                for (int64_t e = e0; e < e1; ++e, ++o) {
-                                    ck_out[o] = (z->r2 + ((X->ek[e] + z->row.sk) & X->mk)) * z->m2
-                                                + z->c2;
-                                    data[o] = X->ev[e];
+                            const size_t o = off[j];
+                            if (d == 2) { vals_out[o] = X->ev2[2 * a0]; off[j] = o + 1; continue; }
+                            const int64_t S = run_rotated(X, gr, z->row.sk);
+                            const int32_t *restrict kk = X->ek2 + S;
+                            const double *restrict vv = X->ev2 + S;
+                            int64_t *restrict kout = ck_out + o;
+                            double *restrict vout = vals_out + o;
+                            if (z->m2 == 1)         /* 1-D: k = start + c_k */
+                                for (int64_t t = 0; t < la; ++t) {
+                                    kout[t] = kbase + kk[t];
+                                    vout[t] = vv[t];
                                 }
-                            }
-                            off[j] = o;
+                            else
+                                for (int64_t t = 0; t < la; ++t) {
+                                    kout[t] = kbase + (int64_t)kk[t] * z->m2;
+                                    vout[t] = vv[t];
+                                }
+                            off[j] = o + (size_t)la;
                             continue;
                         }
                         const run_index *Y = z->col.x;
+                        const int64_t Sa = d == 3 ? run_rotated(X, gr, z->row.sk) : 2 * a0;
                         for (int64_t gc = z->col.g0; gc < z->col.g1; ++gc) {
                             const int64_t j = group_j(z, gr, gc);
-                            const int64_t b0 = Y->gptr[gc], b1 = Y->gptr[gc + 1];
+                            const int64_t b0 = Y->gptr[gc], lb = Y->gptr[gc + 1] - b0;
                             size_t o = off[j];
                             if (d == 2) {
-                                data[o] = X->ev[a0] * Y->ev[b0];
+                                vals_out[o] = X->ev2[2 * a0] * Y->ev2[2 * b0];
                                 off[j] = o + 1;
                                 continue;
                             }
-                            const int64_t bsp = run_split(Y, gc, z->col.sk);
-                            for (int ha = 0; ha < 2; ++ha) {
-                                const int64_t e0 = ha ? a0 : asp, e1 = ha ? asp : a1;
-                                for (int64_t e = e0; e < e1; ++e) {
-                                    const int64_t krow = (z->r2 + ((X->ek[e] + z->row.sk) & X->mk))
-                                                         * z->m2 + z->c2;
-                                    const double av = X->ev[e];
-                                    for (int hb = 0; hb < 2; ++hb) {
-                                        const int64_t f0 = hb ? b0 : bsp, f1 = hb ? bsp : b1;
-                                        for (int64_t f = f0; f < f1; ++f, ++o) {
-                                            ck_out[o] = krow + ((Y->ek[f] + z->col.sk) & Y->mk);
-                                            data[o] = av * Y->ev[f];
-                                        }
-                                    }
+                            const int64_t Sb = run_rotated(Y, gc, z->col.sk);
+                            const int32_t *restrict kb = Y->ek2 + Sb;
+                            const double *restrict vb = Y->ev2 + Sb;
+                            const int64_t cbase = z->col.sk - (Y->mk + 1);
+                            for (int64_t e = 0; e < la; ++e) {
+                                const int64_t krow = kbase + (int64_t)X->ek2[Sa + e] * z->m2 + cbase;
+                                const double av = X->ev2[Sa + e];
+                                int64_t *restrict kout = ck_out + o;
+                                double *restrict vout = vals_out + o;
+                                for (int64_t f = 0; f < lb; ++f) {
+                                    kout[f] = krow + kb[f];
+                                    vout[f] = av * vb[f];
                                 }
+                                o += (size_t)lb;
                             }
                             off[j] = o;
                         }
                     }
                 }
+                if (d == 3) memcpy(coords + 2 * total + s0, kst, n * sizeof(int64_t));
+                memcpy(data + s0, vst, n * sizeof(double));
                 /* Other cube faces: the same entries, indices offset by face * N. */
                 for (int f = 1; f < nfaces; ++f) {
                     const size_t fo = (size_t)f * count;
@@ -428,7 +521,7 @@ int wt_emit_runs(const wt_branch_store *st, const wt_combos *cb, int logN, size_
                 }
             }
         }
-        free(cnt); free(off); free(bits); free(zs);
+        free(cnt); free(off); free(bits); free(zs); free(kst); free(vst);
     }
 done:
     for (int64_t s = 0; s < nx; ++s) run_free(xs + s);
