@@ -85,6 +85,10 @@ static void sort_keyed(keyed *a, keyed *tmp, size_t n, int bits)
         }
         return;
     }
+    size_t run = 1;            /* already in order (a branch whose held factor is its anchor,
+                                * in canonical order: the branch's own order): nothing to do */
+    while (run < n && a[run - 1].key <= a[run].key) ++run;
+    if (run == n) return;
     keyed *src = a, *dst = tmp;
     size_t h[256];
     for (int sh = 0; sh < bits; sh += 8) {

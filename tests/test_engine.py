@@ -216,6 +216,22 @@ def test_sorted_runs_equal_the_sorted_emission_bit_for_bit(fams, shape, boundary
     assert T.coords.dtype == np.int64
 
 
+@pytest.mark.parametrize("wrong", [-1, 1])
+def test_sorted_runs_refuse_a_wrong_entry_count(wrong):
+    # emit_runs takes the tensor's known count instead of counting again; the kernel checks it
+    # against its own per-index counts, so a wrong one fails instead of giving a wrong tensor
+    from wavetensor._config import get_memory_budget
+    from wavetensor._ext import _binding_ext
+    T = wt.binding_tensor(("db3", "haar", "db2"), (64,), cache=False)
+    args = (3, T._table.J, 6, *T._store_args(), *T._combos.arrays(), *T._run_blocks(), 1,
+            get_memory_budget())
+    coords, data = _binding_ext.emit_runs(*args, T.nnz)
+    np.testing.assert_array_equal(coords, T.coords)
+    np.testing.assert_array_equal(data, T.data)
+    with pytest.raises(ValueError, match="inconsistent block description"):
+        _binding_ext.emit_runs(*args, T.nnz + wrong)
+
+
 @pytest.mark.parametrize("fams, grid_kind, n, levels", [
     (("db3",) * 3, 1, 64, 6), (("db2",) * 3, 2, 32, 5), (("db2", "db3", "haar"), 2, 16, 4),
     (("haar", "db2"), 1, 32, 5), (("db2", "db3:interval", "db3:interval"), 1, 64, 6),

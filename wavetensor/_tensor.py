@@ -115,7 +115,8 @@ class BindingTensor:
                 if self._runs_apply():
                     # in order by construction, every face at once: nothing left to do here
                     return _binding_ext.emit_runs(d, t.J, face_logN, *self._store_args(), *combos,
-                                                  *self._run_blocks(), self._faces, limit)
+                                                  *self._run_blocks(), self._faces, limit,
+                                                  self.nnz // self._faces)
                 coords, data = self._emit_sorted_first(face_logN, combos, limit)
             else:
                 coords, data = _binding_ext.emit(d, t.J, face_logN, sort, *self._store_args(),

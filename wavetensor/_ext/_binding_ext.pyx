@@ -199,13 +199,15 @@ def emit_sorted_first(int d, int log2n, int logN, bstart, bcount, bscale, bancho
 def emit_runs(int d, int log2n, int logN, bstart, bcount, bscale, banchor, trans, vals,
               rbranch, rperm, cbranch, cperm, rstart, mult, cstart,
               const int64_t[::1] bfirst, const int64_t[::1] bptr, const int64_t[::1] bcombo,
-              int nfaces, uint64_t limit):
+              int nfaces, uint64_t limit, int64_t count=-1):
     """Sorted COO (coords (d, nfaces * nnz) int64, data) built in order, no sort (wt_emit_runs).
 
     Block ``blk`` covers the face-local indices ``bfirst[blk] .. bfirst[blk + 1]``; the
     combinations whose first factor lies in it are ``bcombo[bptr[blk] .. bptr[blk + 1]]``, in
     increasing block of the last factor.  Raises MemoryError (before allocating) when more
-    than ``limit`` entries per face would result.
+    than ``limit`` entries per face would result.  ``count``: one face's entry count when the
+    caller knows it (else it is counted here); the kernel checks it against its own per-index
+    counts and fails on a mismatch, so a wrong count cannot give a wrong tensor.
     """
     cdef ck.wt_branch_store store
     cdef ck.wt_combos cb
@@ -227,8 +229,11 @@ def emit_runs(int d, int log2n, int logN, bstart, bcount, bscale, banchor, trans
             raise ValueError("bfirst and bptr must be non-decreasing")
     _fill(&store, &cb, d, log2n, bstart, bcount, bscale, banchor, trans, vals,
           rbranch, rperm, cbranch, cperm, rstart, mult, cstart)
-    st = ck.wt_emit_count(&store, &cb, &total)
-    check_status(st, "tensor emission")
+    if count >= 0:
+        total = <uint64_t> count
+    else:
+        st = ck.wt_emit_count(&store, &cb, &total)
+        check_status(st, "tensor emission")
     if total > limit:
         raise MemoryError(f"{total} entries exceed the limit {limit}")
     coords = np.empty((d, total * nfaces), dtype=np.int64)
