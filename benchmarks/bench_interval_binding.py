@@ -13,7 +13,11 @@ ratios, not the absolute numbers), medians of ``--repeat`` runs:
 
 Periodic branches slide (one translation per branch is computed); interval branches holding a
 boundary-adapted function are tabulated with every translation (explicit), and their coarse
-levels are whole-face polynomial modes, so the interval tensors are denser.
+levels are whole-face polynomial modes, so the interval tensors are denser.  The explicit
+branches come from the C branch kernel (interior functions slide, boundary ones are held:
+``wavetensor/_interval_slide.py``); ``build_sum_s`` times the same build with every explicit
+entry summed in numpy over the sampled rows instead (``explicit_branch(..., slide=False)``,
+the route before, kept as the tests' reference), in the same process.
 
 Writes ``results/interval_binding.json`` and the generated block ``interval-build`` of
 docs/interval.md (the ratio table), unless ``--no-docs`` or ``--quick``.
@@ -32,7 +36,7 @@ import time
 import numpy as np
 
 import wavetensor as wt
-from wavetensor import _blocks
+from wavetensor import _blocks, _engine, _interval_slide
 from wavetensor._atomic import write_json
 from wavetensor._interval import interval_steps
 
@@ -46,15 +50,29 @@ MATERIALISE_MAX = 30_000_000
 
 
 def _clear():
-    for fn in (_blocks.item_rows, _blocks.prototype, _blocks.support_arc):
+    for fn in (_blocks.item_rows, _blocks.prototype, _blocks.support_arc,
+               _interval_slide.interior_translates, _interval_slide.boundary_functions):
         fn.cache_clear()
 
 
-def _build(fams, shape, boundary):
+_KERNEL_ROUTE = _engine.BranchTable._compute_explicit_many
+
+
+def _sum_route(table, keys):
+    """The explicit branches summed in numpy, entry by entry (the route before)."""
+    return [(*_engine.explicit_branch(k, table.n, table.drop, slide=False),
+             np.array([lev for _, _, lev in k], dtype=np.intc), -1) for k in keys]
+
+
+def _build(fams, shape, boundary, route=_KERNEL_ROUTE):
     _clear()
-    t0 = time.perf_counter()
-    T = wt.binding_tensor(fams, shape, cache=False, boundary=boundary)
-    return time.perf_counter() - t0, T
+    _engine.BranchTable._compute_explicit_many = route
+    try:
+        t0 = time.perf_counter()
+        T = wt.binding_tensor(fams, shape, cache=False, boundary=boundary)
+        return time.perf_counter() - t0, T
+    finally:
+        _engine.BranchTable._compute_explicit_many = _KERNEL_ROUTE
 
 
 def _median(fn, repeat):
@@ -70,16 +88,20 @@ def measure(fams, shape, boundary, repeat, rng):
     n = shape[-1]
     for f in set(fams):                               # one-off per process: warm it
         interval_steps(f, n, n.bit_length() - 1)
-    builds = []
+    builds, sums = [], []
     T = None
     for _ in range(repeat):
         t, T = _build(fams, shape, boundary)
         builds.append(t)
+        if boundary == "interval":                 # the route before, interleaved
+            sums.append(_build(fams, shape, boundary, _sum_route)[0])
     st = T.stats
     row = {"families": list(fams), "shape": list(shape), "boundary": boundary,
            "build_s_median": statistics.median(builds), "build_s": builds,
            "branches": st["branches"], "branch_entries": st["entries"], "nnz": T.nnz,
            "ops": st["ops"]}
+    if sums:
+        row.update(build_sum_s_median=statistics.median(sums), build_sum_s=sums)
     if T.nnz <= MATERIALISE_MAX:
         row["materialise_s"] = _median(lambda: wt.binding_tensor(
             fams, shape, cache=False, boundary=boundary).coords, 1)[0]
@@ -108,12 +130,14 @@ def render(doc):
     def span(vals, fmt="{:.1f}"):
         lo, hi = min(vals), max(vals)
         return fmt.format(lo) + ("" if fmt.format(lo) == fmt.format(hi) else "–" + fmt.format(hi))
-    lines = ["| grid | build, interval ÷ periodic | branch entries stored | nonzeros |",
-             "|---|---|---|---|"]
+    lines = ["| grid | build, interval ÷ periodic | numpy sum ÷ kernel route (interval build) "
+             "| branch entries stored | nonzeros |",
+             "|---|---|---|---|---|"]
     for shape, rs in by_shape.items():
         name = ("1-D " if len(shape) == 1 else "2-D " if len(shape) == 2 else "cube ") + \
             "×".join(map(str, shape))
         lines.append(f"| {name} | {span([r['build_interval_over_periodic'] for r in rs])}× | "
+                     f"{span([r['build_sum_over_kernel'] for r in rs])}× | "
                      f"{span([r['entries_interval_over_periodic'] for r in rs])}× | "
                      f"{span([r['nnz_interval_over_periodic'] for r in rs], '{:.2f}')}× |")
     mixes = ", ".join("/".join(m) for m in MIXES)
@@ -150,7 +174,8 @@ def main(argv=None):
             ratio = {"families": list(fams), "shape": list(shape),
                      "build_interval_over_periodic": q["build_s_median"] / p["build_s_median"],
                      "nnz_interval_over_periodic": q["nnz"] / p["nnz"],
-                     "entries_interval_over_periodic": q["branch_entries"] / p["branch_entries"]}
+                     "entries_interval_over_periodic": q["branch_entries"] / p["branch_entries"],
+                     "build_sum_over_kernel": q["build_sum_s_median"] / q["build_s_median"]}
             for k in (16, 128):
                 if f"contract_{k}_s" in p:
                     ratio[f"contract_{k}_interval_over_periodic"] = \
@@ -158,7 +183,8 @@ def main(argv=None):
             rows.append({"ratio": ratio})
             print(f"{'x'.join(map(str, shape)):>9} {'/'.join(fams):<16} build "
                   f"{p['build_s_median'] * 1e3:8.1f} -> {q['build_s_median'] * 1e3:8.1f} ms "
-                  f"({ratio['build_interval_over_periodic']:.1f}x)  nnz {p['nnz']:.3g} -> "
+                  f"({ratio['build_interval_over_periodic']:.1f}x; numpy sum "
+                  f"{q['build_sum_s_median'] * 1e3:.1f} ms)  nnz {p['nnz']:.3g} -> "
                   f"{q['nnz']:.3g}  entries {p['branch_entries']} -> {q['branch_entries']}",
                   flush=True)
     doc = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),

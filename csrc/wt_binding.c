@@ -10,6 +10,12 @@
 /* Every modulus here is the grid size or a block size and every divisor a translation step:
  * powers of two, so the residue is a mask and the floor division an arithmetic shift (the
  * 64-bit divisions they replace were most of the overlap walk's time). */
+/* Prototype row q of a branch: a row of protos, or rows[q] when the caller passes pointers. */
+static inline const double *proto_row(const wt_branch_spec *s, int q)
+{
+    return s->rows ? s->rows[q] : s->protos + (size_t)q * s->n;
+}
+
 static inline int64_t posmod(int64_t a, int64_t m) { return a & (m - 1); }
 static inline int64_t floorshift(int64_t a, int sh) { return a >> sh; }
 
@@ -60,7 +66,7 @@ static double branch_value(const wt_branch_spec *s, const int64_t *t, uint64_t *
     const double *g[WT_MAX_ORDER];
     int64_t base[WT_MAX_ORDER];
     double total = 0.0;
-    for (int q = 0; q < d; ++q) g[q] = s->protos + (size_t)q * s->n;
+    for (int q = 0; q < d; ++q) g[q] = proto_row(s, q);
     for (size_t k = 0; k < s->nstencil; ++k) {
         const int64_t *off = s->st_off + k * (size_t)(d - 1);
         const int64_t lnar = nar == 0 ? 0 : off[nar - 1];
@@ -173,7 +179,7 @@ static void batch_products(const wt_branch_spec *s, int nar, const int64_t *t, d
         const int64_t a0 = cut[c], len = cut[c + 1] - a0;
         if (len <= 0) continue;
         const double *p[WT_MAX_ORDER];
-        for (int q = 0; q < d; ++q) p[q] = s->protos + (size_t)q * s->n + ((y0 + a0 + base[q]) & mask);
+        for (int q = 0; q < d; ++q) p[q] = proto_row(s, q) + ((y0 + a0 + base[q]) & mask);
         double *o = out + a0;
         switch (d) {
         case 2: for (int64_t y = 0; y < len; ++y) o[y] = p[0][y] * p[1][y]; break;
@@ -307,45 +313,37 @@ int wt_branch_compute_many(size_t nb, int d, size_t n, const double *item_protos
     int status = WT_OK;
     /* One branch per task: their costs differ by orders of magnitude (a coarse anchor
      * overlaps every fine translation), so threads take them one at a time. */
-    #pragma omp parallel num_threads(nb > 8 ? wt_get_threads() : 1)
-    {
-        double *protos = malloc((size_t)d * n * sizeof(double));
-        if (!protos) {
-            #pragma omp atomic write
-            status = WT_ERR_NOMEM;
-        } else {
-            #pragma omp for schedule(dynamic, 1)
-            for (size_t b = 0; b < nb; ++b) {
-                int64_t lo[WT_MAX_ORDER], len[WT_MAX_ORDER], off[WT_MAX_ORDER] = {0, 0, 0, 0};
-                const double one = 1.0;
-                for (int q = 0; q < d; ++q) {
-                    const int64_t it = key_items[b * (size_t)d + q];
-                    memcpy(protos + (size_t)q * n, item_protos + (size_t)it * n, n * sizeof(double));
-                    lo[q] = item_lo[it];
-                    len[q] = item_len[it];
-                }
-                wt_branch_spec sp;
-                sp.d = d;
-                sp.n = n;
-                sp.protos = protos;
-                sp.scale = key_scale + b * (size_t)d;
-                sp.sup_lo = lo;
-                sp.sup_len = len;
-                sp.anchor = anchors[b];
-                sp.nstencil = 1;              /* discrete mode: one term, no offsets */
-                sp.st_off = off;
-                sp.st_w = &one;
-                sp.st_radius = 0;
-                sp.factor = factor;
-                sp.drop = drop;
-                const int st = wt_branch_compute(&sp, res + b);
-                if (st != WT_OK) {
-                    #pragma omp atomic write
-                    status = st;
-                }
-            }
+    #pragma omp parallel for num_threads(nb > 8 ? wt_get_threads() : 1) schedule(dynamic, 1)
+    for (size_t b = 0; b < nb; ++b) {
+        int64_t lo[WT_MAX_ORDER], len[WT_MAX_ORDER], off[WT_MAX_ORDER] = {0, 0, 0, 0};
+        const double *rows[WT_MAX_ORDER];
+        const double one = 1.0;
+        for (int q = 0; q < d; ++q) {
+            const int64_t it = key_items[b * (size_t)d + q];
+            rows[q] = item_protos + (size_t)it * n;      /* read in place: no copy per branch */
+            lo[q] = item_lo[it];
+            len[q] = item_len[it];
         }
-        free(protos);
+        wt_branch_spec sp;
+        sp.d = d;
+        sp.n = n;
+        sp.protos = NULL;
+        sp.rows = rows;
+        sp.scale = key_scale + b * (size_t)d;
+        sp.sup_lo = lo;
+        sp.sup_len = len;
+        sp.anchor = anchors[b];
+        sp.nstencil = 1;              /* discrete mode: one term, no offsets */
+        sp.st_off = off;
+        sp.st_w = &one;
+        sp.st_radius = 0;
+        sp.factor = factor;
+        sp.drop = drop;
+        const int st = wt_branch_compute(&sp, res + b);
+        if (st != WT_OK) {
+            #pragma omp atomic write
+            status = st;
+        }
     }
     if (status != WT_OK)
         for (size_t b = 0; b < nb; ++b) wt_branch_free(res + b);

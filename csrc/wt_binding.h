@@ -26,7 +26,8 @@
 typedef struct {
     int d;                     /* number of functions, 2..WT_MAX_ORDER */
     size_t n;                  /* grid size, a power of two */
-    const double *protos;      /* d x n prototype rows (translation 0) */
+    const double *protos;      /* d x n prototype rows (translation 0) ... */
+    const double *const *rows; /* ... or, when not NULL, row q at rows[q] (no copy) */
     const int *scale;          /* translation step of function q is 2^scale[q] */
     const int64_t *sup_lo;        /* support of prototype q: [sup_lo, sup_lo + sup_len) mod n */
     const int64_t *sup_len;

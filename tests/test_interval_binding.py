@@ -170,7 +170,7 @@ def test_haar_interval_is_periodic_bit_for_bit(shape, layout):
     assert np.array_equal(a.data, b.data)
 
 
-def test_interval_differs_from_periodic_and_explicit_branches_do_not_slide():
+def test_interval_differs_from_periodic_and_explicit_branches_are_tabulated():
     fam = ("haar", "db3", "db3")
     p = wt.binding_tensor(fam, (16,), cache=False)
     q = wt.binding_tensor(fam, (16,), cache=False, boundary="interval")

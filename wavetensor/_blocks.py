@@ -16,7 +16,8 @@ import numpy as np
 from wavetensor._transforms import inverse
 
 __all__ = ["Block2D", "blocks_1d", "blocks_2d_nonstandard", "prototype", "support_arc",
-           "item_family", "split_item_family", "is_explicit", "item_rows", "INTERVAL_TAG"]
+           "vector_arc", "item_family", "split_item_family", "is_explicit", "item_rows",
+           "INTERVAL_TAG"]
 
 PHI, PSI = 0, 1
 
@@ -94,7 +95,13 @@ def prototype(family: str, kind: int, level: int, n: int) -> np.ndarray:
 @lru_cache(maxsize=4096)
 def support_arc(family: str, kind: int, level: int, n: int) -> tuple[int, int]:
     """Smallest circular arc [start, start + length) holding every nonzero sample."""
-    nz = np.flatnonzero(prototype(family, kind, level, n))
+    return vector_arc(prototype(family, kind, level, n))
+
+
+def vector_arc(samples) -> tuple[int, int]:
+    """Smallest circular arc [start, start + length) holding every nonzero of ``samples``."""
+    n = samples.size
+    nz = np.flatnonzero(samples)
     if nz.size == 0:
         raise ArithmeticError("empty prototype")
     if nz.size == n:

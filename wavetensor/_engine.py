@@ -104,6 +104,8 @@ class BranchTable:
             return [self.branch_id(k) for k in keys]
         slide = [k for k in new if not is_explicit(k)]
         results = dict(zip(slide, self._compute_sliding_many(slide)))
+        results.update(zip((k for k in new if is_explicit(k)),
+                           self._compute_explicit_many([k for k in new if is_explicit(k)])))
         for k in new:
             if k in results:
                 self._compute(k, precomputed=results.pop(k))
@@ -128,6 +130,17 @@ class BranchTable:
         out = _binding_ext.compute_branches(protos, lo, length, key_items, scale, anchor,
                                             self.factor ** (d - 2), self.drop)
         return [(*r, scale[b], int(anchor[b])) for b, r in enumerate(out)]
+
+    def _compute_explicit_many(self, keys):
+        """Explicit (interval) branches of discrete mode in one C call
+        (:func:`wavetensor._interval_slide.interval_branches`), as :meth:`_compute` takes them."""
+        if not keys:
+            return []
+        from wavetensor._interval_slide import interval_branches
+
+        out = interval_branches(keys, self.n, self.drop)
+        return [(*r, np.array([lev for _, _, lev in key], dtype=np.intc), -1)
+                for key, r in zip(keys, out)]
 
     def ensure(self, ids):
         """Compute every pending branch among ``ids`` (no-op for an eager table)."""
@@ -568,8 +581,14 @@ def _build_combos_loop(table, families, grid_kind, n, levels, layout):
     return combos, starts
 
 
-def explicit_branch(key, n, drop):
-    """Every entry of an explicit (non-sliding) branch: Σ_x Π_q W_q[t_q, x], exactly.
+def explicit_branch(key, n, drop, slide=True):
+    """Every entry of an explicit (interval) branch: Σ_x Π_q W_q[t_q, x].
+
+    With ``slide`` (the default) the entries come from the C branch kernel,
+    :func:`wavetensor._interval_slide.interval_branch`: the interior functions are the
+    family's own and slide, the boundary functions are held fixed.  ``slide=False`` is the
+    plain sum below, entry by entry over the sampled rows: the reference the tests hold the
+    kernel's route to (equal to round-off).
 
     ``key`` is a sorted tuple of items ``(family, kind, level)``; each item's functions are
     the sparse sampled rows of :func:`wavetensor._blocks.item_rows`.  For every sample x
@@ -580,6 +599,10 @@ def explicit_branch(key, n, drop):
     Returns ``(trans int32 (count, d), vals, candidates, max_dropped, sumsq_dropped, ops)``
     as the C branch kernel does; entries are lexicographically sorted by translation.
     """
+    if slide:
+        from wavetensor._interval_slide import interval_branch
+
+        return interval_branch(key, n, drop)
     d = len(key)
     mats = [item_rows(f, k, lev, n) for f, k, lev in key]
     xs = np.arange(n, dtype=np.int64)

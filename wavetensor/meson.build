@@ -4,7 +4,7 @@ py.install_sources(
   ['__init__.py', '_version.py', 'py.typed', '_atomic.py', '_config.py', '_openmp.py',
    '_validation.py', '_families.py', '_filter_data.py', '_transforms.py', '_interval.py',
    '_interval_tables.npz', '_interval_tables.json',
-   '_connection.py', '_blocks.py', '_engine.py', '_tensor.py', '_cache.py', '_entry_check.py',
+   '_connection.py', '_blocks.py', '_engine.py', '_interval_slide.py', '_tensor.py', '_cache.py', '_entry_check.py',
    '_database.py',
    '_quadrature.py',
    '_haar_triple.py', '_slice_plot.py'],

@@ -24,6 +24,7 @@ def compute_branch(const double[:, ::1] protos, const int[::1] scale, const int6
     spec.d = protos.shape[0]
     spec.n = protos.shape[1]
     spec.protos = &protos[0, 0]
+    spec.rows = NULL
     spec.scale = &scale[0]
     spec.sup_lo = <const int64_t *> &sup_lo[0]
     spec.sup_len = <const int64_t *> &sup_len[0]
@@ -49,6 +50,38 @@ def compute_branch(const double[:, ::1] protos, const int[::1] scale, const int6
 
 
 @cython.boundscheck(False)
+cdef ck.wt_branch_result *_compute_many(const double[:, ::1] item_protos,
+                                       const int64_t[::1] item_lo, const int64_t[::1] item_len,
+                                       const int64_t[:, ::1] key_items,
+                                       const int[:, ::1] key_scale, const int[::1] anchors,
+                                       double factor, double drop) except NULL:
+    """Checked call of wt_branch_compute_many; the caller frees every result and the array."""
+    cdef size_t nb = key_items.shape[0], b
+    cdef int d = key_items.shape[1], st, q
+    if key_scale.shape[0] != nb or key_scale.shape[1] != d or anchors.shape[0] != nb:
+        raise ValueError("key_items, key_scale and anchors must describe the same branches")
+    if item_lo.shape[0] != item_protos.shape[0] or item_len.shape[0] != item_protos.shape[0]:
+        raise ValueError("item_lo and item_len need one entry per item")
+    for b in range(nb):
+        for q in range(d):
+            if key_items[b, q] < 0 or key_items[b, q] >= item_protos.shape[0]:
+                raise ValueError("key_items refers to a missing item")
+        if anchors[b] < 0 or anchors[b] >= d:
+            raise ValueError("anchors must name one of the branch's functions")
+    cdef ck.wt_branch_result *res = <ck.wt_branch_result *> PyMem_Malloc(
+        (nb if nb else 1) * sizeof(ck.wt_branch_result))
+    if res == NULL:
+        raise MemoryError()
+    with nogil:
+        st = ck.wt_branch_compute_many(nb, d, item_protos.shape[1], &item_protos[0, 0],
+                                       &item_lo[0], &item_len[0], &key_items[0, 0],
+                                       &key_scale[0, 0], &anchors[0], factor, drop, res)
+    if st != 0:
+        PyMem_Free(res)                 # wt_branch_compute_many freed the results
+        check_status(st, "branch computation")
+    return res
+
+
 def compute_branches(const double[:, ::1] item_protos, const int64_t[::1] item_lo,
                      const int64_t[::1] item_len, const int64_t[:, ::1] key_items,
                      const int[:, ::1] key_scale, const int[::1] anchors, double factor,
@@ -56,34 +89,60 @@ def compute_branches(const double[:, ::1] item_protos, const int64_t[::1] item_l
     """Discrete-mode branches at once (wt_branch_compute_many): one result tuple per key row,
     as :func:`compute_branch` returns."""
     cdef size_t nb = key_items.shape[0], b
-    cdef int d = key_items.shape[1], st, q
-    if key_scale.shape[0] != nb or key_scale.shape[1] != d or anchors.shape[0] != nb:
-        raise ValueError("key_items, key_scale and anchors must describe the same branches")
     if nb == 0:
         return []
-    if item_lo.shape[0] != item_protos.shape[0] or item_len.shape[0] != item_protos.shape[0]:
-        raise ValueError("item_lo and item_len need one entry per item")
-    for b in range(nb):
-        for q in range(d):
-            if key_items[b, q] < 0 or key_items[b, q] >= item_protos.shape[0]:
-                raise ValueError("key_items refers to a missing item")
-    cdef ck.wt_branch_result *res = <ck.wt_branch_result *> PyMem_Malloc(nb * sizeof(ck.wt_branch_result))
-    if res == NULL:
-        raise MemoryError()
+    cdef ck.wt_branch_result *res = _compute_many(item_protos, item_lo, item_len, key_items,
+                                                  key_scale, anchors, factor, drop)
     try:
-        with nogil:
-            st = ck.wt_branch_compute_many(nb, d, item_protos.shape[1], &item_protos[0, 0],
-                                           &item_lo[0], &item_len[0], &key_items[0, 0],
-                                           &key_scale[0, 0], &anchors[0], factor, drop, res)
-        check_status(st, "branch computation")
-        out = []
-        for b in range(nb):
-            out.append(_result_arrays(&res[b], d))
-        return out
+        return [_result_arrays(&res[b], key_items.shape[1]) for b in range(nb)]
     finally:
         for b in range(nb):
             ck.wt_branch_free(&res[b])
         PyMem_Free(res)
+
+
+def compute_branches_flat(const double[:, ::1] item_protos, const int64_t[::1] item_lo,
+                          const int64_t[::1] item_len, const int64_t[:, ::1] key_items,
+                          const int[:, ::1] key_scale, const int[::1] anchors, double factor,
+                          double drop):
+    """:func:`compute_branches` for many small branches: every branch's entries in one pair of
+    arrays instead of a tuple each.  Returns ``(counts int64 (nb,), trans int32 (total, d),
+    vals (total,), ops int64 (nb,))``, branch b's entries the b-th ``counts[b]`` rows."""
+    cdef size_t nb = key_items.shape[0], b
+    cdef int d = key_items.shape[1]
+    counts = np.zeros(nb, dtype=np.int64)
+    ops = np.zeros(nb, dtype=np.int64)
+    if nb == 0:
+        return counts, np.zeros((0, d), dtype=np.int32), np.zeros(0), ops
+    cdef ck.wt_branch_result *res = _compute_many(item_protos, item_lo, item_len, key_items,
+                                                  key_scale, anchors, factor, drop)
+    cdef int64_t[::1] cv = counts, ov = ops
+    try:
+        for b in range(nb):
+            cv[b] = res[b].count
+            ov[b] = res[b].ops
+        total = int(counts.sum())
+        trans = np.empty((total, d), dtype=np.int32)
+        vals = np.empty(total, dtype=np.float64)
+        if total:
+            tview = trans
+            vview = vals
+            _copy_results(res, nb, d, tview, vview)
+        return counts, trans, vals, ops
+    finally:
+        for b in range(nb):
+            ck.wt_branch_free(&res[b])
+        PyMem_Free(res)
+
+
+cdef void _copy_results(ck.wt_branch_result *res, size_t nb, int d, int32_t[:, ::1] trans,
+                        double[::1] vals) noexcept:
+    cdef size_t b, pos = 0
+    for b in range(nb):
+        if res[b].count:
+            memcpy(&trans[pos, 0], res[b].trans, res[b].count * d * sizeof(int32_t))
+            memcpy(&vals[pos], res[b].vals, res[b].count * sizeof(double))
+            pos += res[b].count
 
 
 cdef tuple _result_arrays(ck.wt_branch_result *res, int d):

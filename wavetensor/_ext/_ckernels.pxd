@@ -45,6 +45,7 @@ cdef extern from "wt_binding.h" nogil:
         int d
         size_t n
         const double *protos
+        const double **rows
         const int *scale
         const int64_t *sup_lo
         const int64_t *sup_len
