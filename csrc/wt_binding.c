@@ -39,7 +39,7 @@ typedef struct {
 static int grow_push(growbuf *g, const int64_t *t, double v)
 {
     if (g->count == g->cap) {
-        size_t cap = g->cap ? 2 * g->cap : 256;
+        size_t cap = g->cap ? 2 * g->cap : 16;    /* most held interval branches keep a few */
         int32_t *nt = realloc(g->trans, cap * (size_t)g->d * sizeof(int32_t));
         if (!nt) return WT_ERR_NOMEM;
         g->trans = nt;
@@ -296,6 +296,14 @@ int wt_branch_compute(const wt_branch_spec *s, wt_branch_result *res)
         free(out.trans);
         free(out.vals);
         return st;
+    }
+    /* Hand back exactly what was kept: many small branches (the held interval ones) would
+     * otherwise keep their buffers' slack alive together until the caller frees them. */
+    if (out.count && out.count < out.cap) {
+        int32_t *nt = realloc(out.trans, out.count * (size_t)s->d * sizeof(int32_t));
+        double *nv = realloc(out.vals, out.count * sizeof(double));
+        if (nt) out.trans = nt;
+        if (nv) out.vals = nv;
     }
     res->count = out.count;
     res->trans = out.trans;
