@@ -16,7 +16,8 @@ inc = include_directories('csrc')
 # The C kernels are compiled once into a static library that each extension links.
 wtcore = static_library('wtcore',
   ['csrc/wt_dwt.c', 'csrc/wt_interval.c', 'csrc/wt_binding.c', 'csrc/wt_sort.c', 'csrc/wt_runs.c',
-   'csrc/wt_relight.c', 'csrc/wt_threads.c', 'csrc/wt_view.c', 'csrc/wt_fixed.c'],
+   'csrc/wt_relight.c', 'csrc/wt_threads.c', 'csrc/wt_view.c', 'csrc/wt_fixed.c',
+   'csrc/wt_held.c'],
   include_directories: inc,
   c_args: kernel_args,
   dependencies: [m_dep, omp_dep],

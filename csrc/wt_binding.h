@@ -61,6 +61,38 @@ int wt_branch_compute_many(size_t nb, int d, size_t n, const double *item_protos
                            const int64_t *key_items, const int *key_scale, const int *anchors,
                            double factor, double drop, wt_branch_result *res);
 
+/* The parts of explicit (interval) branches as the branch kernel returned them
+ * (wavetensor/_interval_slide.py): part b has raw entries [start[b], start[b + 1]) of trans
+ * (raw x d) and vals; held[b] is the bit mask of its held factors (0: the sliding part),
+ * anchor[b] its anchor, scale/fixed/item (parts x d) each factor's scale, held translation
+ * (-1 if not held) and item; mask_all[mask_off[i] + t] says whether translation t of item i
+ * is interior, inner_all[inner_off[i] .. inner_off[i + 1]) lists them. */
+typedef struct {
+    int d;
+    int64_t n;
+    const int64_t *start;
+    const int32_t *trans;
+    const double *vals;
+    const int64_t *held;
+    const int32_t *anchor;
+    const int32_t *scale;
+    const int64_t *fixed;
+    const int64_t *item;
+    const uint8_t *mask_all;
+    const int64_t *mask_off;
+    const int64_t *inner_all;
+    const int64_t *inner_off;
+    double drop;               /* entries with |value| <= drop are not kept */
+} wt_held_parts;
+
+/* Key k owns parts [key_part[k], key_part[k + 1]) and output rows [key_room[k],
+ * key_room[k + 1]) (an upper bound on what it keeps; WT_ERR_BLOCK if not one).  Writes each
+ * key's kept entries there, sorted lexicographically, and per key the count kept, the
+ * candidates (kept + pruned), the largest |value| pruned and the pruned sum of squares. */
+int wt_held_assemble(const wt_held_parts *p, size_t nkeys, const int64_t *key_part,
+                     const int64_t *key_room, int64_t *key_kept, int64_t *key_cand,
+                     double *key_max, double *key_sumsq, int32_t *out_trans, double *out_vals);
+
 /* Branch store: branch b has entries [bstart[b], bstart[b] + bcount[b]) in
  * trans (entries x d) and vals; bscale[b*d + c] is the scale of canonical
  * function c and banchor[b] its anchor; banchor[b] < 0 marks an explicit branch

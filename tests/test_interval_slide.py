@@ -112,3 +112,29 @@ def test_interval_branches_in_one_call_equal_one_at_a_time():
         trans, vals, *_ = _engine.explicit_branch(key, table.n, table.drop)
         np.testing.assert_array_equal(table.trans[b], trans)
         np.testing.assert_array_equal(table.vals[b], vals)
+
+
+def _one_sliding_part(value, room):
+    """One key, one sliding part: a d = 2 branch entry (0, 0) on n = 8 at scale 1 (four
+    translations, all interior), slid over the anchor's four."""
+    from wavetensor._ext import _binding_ext
+
+    i64 = np.int64
+    return _binding_ext.held_assemble(
+        2, 8, np.array([0, 1], i64), np.zeros((1, 2), np.int32), np.array([value]),
+        np.zeros(1, i64), np.zeros(1, np.int32), np.ones((1, 2), np.int32),
+        np.full((1, 2), -1, i64), np.zeros((1, 2), i64), np.ones(4, np.uint8),
+        np.array([0, 4], i64), np.arange(4, dtype=i64), np.array([0, 4], i64), 64 * EPS,
+        np.array([0, 1], i64), np.array([0, room], i64))
+
+
+def test_assembly_slides_prunes_and_refuses_a_short_room():
+    t, v, kept, cand, worst, sumsq = _one_sliding_part(0.5, 4)
+    np.testing.assert_array_equal(t[:kept[0]], [[0, 0], [1, 1], [2, 2], [3, 3]])
+    np.testing.assert_array_equal(v[:kept[0]], [0.5] * 4)
+    assert cand[0] == 4 and worst[0] == 0.0 and sumsq[0] == 0.0
+    t, v, kept, cand, worst, sumsq = _one_sliding_part(1e-20, 4)      # below the threshold
+    assert kept[0] == 0 and cand[0] == 4 and worst[0] == 1e-20
+    assert sumsq[0] == pytest.approx(4e-40)
+    with pytest.raises(ValueError, match="inconsistent block description"):
+        _one_sliding_part(0.5, 3)                  # the room must bound what a key keeps

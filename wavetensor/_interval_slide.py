@@ -15,8 +15,9 @@ Every part is computed by the same C kernel (``wt_branch_compute_many``, threads
 branches), instead of the sum Σ_x Π_q W_q[t_q, x] in numpy over every sample
 (:func:`wavetensor._engine.explicit_branch` with ``slide=False``, the reference).  Each
 entry belongs to exactly one part (its factors' boundary set S and their functions), so the
-union is the branch, pruned here at ``drop`` so that the statistics count exactly the entries
-the tensor omits (docs/engine.md, "Interval bases").
+union is the branch; ``wt_held_assemble`` (csrc/wt_held.c) slides, filters, prunes at
+``drop`` and sorts it, so that the statistics count exactly the entries the tensor omits
+(docs/interval.md, "How").
 
 A function counts as interior when every sample equals the translate's to within
 ``INTERIOR_ULPS`` units in the last place of the prototype's largest sample: the interval
@@ -135,9 +136,9 @@ def interval_branches(keys, n, drop):
     Per key: a sliding branch over the shifted prototypes (no factor held), and for every
     nonempty set S of factors and every choice of one boundary function per factor in S, a
     branch holding those (module docstring).  The kernel computes all of them with nothing
-    pruned; the sliding ones are slid over their anchor's interior translations, every entry
-    with an unheld factor that is not interior is left out (another part has it), and the
-    rest is pruned at ``drop`` here, so the statistics count exactly what the tensor omits.
+    pruned; ``held_assemble`` slides the sliding ones over their anchor's interior
+    translations, leaves out every entry with an unheld factor that is not interior (another
+    part has it), prunes the rest at ``drop`` and sorts each key's entries.
 
     Returns
     -------
@@ -151,9 +152,9 @@ def interval_branches(keys, n, drop):
     # Kernel rows: per distinct item its shifted prototype, then its boundary functions.
     items = list(dict.fromkeys(it for key in keys for it in key))
     index = {it: i for i, it in enumerate(items)}
-    rows, lo, length, fixed = [], [], [], []
+    rows, lo, length, fixed, row_item = [], [], [], [], []
     first, nbound, masks, inner = [], [], [], []
-    for it in items:
+    for i, it in enumerate(items):
         proto, arc, interior = interior_translates(*it, n)
         ts, vecs, blo, blen = boundary_functions(*it, n)
         first.append(len(rows))
@@ -163,90 +164,54 @@ def interval_branches(keys, n, drop):
         lo.extend([arc[0], *blo.tolist()])
         length.extend([arc[1], *blen.tolist()])
         fixed.extend([-1, *ts.tolist()])
+        row_item.extend([i] * (1 + ts.size))
         masks.append(interior)
         inner.append(np.flatnonzero(interior).astype(np.int64))
     first, nbound = np.array(first, dtype=np.int64), np.array(nbound, dtype=np.int64)
-    mask_all, mask_off = _segments(masks)
+    mask_all, mask_off = _segments([m.astype(np.uint8) for m in masks])
     inner_all, inner_off = _segments(inner)
-    fixed = np.array(fixed, dtype=np.int64)
+    fixed, row_item = np.array(fixed, dtype=np.int64), np.array(row_item, dtype=np.int64)
     key_item = np.array([[index[it] for it in key] for key in keys], dtype=np.int64)
     key_level = np.array([[lev for _, _, lev in key] for key in keys], dtype=np.intc)
-    has_inner = np.array([[m.any() for m in masks]], dtype=bool)[0][key_item]   # (nk, d)
-    # The kernel's branches, pattern by pattern (held set S as a bit mask), all keys at once.
+    has_inner = np.array([m.any() for m in masks], dtype=bool)[key_item]     # (nk, d)
+    # The kernel's parts, pattern by pattern (held set S as a bit mask), all keys at once.
     b_rows, b_scale, b_owner, b_held = [], [], [], []
+    nb_key = nbound[key_item]                                                # (nk, d)
     for subset in range(1 << d):
         held = np.array([subset >> q & 1 for q in range(d)], dtype=bool)
-        nb_key = nbound[key_item]                                    # (nk, d)
         ok = np.all(nb_key[:, held] > 0, axis=1) & np.all(has_inner[:, ~held], axis=1)
         dims = np.where(held[None, :], nb_key, 1)[ok]
         owner, digits = _mixed_radix(dims, dims.prod(axis=1))
         owner = np.flatnonzero(ok)[owner]
-        items_q = key_item[owner]
-        b_rows.append(first[items_q] + np.where(held[None, :], 1 + digits, 0))
+        b_rows.append(first[key_item[owner]] + np.where(held[None, :], 1 + digits, 0))
         b_scale.append(np.where(held[None, :], J, key_level[owner]).astype(np.intc))
         b_owner.append(owner)
         b_held.append(np.full(owner.size, subset, dtype=np.int64))
-    b_rows, b_scale = np.concatenate(b_rows), np.ascontiguousarray(np.concatenate(b_scale))
-    b_owner, b_held = np.concatenate(b_owner), np.concatenate(b_held)
-    b_anchor = np.argmax(b_scale, axis=1).astype(np.intc)             # first of the coarsest
+    b_owner = np.concatenate(b_owner)
     if b_owner.size == 0:
         return [(np.zeros((0, d), dtype=np.int32), np.zeros(0), 0, 0.0, 0.0, 0)] * nk
+    by_key = np.argsort(b_owner, kind="stable")             # a key's parts contiguous
+    b_owner = b_owner[by_key]
+    b_rows = np.ascontiguousarray(np.concatenate(b_rows)[by_key])
+    b_scale = np.ascontiguousarray(np.concatenate(b_scale)[by_key])
+    b_held = np.ascontiguousarray(np.concatenate(b_held)[by_key])
+    b_anchor = np.argmax(b_scale, axis=1).astype(np.intc)             # first of the coarsest
     counts, trans, vals, ops = _binding_ext.compute_branches_flat(
         np.ascontiguousarray(np.stack(rows)), np.array(lo, dtype=np.int64),
         np.array(length, dtype=np.int64), b_rows, b_scale, b_anchor, 1.0, 0.0)
-    bid = np.repeat(np.arange(counts.size), counts)
-    # Sliding branches (nothing held): each entry over its anchor's interior translations m,
-    # factor q moved by m 2^(s_anchor - s_q) modulo its count (the kernel holds the anchor at 0).
-    sl = b_held[bid] == 0
-    s_idx, h_idx = np.flatnonzero(sl), np.flatnonzero(~sl)
-    sb = bid[s_idx]
-    a_item = key_item[b_owner[sb], b_anchor[sb]]
-    reps = inner_off[a_item + 1] - inner_off[a_item]
-    src = np.repeat(np.arange(sb.size), reps)
-    k = np.arange(src.size) - np.repeat(np.cumsum(reps) - reps, reps)
-    m = inner_all[inner_off[a_item[src]] + k]
-    e_bid = np.concatenate([sb[src], bid[h_idx]])
-    e_val = np.concatenate([vals[s_idx][src], vals[h_idx]])
-    owner = b_owner[e_bid]
-    e_held = b_held[e_bid]
-    s_scale = b_scale[sb[src]].astype(np.int64)                   # the slid entries' scales
-    s_anchor = s_scale[np.arange(src.size), b_anchor[sb[src]]]
-    keep = np.ones(e_bid.size, dtype=bool)
-    cols = []
-    for q in range(d):
-        t = np.concatenate([trans[s_idx, q][src], trans[h_idx, q]]).astype(np.int64)
-        lq = s_scale[:, q]
-        t[:src.size] = (t[:src.size] + (m << (s_anchor - lq))) % (n >> lq)
-        held = (e_held >> q) & 1 == 1
-        t = np.where(held, fixed[b_rows[e_bid, q]], t)
-        keep &= held | mask_all[mask_off[key_item[owner, q]] + t]
-        cols.append(t)
-    v, owner = e_val[keep], owner[keep]
-    big = np.abs(v) > drop
-    gone, gone_owner = v[~big], owner[~big]
-    cand = np.bincount(owner, minlength=nk)
-    sumsq = np.bincount(gone_owner, weights=gone * gone, minlength=nk)
-    worst = np.zeros(nk)
-    np.maximum.at(worst, gone_owner, np.abs(gone))
+    start = np.zeros(counts.size + 1, dtype=np.int64)
+    np.cumsum(counts, out=start[1:])
+    b_item = np.ascontiguousarray(row_item[b_rows])
+    a_item = b_item[np.arange(b_item.shape[0]), b_anchor]
+    copies = np.where(b_held == 0, inner_off[a_item + 1] - inner_off[a_item], 1)
+    key_part = np.searchsorted(b_owner, np.arange(nk + 1)).astype(np.int64)
+    key_room = np.zeros(nk + 1, dtype=np.int64)
+    np.cumsum(np.bincount(b_owner, weights=counts * copies, minlength=nk).astype(np.int64),
+              out=key_room[1:])
+    t, v, kept, cand, worst, sumsq = _binding_ext.held_assemble(
+        d, n, start, trans, vals, b_held, b_anchor.astype(np.int32),
+        b_scale.astype(np.int32), np.ascontiguousarray(fixed[b_rows]), b_item, mask_all,
+        mask_off, inner_all, inner_off, float(drop), key_part, key_room)
     kops = np.bincount(b_owner, weights=ops, minlength=nk)
-    # One sort for every key: (owner, t_0, .., t_d-1) as one integer, digits of radix n,
-    # when that fits 63 bits (every grid up to n^d * keys < 2^62); a lexsort otherwise.
-    owner, v = owner[big], v[big]
-    cols = [c[keep][big] for c in cols]
-    if nk * float(n) ** d < 2.0 ** 62:
-        code = owner.astype(np.int64)
-        for c in cols:
-            code = code * n + c
-        order = np.argsort(code)
-        code, v = code[order], v[order]
-        t = np.empty((code.size, d), dtype=np.int32)
-        for q in range(d - 1, -1, -1):
-            t[:, q] = code % n
-            code //= n
-    else:
-        order = np.lexsort((*cols[::-1], owner))
-        t = np.ascontiguousarray(np.stack([c[order] for c in cols], axis=1), dtype=np.int32)
-        code, v = owner[order], v[order]
-    split = np.searchsorted(code, np.arange(nk + 1))
-    return [(t[a:b], v[a:b], int(cand[kk]), float(worst[kk]), float(sumsq[kk]), int(kops[kk]))
-            for kk, (a, b) in enumerate(zip(split[:-1], split[1:]))]
+    return [(t[a:a + c], v[a:a + c], int(cand[k]), float(worst[k]), float(sumsq[k]),
+             int(kops[k])) for k, (a, c) in enumerate(zip(key_room[:-1], kept))]

@@ -5,7 +5,7 @@ calling; these functions release the GIL around the C work.
 """
 cimport cython
 import numpy as np
-from libc.stdint cimport int32_t, int64_t, uint64_t
+from libc.stdint cimport int32_t, int64_t, uint8_t, uint64_t
 from libc.string cimport memcpy
 from cpython.mem cimport PyMem_Malloc, PyMem_Free
 from wavetensor._ext cimport _ckernels as ck
@@ -133,6 +133,84 @@ def compute_branches_flat(const double[:, ::1] item_protos, const int64_t[::1] i
         for b in range(nb):
             ck.wt_branch_free(&res[b])
         PyMem_Free(res)
+
+
+def held_assemble(int d, int64_t n, const int64_t[::1] start, const int32_t[:, ::1] trans,
+                  const double[::1] vals, const int64_t[::1] held, const int32_t[::1] anchor,
+                  const int32_t[:, ::1] scale, const int64_t[:, ::1] fixed,
+                  const int64_t[:, ::1] item, const uint8_t[::1] mask_all,
+                  const int64_t[::1] mask_off, const int64_t[::1] inner_all,
+                  const int64_t[::1] inner_off, double drop, const int64_t[::1] key_part,
+                  const int64_t[::1] key_room):
+    """Explicit branches from the kernel's parts (wt_held_assemble): returns ``(trans int32
+    (rows, d), vals, kept, candidates, max_dropped, sumsq_dropped)``; key k's entries are
+    rows ``key_room[k] .. key_room[k] + kept[k]``, sorted."""
+    cdef size_t nb = held.shape[0], nkeys = key_part.shape[0] - 1, b
+    cdef int q
+    if d < 2 or d > 4 or trans.shape[1] != d or scale.shape[1] != d or fixed.shape[1] != d \
+            or item.shape[1] != d:
+        raise ValueError("every per-factor array needs d columns")
+    if start.shape[0] != nb + 1 or anchor.shape[0] != nb or scale.shape[0] != nb \
+            or fixed.shape[0] != nb or item.shape[0] != nb:
+        raise ValueError("start, anchor, scale, fixed and item must describe the same parts")
+    if start[0] != 0 or start[nb] != trans.shape[0] or vals.shape[0] != trans.shape[0]:
+        raise ValueError("start must cover the raw entries")
+    if key_room.shape[0] != nkeys + 1 or key_part[0] != 0 or key_part[nkeys] != <int64_t> nb:
+        raise ValueError("key_part and key_room need one entry per key plus one")
+    cdef int64_t nitems = mask_off.shape[0] - 1
+    if inner_off.shape[0] != nitems + 1 or mask_off[nitems] != mask_all.shape[0] \
+            or inner_off[nitems] != inner_all.shape[0]:
+        raise ValueError("mask_off and inner_off need one entry per item plus one")
+    for b in range(nb):
+        if start[b + 1] < start[b] or anchor[b] < 0 or anchor[b] >= d:
+            raise ValueError("start must be non-decreasing and anchors name a factor")
+        for q in range(d):
+            if item[b, q] < 0 or item[b, q] >= nitems or scale[b, q] < 0 \
+                    or (<int64_t> 1 << scale[b, q]) > n \
+                    or mask_off[item[b, q] + 1] - mask_off[item[b, q]] != n >> scale[b, q] \
+                    and fixed[b, q] < 0:
+                raise ValueError("a part's item, scale and mask disagree")
+    for b in range(nkeys):
+        if key_part[b + 1] < key_part[b] or key_room[b + 1] < key_room[b]:
+            raise ValueError("key_part and key_room must be non-decreasing")
+    rows = int(key_room[nkeys])
+    out_t = np.empty((rows, d), dtype=np.int32)
+    out_v = np.empty(rows, dtype=np.float64)
+    kept = np.zeros(nkeys, dtype=np.int64)
+    cand = np.zeros(nkeys, dtype=np.int64)
+    worst = np.zeros(nkeys)
+    sumsq = np.zeros(nkeys)
+    cdef int32_t[:, ::1] otv = out_t
+    cdef double[::1] ovv = out_v
+    cdef int64_t[::1] kv = kept, cv = cand
+    cdef double[::1] wv = worst, sv = sumsq
+    cdef int32_t dummy_t = 0
+    cdef double dummy_v = 0.0
+    cdef ck.wt_held_parts parts
+    parts.d = d
+    parts.n = n
+    parts.start = &start[0]
+    parts.trans = &trans[0, 0] if trans.shape[0] else &dummy_t
+    parts.vals = &vals[0] if vals.shape[0] else &dummy_v
+    parts.held = &held[0] if nb else NULL
+    parts.anchor = &anchor[0] if nb else NULL
+    parts.scale = &scale[0, 0] if nb else NULL
+    parts.fixed = &fixed[0, 0] if nb else NULL
+    parts.item = &item[0, 0] if nb else NULL
+    parts.mask_all = &mask_all[0] if mask_all.shape[0] else NULL
+    parts.mask_off = &mask_off[0]
+    parts.inner_all = &inner_all[0] if inner_all.shape[0] else NULL
+    parts.inner_off = &inner_off[0]
+    parts.drop = drop
+    cdef int st
+    if nkeys == 0:
+        return out_t, out_v, kept, cand, worst, sumsq
+    with nogil:
+        st = ck.wt_held_assemble(&parts, nkeys, &key_part[0], &key_room[0], &kv[0], &cv[0],
+                                 &wv[0], &sv[0], &otv[0, 0] if rows else &dummy_t,
+                                 &ovv[0] if rows else &dummy_v)
+    check_status(st, "interval branch assembly")
+    return out_t, out_v, kept, cand, worst, sumsq
 
 
 cdef void _copy_results(ck.wt_branch_result *res, size_t nb, int d, int32_t[:, ::1] trans,

@@ -56,6 +56,23 @@ cdef extern from "wt_binding.h" nogil:
         int64_t st_radius
         double factor
         double drop
+    ctypedef struct wt_held_parts:
+        int d
+        int64_t n
+        const int64_t *start
+        const int32_t *trans
+        const double *vals
+        const int64_t *held
+        const int32_t *anchor
+        const int32_t *scale
+        const int64_t *fixed
+        const int64_t *item
+        const uint8_t *mask_all
+        const int64_t *mask_off
+        const int64_t *inner_all
+        const int64_t *inner_off
+        double drop
+    int wt_held_assemble(const wt_held_parts *p, size_t nkeys, const int64_t *key_part, const int64_t *key_room, int64_t *key_kept, int64_t *key_cand, double *key_max, double *key_sumsq, int32_t *out_trans, double *out_vals) noexcept
     ctypedef struct wt_branch_result:
         size_t count
         int32_t *trans
