@@ -94,18 +94,19 @@ class BranchTable:
     def branch_ids(self, keys):
         """Ids of many sorted item tuples, as :meth:`branch_id` one after the other gives them.
 
-        The new sliding branches among them are computed in one C call (threads over
-        branches, no Python per branch: most of a 1-D build was that per-branch Python);
-        ids, stored arrays and statistics are the same, in the same order.
+        The new branches among them are computed in C, the sliding ones in one call and the
+        explicit (interval) ones in another (threads over branches, no Python per branch:
+        most of a 1-D build was that per-branch Python); ids, stored arrays and statistics
+        are the same, in the same order.
         """
         keys = list(keys)
         new = [k for k in dict.fromkeys(keys) if k not in self.ids]
         if self.lazy or self.mode != "discrete" or len(new) < 2:
             return [self.branch_id(k) for k in keys]
-        slide = [k for k in new if not is_explicit(k)]
+        explicit = [k for k in new if is_explicit(k)]
+        slide = [k for k in new if not is_explicit(k)] if explicit else new
         results = dict(zip(slide, self._compute_sliding_many(slide)))
-        results.update(zip((k for k in new if is_explicit(k)),
-                           self._compute_explicit_many([k for k in new if is_explicit(k)])))
+        results.update(zip(explicit, self._compute_explicit_many(explicit)))
         for k in new:
             if k in results:
                 self._compute(k, precomputed=results.pop(k))
