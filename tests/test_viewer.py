@@ -230,9 +230,11 @@ def test_retruncate_rows_keeps_the_largest_per_row():
     np.testing.assert_array_equal(B, [[0, 3, -5, 0], [2, 0, 0, 0], [1, 0, 4, 0]])
 
 
-def test_ctrl_c_stops_the_command_cleanly(tmp_path):
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_ctrl_c_stops_the_command_cleanly(tmp_path, inherited):
     """``wavetensor view`` serves until SIGINT, then stops the server and the worker: exit 0,
-    no traceback."""
+    no traceback — also when it starts with SIGINT ignored (inherited from its parent, as a
+    background job's is), which Python would otherwise keep."""
     import os
     import signal
     import subprocess
@@ -242,12 +244,20 @@ def test_ctrl_c_stops_the_command_cleanly(tmp_path):
     pytest.importorskip("trame")
     pytest.importorskip("trame_vtk")
     env = dict(os.environ, WAVETENSOR_DEBUG="0")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "wavetensor.cli", "view", "--size", "4", "--n", "4",
-         "--v-budget", "16", "--t-budget", "16", "--l-budget", "16", "--port", "0",
-         "--no-browser", "--no-progress"],
-        # outside the checkout: its wavetensor/ has no compiled extensions (a regular install)
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=str(tmp_path))
+    # a child inherits an ignored SIGINT: ignore it here just while starting one
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if inherited == "ignored" else None
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "wavetensor.cli", "view", "--size", "4", "--n", "4",
+             "--v-budget", "16", "--t-budget", "16", "--l-budget", "16", "--port", "0",
+             "--no-browser", "--no-progress"],
+            # outside the checkout: its wavetensor/ has no compiled extensions (a regular
+            # install)
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+            cwd=str(tmp_path))
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
     try:
         line = proc.stdout.readline()
         assert "serving http://127.0.0.1:" in line, (line, proc.stderr.read())

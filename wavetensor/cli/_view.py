@@ -5,6 +5,7 @@ and prints where the page is.
 """
 from __future__ import annotations
 
+import signal
 import sys
 
 from wavetensor.cli import _relight_checks as chk
@@ -89,6 +90,10 @@ def run(args):
     if any(b is None for b in (args.v_budget, args.t_budget, args.l_budget)):
         raise ValueError("--v-budget/--t-budget/--l-budget 'all': give a number (the page's "
                          "sliders go up to 6 n^2)")
+
+    # The page says Ctrl-C stops it: Python keeps SIGINT ignored when the process inherits it
+    # ignored (a parent that ignores it, a background job), and Ctrl-C would then do nothing.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def announce(url):
         print(f"wavetensor view: serving {url} (Ctrl-C to stop)", flush=True)
