@@ -230,11 +230,12 @@ def test_retruncate_rows_keeps_the_largest_per_row():
     np.testing.assert_array_equal(B, [[0, 3, -5, 0], [2, 0, 0, 0], [1, 0, 4, 0]])
 
 
-@pytest.mark.parametrize("inherited", ["default", "ignored"])
+@pytest.mark.parametrize("inherited", ["default", "ignored", "blocked"])
 def test_ctrl_c_stops_the_command_cleanly(tmp_path, inherited):
     """``wavetensor view`` serves until SIGINT, then stops the server and the worker: exit 0,
-    no traceback — also when it starts with SIGINT ignored (inherited from its parent, as a
-    background job's is), which Python would otherwise keep."""
+    no traceback — also when it starts with SIGINT ignored (as a background job's is; Python
+    would keep the ignore) or blocked (the signal mask is inherited: the full suite's pytest
+    process once passed a blocked SIGINT on and the command hung)."""
     import os
     import signal
     import subprocess
@@ -244,8 +245,10 @@ def test_ctrl_c_stops_the_command_cleanly(tmp_path, inherited):
     pytest.importorskip("trame")
     pytest.importorskip("trame_vtk")
     env = dict(os.environ, WAVETENSOR_DEBUG="0")
-    # a child inherits an ignored SIGINT: ignore it here just while starting one
+    # a child inherits an ignored or blocked SIGINT: set it so here just while starting one
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if inherited == "ignored" else None
+    mask = (signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            if inherited == "blocked" else None)
     try:
         proc = subprocess.Popen(
             [sys.executable, "-m", "wavetensor.cli", "view", "--size", "4", "--n", "4",
@@ -258,6 +261,8 @@ def test_ctrl_c_stops_the_command_cleanly(tmp_path, inherited):
     finally:
         if old is not None:
             signal.signal(signal.SIGINT, old)
+        if mask is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     try:
         line = proc.stdout.readline()
         assert "serving http://127.0.0.1:" in line, (line, proc.stderr.read())

@@ -91,9 +91,11 @@ def run(args):
         raise ValueError("--v-budget/--t-budget/--l-budget 'all': give a number (the page's "
                          "sliders go up to 6 n^2)")
 
-    # The page says Ctrl-C stops it: Python keeps SIGINT ignored when the process inherits it
-    # ignored (a parent that ignores it, a background job), and Ctrl-C would then do nothing.
+    # The page says Ctrl-C stops it.  A process inherits SIGINT ignored (a background job, a
+    # parent that ignores it: Python then keeps the ignore) or blocked (the parent's signal
+    # mask: the full test suite's pytest process passed one on), and Ctrl-C would do nothing.
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
     def announce(url):
         print(f"wavetensor view: serving {url} (Ctrl-C to stop)", flush=True)
