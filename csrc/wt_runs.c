@@ -123,11 +123,14 @@ static int run_build(const wt_branch_store *st, int64_t b, int ca, int cj, run_i
     x->sptr = malloc((size_t)(nres + 1) * sizeof(int64_t));
     x->gj = malloc((size_t)(E ? E : 1) * sizeof(int32_t));
     x->gptr = malloc((size_t)(E + 1) * sizeof(int64_t));
-    x->ek2 = calloc((size_t)(2 * E + RUN_PAD), sizeof(int32_t));
+    x->ek2 = malloc((size_t)(2 * E + RUN_PAD) * sizeof(int32_t));
     x->ev2 = malloc((size_t)(E ? 2 * E : 1) * sizeof(double));
     if (!ke || !x->sptr || !x->gj || !x->gptr || !x->ek2 || !x->ev2) {
         free(ke); run_free(x); return WT_ERR_NOMEM;
     }
+    /* the runs below fill [0, 2E); only the padding the eight-lane compare reads past them
+     * needs a value */
+    memset(x->ek2 + 2 * E, 0, RUN_PAD * sizeof(int32_t));
     for (int64_t e = 0; e < E; ++e) {
         const int32_t *t = tr + e * d;
         const int64_t r = t[ca] & (nres - 1), q = t[ca] >> x->la;

@@ -91,11 +91,7 @@ def boundary_functions(spec: str, kind: int, level: int, n: int):
     arc starts (k,), arc lengths (k,))``, read-only."""
     interior = interior_translates(spec, kind, level, n)[2]
     ts = np.flatnonzero(~interior).astype(np.int64)
-    cols = item_rows(spec, kind, level, n).tocsc()
-    vecs = np.zeros((ts.size, n))
-    for r, t in enumerate(ts):
-        lo, hi = cols.indptr[t], cols.indptr[t + 1]
-        vecs[r, cols.indices[lo:hi]] = cols.data[lo:hi]
+    vecs = np.ascontiguousarray(item_rows(spec, kind, level, n)[:, ts].toarray().T)
     arcs = [vector_arc(v) for v in vecs]
     out = (ts, vecs, np.array([a[0] for a in arcs], dtype=np.int64),
            np.array([a[1] for a in arcs], dtype=np.int64))
